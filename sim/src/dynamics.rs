@@ -132,45 +132,59 @@ impl Model {
         Vector4::new(cp[0], cp[1], cp[2], cj)
     }
 
-    /// The constraint Jacobian `A` and the right-hand side `b` of `A·q̈ = b` (without stabilisation).
-    pub fn constraint_rows(&self, kin: &Kinematics) -> (SMatrix<f64, 4, 12>, Vector4<f64>) {
-        let mut a = SMatrix::<f64, 4, 12>::zeros();
+    /// The constraint rows in body-rate form, `A_p·p̈ + G_t·ω̇_t + G_f·ω̇_f = b'`. The rotational
+    /// block of `A` is `G·W` (so `A·M⁻¹·Aᵀ` needs no `W`: `G·J⁻¹·Gᵀ`) and
+    /// `b = b' − G_t·Ẇ_t·Θ̇_t − G_f·Ẇ_f·Θ̇_f`.
+    fn joint_rows(&self, kin: &Kinematics) -> JointRows {
         let (t, f) = (&kin.tgp, &kin.fp);
+        let mut g_t = SMatrix::<f64, 4, 3>::zeros();
+        let mut g_f = SMatrix::<f64, 4, 3>::zeros();
 
         // Joint point coincidence: c_p = p_t + R_t·r_t − p_f − R_f·r_f.
-        a.fixed_view_mut::<3, 3>(0, 0).fill_diagonal(1.0);
-        a.fixed_view_mut::<3, 3>(0, 3)
-            .copy_from(&(-(t.r * skew(&self.r_t)) * t.w));
-        a.fixed_view_mut::<3, 3>(0, 6).fill_diagonal(-1.0);
-        a.fixed_view_mut::<3, 3>(0, 9)
-            .copy_from(&((f.r * skew(&self.r_f)) * f.w));
+        g_t.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(-(t.r * skew(&self.r_t))));
+        g_f.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(f.r * skew(&self.r_f)));
         let centripetal = |b: &BodyKinematics, r: &Vec3| {
-            b.r * (b.w_dot_rate.cross(r) + b.omega.cross(&b.omega.cross(r)))
+            b.r * b.omega.cross(&b.omega.cross(r))
         };
         let bp = centripetal(f, &self.r_f) - centripetal(t, &self.r_t);
 
         // Rotational constraint.
         let bj = match self.joint_model {
             JointModel::Cardan => {
-                let (v, u) = kin.joint_axes(); // v = R_t·e_x (roll), u = R_f·e_y (pitch)
+                // c = u·v, u = R_f·e_y (pitch axis), v = R_t·e_x (roll axis); ċ = (ω_f − ω_t)·(u×v).
+                let (v, u) = kin.joint_axes();
                 let n = u.cross(&v);
                 let (wt, wf) = (t.omega_world(), f.omega_world());
                 let nt = t.r.transpose() * n; // n in the TGP frame
                 let nf = f.r.transpose() * n; // n in the FP frame
-                a.fixed_view_mut::<1, 3>(3, 3)
-                    .copy_from(&(-(t.w.transpose() * nt).transpose()));
-                a.fixed_view_mut::<1, 3>(3, 9)
-                    .copy_from(&(f.w.transpose() * nf).transpose());
+                g_t.fixed_view_mut::<1, 3>(3, 0).copy_from(&(-nt.transpose()));
+                g_f.fixed_view_mut::<1, 3>(3, 0).copy_from(&nf.transpose());
                 let n_dot = wf.cross(&u).cross(&v) + u.cross(&wt.cross(&v));
-                -(nf.dot(&f.w_dot_rate) - nt.dot(&t.w_dot_rate) + (wf - wt).dot(&n_dot))
+                -(wf - wt).dot(&n_dot)
             }
             JointModel::PaperYaw => {
-                a[(3, 5)] = 1.0;
-                a[(3, 11)] = -1.0;
-                0.0
+                // c = ψ_t − ψ_f: the Euler-rate row of ψ is the third row of W⁻¹ (G = e₃ᵀ·W⁻¹).
+                g_t.fixed_view_mut::<1, 3>(3, 0).copy_from(&t.w_inv.row(2));
+                g_f.fixed_view_mut::<1, 3>(3, 0).copy_from(&(-f.w_inv.row(2)));
+                // ψ̈_t − ψ̈_f = G·(ω̇ − Ẇ·Θ̇) = 0: the Ẇ·Θ̇ part moves to b'.
+                (g_t * t.w_dot_rate + g_f * f.w_dot_rate)[3]
             }
         };
-        (a, Vector4::new(bp[0], bp[1], bp[2], bj))
+        JointRows { g_t, g_f, b: Vector4::new(bp[0], bp[1], bp[2], bj) }
+    }
+
+    /// The constraint Jacobian `A` and the right-hand side `b` of `A·q̈ = b` (without stabilisation).
+    pub fn constraint_rows(&self, kin: &Kinematics) -> (SMatrix<f64, 4, 12>, Vector4<f64>) {
+        let rows = self.joint_rows(kin);
+        let mut a = SMatrix::<f64, 4, 12>::zeros();
+        a.fixed_view_mut::<3, 3>(0, 0).fill_diagonal(1.0);
+        a.fixed_view_mut::<4, 3>(0, 3).copy_from(&(rows.g_t * kin.tgp.w));
+        a.fixed_view_mut::<3, 3>(0, 6).fill_diagonal(-1.0);
+        a.fixed_view_mut::<4, 3>(0, 9).copy_from(&(rows.g_f * kin.fp.w));
+        let b = rows.b - rows.g_t * kin.tgp.w_dot_rate - rows.g_f * kin.fp.w_dot_rate;
+        (a, b)
     }
 
     /// Unconstrained accelerations `a = M⁻¹·Q` of both parts under the applied wrenches.
@@ -192,26 +206,71 @@ impl Model {
         acc
     }
 
-    /// `M⁻¹·Aᵀ`, exploiting the block-diagonal `M` (`M_Θ⁻¹ = W⁻¹·J⁻¹·W⁻ᵀ`).
-    #[inline]
-    fn minv_at(&self, kin: &Kinematics, a: &SMatrix<f64, 4, 12>) -> SMatrix<f64, 12, 4> {
-        let mut out = SMatrix::<f64, 12, 4>::zeros();
-        for part in [Part::Tgp, Part::Fp] {
-            let (mass, j) = self.body(part);
-            let b = kin.part(part);
-            let o = part.offset();
-            let at_p = a.fixed_view::<4, 3>(0, o).transpose() / mass;
-            out.fixed_view_mut::<3, 4>(o, 0).copy_from(&at_p);
-            let jinv = Mat3::from_diagonal(&Vec3::new(1.0 / j[0], 1.0 / j[1], 1.0 / j[2]));
-            let minv_theta = b.w_inv * jinv * b.w_inv.transpose();
-            let at_r = minv_theta * a.fixed_view::<4, 3>(0, o + 3).transpose();
-            out.fixed_view_mut::<3, 4>(o + 3, 0).copy_from(&at_r);
-        }
-        out
-    }
-
     /// Constrained accelerations and constraint multipliers in `state` under `wrenches`.
     pub fn accelerations(&self, state: &State, kin: &Kinematics, wrenches: &Wrenches) -> Accelerations {
+        match self.solver {
+            UkSolver::FullRank => self.accelerations_full_rank(kin, wrenches),
+            UkSolver::Pseudoinverse => self.accelerations_pseudoinverse(state, kin, wrenches),
+        }
+    }
+
+    /// `q̈ = a + M⁻¹Aᵀ(A·M⁻¹·Aᵀ)⁻¹(b − A·a)` in body-rate form: with `A_Θ = G·W` and
+    /// `M_Θ = Wᵀ·J·W`, `A·M⁻¹·Aᵀ = (1/m_t + 1/m_f)·I₃ ⊕ 0 + Σ G·J⁻¹·Gᵀ` and the rotational
+    /// correction is `Θ̈ = W⁻¹·(ω̇ − Ẇ·Θ̇)`, `ω̇ = ω̇_u + J⁻¹·Gᵀ·λ`. One 4×4 Cholesky solve.
+    fn accelerations_full_rank(&self, kin: &Kinematics, wrenches: &Wrenches) -> Accelerations {
+        let (t, f) = (&kin.tgp, &kin.fp);
+        let rows = self.joint_rows(kin);
+        let jinv_t = self.j_t.map(|x| 1.0 / x);
+        let jinv_f = self.j_f.map(|x| 1.0 / x);
+        // Unconstrained accelerations.
+        let lin_t = wrenches.tgp.force / self.m_t;
+        let lin_f = wrenches.fp.force / self.m_f;
+        let wd_t = (wrenches.tgp.torque - t.omega.cross(&self.j_t.component_mul(&t.omega))).component_mul(&jinv_t);
+        let wd_f = (wrenches.fp.torque - f.omega.cross(&self.j_f.component_mul(&f.omega))).component_mul(&jinv_f);
+
+        // b − A·a, with the Baumgarte terms.
+        let mut rhs = rows.b - rows.g_t * wd_t - rows.g_f * wd_f;
+        let dl = lin_t - lin_f;
+        let mut c_dot = rows.g_t * t.omega + rows.g_f * f.omega;
+        let dv = t.v - f.v;
+        for i in 0..3 {
+            rhs[i] -= dl[i];
+            c_dot[i] += dv[i];
+        }
+        if self.baumgarte > 0.0 {
+            let c = self.constraint(kin);
+            let al = self.baumgarte;
+            rhs -= c_dot * (2.0 * al) + c * (al * al);
+        }
+
+        // S = A·M⁻¹·Aᵀ.
+        let gjt = rows.g_t * Mat3::from_diagonal(&jinv_t);
+        let gjf = rows.g_f * Mat3::from_diagonal(&jinv_f);
+        let mut s: Matrix4<f64> = gjt * rows.g_t.transpose() + gjf * rows.g_f.transpose();
+        let inv_m = 1.0 / self.m_t + 1.0 / self.m_f;
+        for i in 0..3 {
+            s[(i, i)] += inv_m;
+        }
+        let lambda = match s.cholesky() {
+            Some(ch) => ch.solve(&rhs),
+            // A singular Gram matrix means a rank-deficient A: the least-squares multiplier.
+            None => pinv4(&s) * rhs,
+        };
+
+        let lp = Vec3::new(lambda[0], lambda[1], lambda[2]);
+        let omega_dot_t = wd_t + gjt.transpose() * lambda;
+        let omega_dot_f = wd_f + gjf.transpose() * lambda;
+        let mut qdd = Vec12::zeros();
+        qdd.fixed_rows_mut::<3>(0).copy_from(&(lin_t + lp / self.m_t));
+        qdd.fixed_rows_mut::<3>(3).copy_from(&(t.w_inv * (omega_dot_t - t.w_dot_rate)));
+        qdd.fixed_rows_mut::<3>(6).copy_from(&(lin_f - lp / self.m_f));
+        qdd.fixed_rows_mut::<3>(9).copy_from(&(f.w_inv * (omega_dot_f - f.w_dot_rate)));
+        Accelerations { qdd, lambda }
+    }
+
+    /// Eq. (5) literally: `q̈ = a + M^{-1/2}·(A·M^{-1/2})⁺·(b − A·a)`, with explicit 12×12
+    /// matrices and an SVD. Valid for a rank-deficient `A`; slower.
+    fn accelerations_pseudoinverse(&self, state: &State, kin: &Kinematics, wrenches: &Wrenches) -> Accelerations {
         let a_u = self.unconstrained(kin, wrenches);
         let (a, mut b) = self.constraint_rows(kin);
         if self.baumgarte > 0.0 {
@@ -221,39 +280,21 @@ impl Model {
             b -= c_dot * (2.0 * al) + c * (al * al);
         }
         let rhs = b - a * a_u;
-        match self.solver {
-            UkSolver::FullRank => {
-                let minv_at = self.minv_at(kin, &a);
-                let s: Matrix4<f64> = a * minv_at;
-                let lambda = match s.cholesky() {
-                    Some(ch) => ch.solve(&rhs),
-                    // A singular Gram matrix means a rank-deficient A (θ = ±90° of a part):
-                    // fall back to the least-squares multiplier.
-                    None => pinv4(&s) * rhs,
-                };
-                Accelerations {
-                    qdd: a_u + minv_at * lambda,
-                    lambda,
-                }
-            }
-            UkSolver::Pseudoinverse => {
-                let m = self.mass_matrix(kin);
-                let m_inv_sqrt = block_inverse_sqrt(&m);
-                let am = a * m_inv_sqrt;
-                let am_pinv = if am.iter().all(|x| x.is_finite()) {
-                    nalgebra::SVD::try_new(am, true, true, f64::EPSILON, 200)
-                        .and_then(|svd| svd.pseudo_inverse(1e-12).ok())
-                } else {
-                    None
-                }
-                .unwrap_or_else(|| SMatrix::<f64, 12, 4>::from_element(f64::NAN));
-                let qdd = a_u + m_inv_sqrt * (am_pinv * rhs);
-                // Q_c = M^{1/2}·B⁺·(b − A·a) = Aᵀ·λ with λ = (B·Bᵀ)⁺·(b − A·a) = B⁺ᵀ·B⁺·(b − A·a),
-                // B = A·M^{-1/2}.
-                let lambda = am_pinv.transpose() * (am_pinv * rhs);
-                Accelerations { qdd, lambda }
-            }
+        let m = self.mass_matrix(kin);
+        let m_inv_sqrt = block_inverse_sqrt(&m);
+        let am = a * m_inv_sqrt;
+        let am_pinv = if am.iter().all(|x| x.is_finite()) {
+            nalgebra::SVD::try_new(am, true, true, f64::EPSILON, 200)
+                .and_then(|svd| svd.pseudo_inverse(1e-12).ok())
+        } else {
+            None
         }
+        .unwrap_or_else(|| SMatrix::<f64, 12, 4>::from_element(f64::NAN));
+        let qdd = a_u + m_inv_sqrt * (am_pinv * rhs);
+        // Q_c = M^{1/2}·B⁺·(b − A·a) = Aᵀ·λ with λ = (B·Bᵀ)⁺·(b − A·a) = B⁺ᵀ·B⁺·(b − A·a),
+        // B = A·M^{-1/2}.
+        let lambda = am_pinv.transpose() * (am_pinv * rhs);
+        Accelerations { qdd, lambda }
     }
 
     /// Constraint-force decomposition of a multiplier vector: the joint reaction force on the FP
@@ -312,6 +353,13 @@ fn pinv4(s: &Matrix4<f64>) -> Matrix4<f64> {
     nalgebra::SVD::try_new(*s, true, true, f64::EPSILON, 200)
         .and_then(|svd| svd.pseudo_inverse(1e-12).ok())
         .unwrap_or_else(|| Matrix4::from_element(f64::NAN))
+}
+
+/// Constraint rows in body-rate form (see [`Model::joint_rows`]).
+struct JointRows {
+    g_t: SMatrix<f64, 4, 3>,
+    g_f: SMatrix<f64, 4, 3>,
+    b: Vector4<f64>,
 }
 
 /// Force (world frame, at the COM) and torque (body frame) applied to one part.

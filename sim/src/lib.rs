@@ -7,6 +7,7 @@
 //!   paper's Euler-yaw), the full-rank and pseudoinverse solutions, Baumgarte stabilisation, the
 //!   joint reaction force;
 //! - [`integrator`]: fixed-step RK4.
+pub mod bench;
 pub mod dynamics;
 pub mod integrator;
 pub mod math;
