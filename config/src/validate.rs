@@ -52,7 +52,10 @@ fn body(prefix: &str, b: &Body) -> Check {
     let key = format!("{prefix}.inertia");
     for (axis, i) in ["x", "y", "z"].iter().zip(b.inertia) {
         if !(i.is_finite() && i > 0.0) {
-            return fail(&key, format!("every principal moment must be positive, I{axis} = {i}"));
+            return fail(
+                &key,
+                format!("every principal moment must be positive, I{axis} = {i}"),
+            );
         }
     }
     let [a, bb, c] = b.inertia;
@@ -62,7 +65,9 @@ fn body(prefix: &str, b: &Body) -> Check {
     if a > bb + c + tol || bb > a + c + tol || c > a + bb + tol {
         return fail(
             &key,
-            format!("[{a}, {bb}, {c}] breaks the triangle inequality: no rigid body has these moments"),
+            format!(
+                "[{a}, {bb}, {c}] breaks the triangle inequality: no rigid body has these moments"
+            ),
         );
     }
     non_negative(&format!("{prefix}.joint_offset"), b.joint_offset)
@@ -71,13 +76,22 @@ fn body(prefix: &str, b: &Body) -> Check {
 fn imu(prefix: &str, s: &Imu) -> Check {
     positive(&format!("{prefix}.rate_hz"), s.rate_hz)?;
     finite3(&format!("{prefix}.position"), &s.position)?;
-    non_negative(&format!("{prefix}.gyro_noise_density"), s.gyro_noise_density)?;
+    non_negative(
+        &format!("{prefix}.gyro_noise_density"),
+        s.gyro_noise_density,
+    )?;
     non_negative(&format!("{prefix}.gyro_bias_walk"), s.gyro_bias_walk)?;
     non_negative(&format!("{prefix}.gyro_bias_initial"), s.gyro_bias_initial)?;
     positive(&format!("{prefix}.gyro_range"), s.gyro_range)?;
-    non_negative(&format!("{prefix}.accel_noise_density"), s.accel_noise_density)?;
+    non_negative(
+        &format!("{prefix}.accel_noise_density"),
+        s.accel_noise_density,
+    )?;
     non_negative(&format!("{prefix}.accel_bias_walk"), s.accel_bias_walk)?;
-    non_negative(&format!("{prefix}.accel_bias_initial"), s.accel_bias_initial)?;
+    non_negative(
+        &format!("{prefix}.accel_bias_initial"),
+        s.accel_bias_initial,
+    )?;
     positive(&format!("{prefix}.accel_range"), s.accel_range)
 }
 
@@ -147,7 +161,12 @@ impl Vehicle {
             return fail("battery.cell_full_v", "must exceed battery.cell_empty_v");
         }
         non_negative("battery.internal_resistance", b.internal_resistance)?;
-        in_range("battery.propulsive_efficiency", b.propulsive_efficiency, 1e-3, 1.0)?;
+        in_range(
+            "battery.propulsive_efficiency",
+            b.propulsive_efficiency,
+            1e-3,
+            1.0,
+        )?;
         non_negative("battery.avionics_current", b.avionics_current)?;
 
         let s = &self.sensors;
@@ -166,8 +185,14 @@ impl Vehicle {
         finite3("sensors.mag.field_ned", &s.mag.field_ned)?;
         non_negative("sensors.mag.noise", s.mag.noise)?;
         positive("sensors.servo_feedback.rate_hz", s.servo_feedback.rate_hz)?;
-        non_negative("sensors.servo_feedback.noise_deg", s.servo_feedback.noise_deg)?;
-        non_negative("sensors.servo_feedback.resolution_deg", s.servo_feedback.resolution_deg)?;
+        non_negative(
+            "sensors.servo_feedback.noise_deg",
+            s.servo_feedback.noise_deg,
+        )?;
+        non_negative(
+            "sensors.servo_feedback.resolution_deg",
+            s.servo_feedback.resolution_deg,
+        )?;
         positive("sensors.battery.rate_hz", s.battery.rate_hz)?;
         non_negative("sensors.battery.voltage_noise", s.battery.voltage_noise)?;
         non_negative("sensors.battery.current_noise", s.battery.current_noise)

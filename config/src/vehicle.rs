@@ -336,11 +336,13 @@ impl Vehicle {
                 reason: strip_context(&e.into_inner().to_string()),
             }
         })?;
-        vehicle.validate().map_err(|(key, reason)| ConfigError::Key {
-            file: origin.to_owned(),
-            key,
-            reason,
-        })?;
+        vehicle
+            .validate()
+            .map_err(|(key, reason)| ConfigError::Key {
+                file: origin.to_owned(),
+                key,
+                reason,
+            })?;
         Ok(vehicle)
     }
 

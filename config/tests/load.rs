@@ -26,7 +26,10 @@ fn default_is_the_documented_vehicle() {
 
 #[test]
 fn empty_file_is_the_default() {
-    assert_eq!(Vehicle::from_toml_str("", "empty.toml").unwrap(), Vehicle::default());
+    assert_eq!(
+        Vehicle::from_toml_str("", "empty.toml").unwrap(),
+        Vehicle::default()
+    );
 }
 
 #[test]
@@ -39,7 +42,10 @@ fn a_subset_of_keys_overlays_the_default() {
     assert_eq!(v.gravity, 9.80665);
     assert_eq!(v.tgp.mass, 1.3);
     assert_eq!(v.tgp.joint_offset, 0.06, "untouched keys keep the default");
-    assert_eq!(v.sensors.gps.rate_hz, 5.0, "an integer is accepted for a float key");
+    assert_eq!(
+        v.sensors.gps.rate_hz, 5.0,
+        "an integer is accepted for a float key"
+    );
     assert_eq!(v.sensors.gps.latency, 0.1);
     assert_eq!(v.servos.mode, ServoMode::Torque);
 }
@@ -76,11 +82,27 @@ fn non_physical_values_are_refused_with_a_reason() {
     let cases = [
         ("[tgp]\nmass = 0\n", "tgp.mass", "positive"),
         ("[fp]\nmass = -1.2\n", "fp.mass", "positive"),
-        ("[fp]\ninertia = [0.01, 0.01, 0.05]\n", "fp.inertia", "triangle inequality"),
-        ("[tgp]\ninertia = [0.01, -0.01, 0.01]\n", "tgp.inertia", "positive"),
-        ("[tgp]\njoint_offset = -0.06\n", "tgp.joint_offset", "negative"),
+        (
+            "[fp]\ninertia = [0.01, 0.01, 0.05]\n",
+            "fp.inertia",
+            "triangle inequality",
+        ),
+        (
+            "[tgp]\ninertia = [0.01, -0.01, 0.01]\n",
+            "tgp.inertia",
+            "positive",
+        ),
+        (
+            "[tgp]\njoint_offset = -0.06\n",
+            "tgp.joint_offset",
+            "negative",
+        ),
         ("[rotors]\narm = -0.2\n", "rotors.arm", "positive"),
-        ("[rotors]\nmin_thrust = 10.0\n", "rotors.min_thrust", "below"),
+        (
+            "[rotors]\nmin_thrust = 10.0\n",
+            "rotors.min_thrust",
+            "below",
+        ),
         ("[linkage]\ntie_rod = 0.01\n", "linkage.tie_rod", "longer"),
         ("gravity = nan\n", "gravity", "finite"),
         ("[battery]\ncells = 0\n", "battery.cells", "at least 1"),
@@ -108,4 +130,3 @@ fn missing_file_is_an_io_error_naming_it() {
     assert!(matches!(e, ConfigError::Io { .. }));
     assert!(e.to_string().contains("/nonexistent/vehicle.toml"));
 }
-

@@ -14,7 +14,9 @@ fn rk4_step(c: &mut Criterion) {
 
 fn uk_accelerations(c: &mut Criterion) {
     let bench = HoverBench::new(&t3_config::Vehicle::default());
-    c.bench_function("uk_accelerations", |b| b.iter(|| black_box(bench.evaluate())));
+    c.bench_function("uk_accelerations", |b| {
+        b.iter(|| black_box(bench.evaluate()))
+    });
 }
 
 criterion_group!(benches, rk4_step, uk_accelerations);

@@ -41,7 +41,11 @@ impl HoverBench {
         let (s, c) = phase.sin_cos();
         let h = self.hover;
         let d = 0.01 * h;
-        ([h + d * s, h - d * s, h + d * c, h - d * c], 0.02 * c, -0.02 * s)
+        (
+            [h + d * s, h - d * s, h + d * c, h - d * c],
+            0.02 * c,
+            -0.02 * s,
+        )
     }
 
     /// One RK4 step; returns the new state.
@@ -56,7 +60,7 @@ impl HoverBench {
             w
         });
         self.step += 1;
-        if self.step % 4000 == 0 {
+        if self.step.is_multiple_of(4000) {
             // Start over, so the vehicle never drifts away from the hover workload.
             self.state = model.state_at_rest(Vec3::new(0.0, 0.0, -10.0), Vec3::zeros(), 0.0, 0.0);
         }

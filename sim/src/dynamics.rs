@@ -145,9 +145,7 @@ impl Model {
             .copy_from(&(-(t.r * skew(&self.r_t))));
         g_f.fixed_view_mut::<3, 3>(0, 0)
             .copy_from(&(f.r * skew(&self.r_f)));
-        let centripetal = |b: &BodyKinematics, r: &Vec3| {
-            b.r * b.omega.cross(&b.omega.cross(r))
-        };
+        let centripetal = |b: &BodyKinematics, r: &Vec3| b.r * b.omega.cross(&b.omega.cross(r));
         let bp = centripetal(f, &self.r_f) - centripetal(t, &self.r_t);
 
         // Rotational constraint.
@@ -159,7 +157,8 @@ impl Model {
                 let (wt, wf) = (t.omega_world(), f.omega_world());
                 let nt = t.r.transpose() * n; // n in the TGP frame
                 let nf = f.r.transpose() * n; // n in the FP frame
-                g_t.fixed_view_mut::<1, 3>(3, 0).copy_from(&(-nt.transpose()));
+                g_t.fixed_view_mut::<1, 3>(3, 0)
+                    .copy_from(&(-nt.transpose()));
                 g_f.fixed_view_mut::<1, 3>(3, 0).copy_from(&nf.transpose());
                 let n_dot = wf.cross(&u).cross(&v) + u.cross(&wt.cross(&v));
                 -(wf - wt).dot(&n_dot)
@@ -167,12 +166,17 @@ impl Model {
             JointModel::PaperYaw => {
                 // c = ψ_t − ψ_f: the Euler-rate row of ψ is the third row of W⁻¹ (G = e₃ᵀ·W⁻¹).
                 g_t.fixed_view_mut::<1, 3>(3, 0).copy_from(&t.w_inv.row(2));
-                g_f.fixed_view_mut::<1, 3>(3, 0).copy_from(&(-f.w_inv.row(2)));
+                g_f.fixed_view_mut::<1, 3>(3, 0)
+                    .copy_from(&(-f.w_inv.row(2)));
                 // ψ̈_t − ψ̈_f = G·(ω̇ − Ẇ·Θ̇) = 0: the Ẇ·Θ̇ part moves to b'.
                 (g_t * t.w_dot_rate + g_f * f.w_dot_rate)[3]
             }
         };
-        JointRows { g_t, g_f, b: Vector4::new(bp[0], bp[1], bp[2], bj) }
+        JointRows {
+            g_t,
+            g_f,
+            b: Vector4::new(bp[0], bp[1], bp[2], bj),
+        }
     }
 
     /// The constraint Jacobian `A` and the right-hand side `b` of `A·q̈ = b` (without stabilisation).
@@ -180,9 +184,11 @@ impl Model {
         let rows = self.joint_rows(kin);
         let mut a = SMatrix::<f64, 4, 12>::zeros();
         a.fixed_view_mut::<3, 3>(0, 0).fill_diagonal(1.0);
-        a.fixed_view_mut::<4, 3>(0, 3).copy_from(&(rows.g_t * kin.tgp.w));
+        a.fixed_view_mut::<4, 3>(0, 3)
+            .copy_from(&(rows.g_t * kin.tgp.w));
         a.fixed_view_mut::<3, 3>(0, 6).fill_diagonal(-1.0);
-        a.fixed_view_mut::<4, 3>(0, 9).copy_from(&(rows.g_f * kin.fp.w));
+        a.fixed_view_mut::<4, 3>(0, 9)
+            .copy_from(&(rows.g_f * kin.fp.w));
         let b = rows.b - rows.g_t * kin.tgp.w_dot_rate - rows.g_f * kin.fp.w_dot_rate;
         (a, b)
     }
@@ -207,7 +213,12 @@ impl Model {
     }
 
     /// Constrained accelerations and constraint multipliers in `state` under `wrenches`.
-    pub fn accelerations(&self, state: &State, kin: &Kinematics, wrenches: &Wrenches) -> Accelerations {
+    pub fn accelerations(
+        &self,
+        state: &State,
+        kin: &Kinematics,
+        wrenches: &Wrenches,
+    ) -> Accelerations {
         match self.solver {
             UkSolver::FullRank => self.accelerations_full_rank(kin, wrenches),
             UkSolver::Pseudoinverse => self.accelerations_pseudoinverse(state, kin, wrenches),
@@ -225,8 +236,10 @@ impl Model {
         // Unconstrained accelerations.
         let lin_t = wrenches.tgp.force / self.m_t;
         let lin_f = wrenches.fp.force / self.m_f;
-        let wd_t = (wrenches.tgp.torque - t.omega.cross(&self.j_t.component_mul(&t.omega))).component_mul(&jinv_t);
-        let wd_f = (wrenches.fp.torque - f.omega.cross(&self.j_f.component_mul(&f.omega))).component_mul(&jinv_f);
+        let wd_t = (wrenches.tgp.torque - t.omega.cross(&self.j_t.component_mul(&t.omega)))
+            .component_mul(&jinv_t);
+        let wd_f = (wrenches.fp.torque - f.omega.cross(&self.j_f.component_mul(&f.omega)))
+            .component_mul(&jinv_f);
 
         // b − A·a, with the Baumgarte terms.
         let mut rhs = rows.b - rows.g_t * wd_t - rows.g_f * wd_f;
@@ -261,16 +274,25 @@ impl Model {
         let omega_dot_t = wd_t + gjt.transpose() * lambda;
         let omega_dot_f = wd_f + gjf.transpose() * lambda;
         let mut qdd = Vec12::zeros();
-        qdd.fixed_rows_mut::<3>(0).copy_from(&(lin_t + lp / self.m_t));
-        qdd.fixed_rows_mut::<3>(3).copy_from(&(t.w_inv * (omega_dot_t - t.w_dot_rate)));
-        qdd.fixed_rows_mut::<3>(6).copy_from(&(lin_f - lp / self.m_f));
-        qdd.fixed_rows_mut::<3>(9).copy_from(&(f.w_inv * (omega_dot_f - f.w_dot_rate)));
+        qdd.fixed_rows_mut::<3>(0)
+            .copy_from(&(lin_t + lp / self.m_t));
+        qdd.fixed_rows_mut::<3>(3)
+            .copy_from(&(t.w_inv * (omega_dot_t - t.w_dot_rate)));
+        qdd.fixed_rows_mut::<3>(6)
+            .copy_from(&(lin_f - lp / self.m_f));
+        qdd.fixed_rows_mut::<3>(9)
+            .copy_from(&(f.w_inv * (omega_dot_f - f.w_dot_rate)));
         Accelerations { qdd, lambda }
     }
 
     /// Eq. (5) literally: `q̈ = a + M^{-1/2}·(A·M^{-1/2})⁺·(b − A·a)`, with explicit 12×12
     /// matrices and an SVD. Valid for a rank-deficient `A`; slower.
-    fn accelerations_pseudoinverse(&self, state: &State, kin: &Kinematics, wrenches: &Wrenches) -> Accelerations {
+    fn accelerations_pseudoinverse(
+        &self,
+        state: &State,
+        kin: &Kinematics,
+        wrenches: &Wrenches,
+    ) -> Accelerations {
         let a_u = self.unconstrained(kin, wrenches);
         let (a, mut b) = self.constraint_rows(kin);
         if self.baumgarte > 0.0 {
@@ -337,7 +359,9 @@ fn block_inverse_sqrt(m: &SMatrix<f64, 12, 12>) -> SMatrix<f64, 12, 12> {
     for o in (0..12).step_by(3) {
         let blk: Mat3 = m.fixed_view::<3, 3>(o, o).into_owned();
         let eig = blk.symmetric_eigen();
-        let d = eig.eigenvalues.map(|x| if x > 0.0 { 1.0 / x.sqrt() } else { 0.0 });
+        let d = eig
+            .eigenvalues
+            .map(|x| if x > 0.0 { 1.0 / x.sqrt() } else { 0.0 });
         let s = eig.eigenvectors * Mat3::from_diagonal(&d) * eig.eigenvectors.transpose();
         out.fixed_view_mut::<3, 3>(o, o).copy_from(&s);
     }

@@ -19,7 +19,11 @@ pub struct GroundPlane {
 
 impl Default for GroundPlane {
     fn default() -> Self {
-        Self { z: 0.0, slope: 0.0, downhill: 0.0 }
+        Self {
+            z: 0.0,
+            slope: 0.0,
+            downhill: 0.0,
+        }
     }
 }
 
@@ -92,12 +96,23 @@ struct PointForce {
 
 impl Contacts {
     /// Contact set on `ground` for the given points (allocated once).
-    pub fn new(ground: GroundPlane, params: ContactParams, points: impl IntoIterator<Item = (Part, Vec3)>) -> Self {
+    pub fn new(
+        ground: GroundPlane,
+        params: ContactParams,
+        points: impl IntoIterator<Item = (Part, Vec3)>,
+    ) -> Self {
         Self {
             normal: ground.normal(),
             ground,
             params,
-            points: points.into_iter().map(|(part, r)| ContactPoint { part, r, anchor: None }).collect(),
+            points: points
+                .into_iter()
+                .map(|(part, r)| ContactPoint {
+                    part,
+                    r,
+                    anchor: None,
+                })
+                .collect(),
         }
     }
 
@@ -125,13 +140,18 @@ impl Contacts {
             }
             None => Vec3::zeros(),
         };
-        let mut ft = -(slip * self.params.tangential_stiffness) - vt * self.params.tangential_damping;
+        let mut ft =
+            -(slip * self.params.tangential_stiffness) - vt * self.params.tangential_damping;
         let limit = self.params.friction * fn_;
         let mag = ft.norm();
         if mag > limit && mag > 0.0 {
             ft *= limit / mag;
         }
-        Some(PointForce { force: n * fn_ + ft, world: p, normal_force: fn_ })
+        Some(PointForce {
+            force: n * fn_ + ft,
+            world: p,
+            normal_force: fn_,
+        })
     }
 
     /// Adds the contact forces in `kin` to `wrenches`.
@@ -168,9 +188,17 @@ impl Contacts {
                 match (c.anchor, self.point_force(kin, &c)) {
                     (Some(a), Some(f)) => {
                         let s = (p - a) - n * n.dot(&(p - a));
-                        let hold = if kt > 0.0 { mu * f.normal_force / kt } else { 0.0 };
+                        let hold = if kt > 0.0 {
+                            mu * f.normal_force / kt
+                        } else {
+                            0.0
+                        };
                         let len = s.norm();
-                        if len > hold && len > 0.0 { Some(foot - s * (hold / len)) } else { Some(a) }
+                        if len > hold && len > 0.0 {
+                            Some(foot - s * (hold / len))
+                        } else {
+                            Some(a)
+                        }
                     }
                     _ => Some(foot),
                 }
@@ -193,7 +221,11 @@ pub struct WindParams {
 
 impl Default for WindParams {
     fn default() -> Self {
-        Self { steady_ned: Vec3::zeros(), gust_std: 0.0, gust_time: 2.0 }
+        Self {
+            steady_ned: Vec3::zeros(),
+            gust_std: 0.0,
+            gust_time: 2.0,
+        }
     }
 }
 
@@ -202,7 +234,11 @@ impl WindParams {
     /// meteorologists give it, with gusts of `gust_std`.
     pub fn from_direction(speed: f64, from: f64, gust_std: f64) -> Self {
         let (s, c) = from.sin_cos();
-        Self { steady_ned: Vec3::new(-c * speed, -s * speed, 0.0), gust_std, gust_time: 2.0 }
+        Self {
+            steady_ned: Vec3::new(-c * speed, -s * speed, 0.0),
+            gust_std,
+            gust_time: 2.0,
+        }
     }
 }
 
@@ -217,7 +253,11 @@ pub struct Wind {
 impl Wind {
     /// Wind with its own noise stream.
     pub fn new(params: WindParams, rng: Rng) -> Self {
-        Self { params, gust: Vec3::zeros(), rng }
+        Self {
+            params,
+            gust: Vec3::zeros(),
+            rng,
+        }
     }
 
     /// Air velocity now, NED, m/s.

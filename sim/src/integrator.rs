@@ -6,7 +6,12 @@ use crate::state::{Kinematics, State};
 /// Evaluates the state derivative: the constrained accelerations under the wrenches that
 /// `forces(τ, kin)` returns, where `τ` is the time since the start of the step.
 #[inline]
-pub fn evaluate<F>(model: &Model, state: &State, tau: f64, forces: &mut F) -> (Kinematics, Accelerations)
+pub fn evaluate<F>(
+    model: &Model,
+    state: &State,
+    tau: f64,
+    forces: &mut F,
+) -> (Kinematics, Accelerations)
 where
     F: FnMut(f64, &State, &Kinematics) -> Wrenches,
 {
@@ -14,6 +19,22 @@ where
     let wrenches = forces(tau, state, &kin);
     let acc = model.accelerations(state, &kin, &wrenches);
     (kin, acc)
+}
+
+/// One classical Runge–Kutta (RK4) step of length `dt` from `state`, given its first stage
+/// `k1` (the accelerations at `state`, τ = 0) — for callers that evaluated them already.
+#[inline]
+pub fn rk4_step_from<F>(
+    model: &Model,
+    state: &State,
+    k1: &Accelerations,
+    dt: f64,
+    mut forces: F,
+) -> State
+where
+    F: FnMut(f64, &State, &Kinematics) -> Wrenches,
+{
+    rk4_rest(model, state, k1, dt, &mut forces)
 }
 
 /// One classical Runge–Kutta (RK4) step of length `dt` from `state`. The force closure is called
@@ -24,23 +45,31 @@ pub fn rk4_step<F>(model: &Model, state: &State, dt: f64, mut forces: F) -> Stat
 where
     F: FnMut(f64, &State, &Kinematics) -> Wrenches,
 {
-    let h2 = 0.5 * dt;
     let (_, k1) = evaluate(model, state, 0.0, &mut forces);
+    rk4_rest(model, state, &k1, dt, &mut forces)
+}
+
+#[inline]
+fn rk4_rest<F>(model: &Model, state: &State, k1: &Accelerations, dt: f64, forces: &mut F) -> State
+where
+    F: FnMut(f64, &State, &Kinematics) -> Wrenches,
+{
+    let h2 = 0.5 * dt;
     let s2 = State {
         q: state.q + state.qd * h2,
         qd: state.qd + k1.qdd * h2,
     };
-    let (_, k2) = evaluate(model, &s2, h2, &mut forces);
+    let (_, k2) = evaluate(model, &s2, h2, forces);
     let s3 = State {
         q: state.q + s2.qd * h2,
         qd: state.qd + k2.qdd * h2,
     };
-    let (_, k3) = evaluate(model, &s3, h2, &mut forces);
+    let (_, k3) = evaluate(model, &s3, h2, forces);
     let s4 = State {
         q: state.q + s3.qd * dt,
         qd: state.qd + k3.qdd * dt,
     };
-    let (_, k4) = evaluate(model, &s4, dt, &mut forces);
+    let (_, k4) = evaluate(model, &s4, dt, forces);
     let sixth = dt / 6.0;
     State {
         q: state.q + (state.qd + (s2.qd + s3.qd) * 2.0 + s4.qd) * sixth,

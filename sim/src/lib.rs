@@ -24,7 +24,7 @@
 //! let model = Model::from_vehicle(&vehicle);
 //! let hover = vehicle.hover_thrust_per_rotor();
 //! let mut s = model.state_at_rest(Vec3::new(0.0, 0.0, -10.0), Vec3::zeros(), 0.0, 0.0);
-//! for _ in 0..1000 {
+//! for _ in 0..100 {
 //!     s = rk4_step(&model, &s, 1e-3, |_, _, kin| {
 //!         let mut w = Wrenches::default();
 //!         w.add_gravity(&model);
@@ -33,7 +33,7 @@
 //!         w
 //!     });
 //! }
-//! assert!(s.q[10] > 0.0); // the FP pitched up, the TGP the other way
+//! assert!(s.q[10] > 0.0 && s.q[4] < 0.0); // the FP pitched up, the TGP the other way
 //! ```
 //!
 //! A flight stack takes the [`World`]:

@@ -61,7 +61,12 @@ pub type Pair = Vector2<f64>;
 impl Linkage {
     /// The linkage of a vehicle description.
     pub fn from_vehicle(v: &t3_config::Vehicle) -> Self {
-        Self::new(v.linkage.horn, v.linkage.tie_rod, v.linkage.attach_radius, v.tgp.joint_offset)
+        Self::new(
+            v.linkage.horn,
+            v.linkage.tie_rod,
+            v.linkage.attach_radius,
+            v.tgp.joint_offset,
+        )
     }
 
     /// A linkage with horn `h`, tie rod `l`, attach radius `L` and TGP joint offset `l_ut`, m.
@@ -90,7 +95,11 @@ impl Linkage {
 
     #[inline]
     fn shaft(&self, servo: usize) -> Vec3 {
-        if servo == 0 { self.s_roll } else { self.s_pitch }
+        if servo == 0 {
+            self.s_roll
+        } else {
+            self.s_pitch
+        }
     }
 
     #[inline]
@@ -102,7 +111,11 @@ impl Linkage {
 
     #[inline]
     fn attach(&self, servo: usize, joint: &Pair) -> Vec3 {
-        let a = if servo == 0 { self.a_roll_tgp } else { self.a_pitch_tgp };
+        let a = if servo == 0 {
+            self.a_roll_tgp
+        } else {
+            self.a_pitch_tgp
+        };
         rot_y(joint[1]) * rot_x(joint[0]) * a
     }
 
@@ -117,8 +130,11 @@ impl Linkage {
             let k = (self.l * self.l - self.h * self.h - d.norm_squared()) / (2.0 * self.h);
             let (p, q) = (a.dot(&d), b.dot(&d));
             let r = p.hypot(q);
-            if !(r > 0.0) || (k / r).abs() > 1.0 || !k.is_finite() {
-                return Err(LinkageError::OutOfReach { roll: joint[0], pitch: joint[1] });
+            if r.is_nan() || r <= 0.0 || (k / r).abs() > 1.0 || !k.is_finite() {
+                return Err(LinkageError::OutOfReach {
+                    roll: joint[0],
+                    pitch: joint[1],
+                });
             }
             let gamma = q.atan2(p);
             let delta = (k / r).acos();
@@ -141,7 +157,11 @@ impl Linkage {
         let drx = nalgebra::Matrix3::new(0.0, 0.0, 0.0, 0.0, -sr, -cr, 0.0, cr, -sr);
         let dry = nalgebra::Matrix3::new(-sp, 0.0, cp, 0.0, 0.0, 0.0, -cp, 0.0, -sp);
         for servo in 0..2 {
-            let a_t = if servo == 0 { self.a_roll_tgp } else { self.a_pitch_tgp };
+            let a_t = if servo == 0 {
+                self.a_roll_tgp
+            } else {
+                self.a_pitch_tgp
+            };
             let hpt = self.horn_tip(servo, beta[servo]);
             let att = ry * rx * a_t;
             let e = hpt - att;
@@ -165,7 +185,10 @@ impl Linkage {
             let step = dg_dx
                 .try_inverse()
                 .map(|inv| inv * g)
-                .ok_or(LinkageError::NoSolution { roll: beta[0], pitch: beta[1] })?;
+                .ok_or(LinkageError::NoSolution {
+                    roll: beta[0],
+                    pitch: beta[1],
+                })?;
             x -= step;
             if !x.iter().all(|v| v.is_finite()) || x.amax() > 1.5 {
                 break;
@@ -178,7 +201,10 @@ impl Linkage {
         if g.amax() < 1e-12 * self.l * self.l && x.amax() <= 1.5 {
             Ok(x)
         } else {
-            Err(LinkageError::NoSolution { roll: beta[0], pitch: beta[1] })
+            Err(LinkageError::NoSolution {
+                roll: beta[0],
+                pitch: beta[1],
+            })
         }
     }
 
@@ -206,15 +232,18 @@ impl Linkage {
         for servo in 0..2 {
             let mut unit = Pair::zeros();
             unit[servo] = slope_h;
-            let slope = (self.forward(&unit)?[servo] - self.forward(&(-unit))?[servo]) / (2.0 * slope_h);
+            let slope =
+                (self.forward(&unit)?[servo] - self.forward(&(-unit))?[servo]) / (2.0 * slope_h);
             rep.slope[servo] = slope;
             for i in 0..=samples {
                 let b = -range + 2.0 * range * i as f64 / samples as f64;
                 let mut beta = Pair::zeros();
                 beta[servo] = b;
                 let x = self.forward(&beta)?;
-                rep.max_deviation[servo] = rep.max_deviation[servo].max((x[servo] - slope * b).abs());
-                rep.max_cross_coupling[servo] = rep.max_cross_coupling[servo].max(x[1 - servo].abs());
+                rep.max_deviation[servo] =
+                    rep.max_deviation[servo].max((x[servo] - slope * b).abs());
+                rep.max_cross_coupling[servo] =
+                    rep.max_cross_coupling[servo].max(x[1 - servo].abs());
             }
         }
         Ok(rep)
@@ -247,7 +276,10 @@ mod tests {
         let mut worst = 0.0f64;
         for i in 0..=20 {
             for j in 0..=20 {
-                let x = Pair::new(-travel + travel * i as f64 / 10.0, -travel + travel * j as f64 / 10.0);
+                let x = Pair::new(
+                    -travel + travel * i as f64 / 10.0,
+                    -travel + travel * j as f64 / 10.0,
+                );
                 let beta = lk.inverse(&x).unwrap();
                 let back = lk.forward(&beta).unwrap();
                 worst = worst.max((back - x).amax());
@@ -267,8 +299,13 @@ mod tests {
             for k in 0..2 {
                 let mut db = Pair::zeros();
                 db[k] = h;
-                let col = (lk.forward(&(beta + db)).unwrap() - lk.forward(&(beta - db)).unwrap()) / (2.0 * h);
-                assert!((col - j.column(k)).amax() < 1e-8, "at {x:?}: column {k} {col:?} vs {:?}", j.column(k));
+                let col = (lk.forward(&(beta + db)).unwrap() - lk.forward(&(beta - db)).unwrap())
+                    / (2.0 * h);
+                assert!(
+                    (col - j.column(k)).amax() < 1e-8,
+                    "at {x:?}: column {k} {col:?} vs {:?}",
+                    j.column(k)
+                );
             }
         }
     }
@@ -289,7 +326,11 @@ mod tests {
                 }
                 beta[1 - servo] = 0.0;
                 let x = lk.forward(&beta).unwrap()[servo];
-                assert!(x > last, "servo {servo} not monotone at β = {}", beta[servo]);
+                assert!(
+                    x > last,
+                    "servo {servo} not monotone at β = {}",
+                    beta[servo]
+                );
                 last = x;
             }
         }
@@ -301,9 +342,16 @@ mod tests {
             rep.max_cross_coupling.map(f64::to_degrees)
         );
         for k in 0..2 {
-            assert!((rep.slope[k] - 0.5).abs() < 0.05, "slope {k} = {}", rep.slope[k]);
+            assert!(
+                (rep.slope[k] - 0.5).abs() < 0.05,
+                "slope {k} = {}",
+                rep.slope[k]
+            );
             // near-linear: within 8 % of the end-point angle; weakly coupled: below 2° at ±30°
-            assert!(rep.max_deviation[k] < 0.08 * rep.slope[k] * range, "{rep:?}");
+            assert!(
+                rep.max_deviation[k] < 0.08 * rep.slope[k] * range,
+                "{rep:?}"
+            );
             assert!(rep.max_cross_coupling[k] < 2f64.to_radians(), "{rep:?}");
         }
     }
@@ -317,7 +365,11 @@ mod tests {
         let tau = Pair::new(0.7, -0.4);
         let q = lk.joint_torque(&j, &tau);
         // τ_β·δβ = Q·δx for any δβ, δx = J·δβ
-        for db in [Pair::new(1.0, 0.0), Pair::new(0.0, 1.0), Pair::new(0.3, -0.8)] {
+        for db in [
+            Pair::new(1.0, 0.0),
+            Pair::new(0.0, 1.0),
+            Pair::new(0.3, -0.8),
+        ] {
             assert!((tau.dot(&db) - q.dot(&(j * db))).abs() < 1e-12);
         }
     }

@@ -27,13 +27,27 @@ impl EulerTrig {
         let (sphi, cphi) = euler[0].sin_cos();
         let (sth, cth) = euler[1].sin_cos();
         let (spsi, cpsi) = euler[2].sin_cos();
-        Self { sphi, cphi, sth, cth, spsi, cpsi }
+        Self {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        }
     }
 
     /// Body-to-world rotation `Rz(ψ)·Ry(θ)·Rx(φ)`.
     #[inline]
     pub fn rotation(&self) -> Mat3 {
-        let Self { sphi, cphi, sth, cth, spsi, cpsi } = *self;
+        let Self {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        } = *self;
         Mat3::new(
             cpsi * cth,
             cpsi * sth * sphi - spsi * cphi,
@@ -50,14 +64,36 @@ impl EulerTrig {
     /// The Euler-rate map `W`: `ω_body = W·Θ̇`.
     #[inline]
     pub fn w(&self) -> Mat3 {
-        let Self { sphi, cphi, sth, cth, .. } = *self;
-        Mat3::new(1.0, 0.0, -sth, 0.0, cphi, sphi * cth, 0.0, -sphi, cphi * cth)
+        let Self {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            ..
+        } = *self;
+        Mat3::new(
+            1.0,
+            0.0,
+            -sth,
+            0.0,
+            cphi,
+            sphi * cth,
+            0.0,
+            -sphi,
+            cphi * cth,
+        )
     }
 
     /// `W⁻¹`: `Θ̇ = W⁻¹·ω_body` (singular at θ = ±90°).
     #[inline]
     pub fn w_inv(&self) -> Mat3 {
-        let Self { sphi, cphi, sth, cth, .. } = *self;
+        let Self {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            ..
+        } = *self;
         let tth = sth / cth;
         Mat3::new(
             1.0,
@@ -75,7 +111,13 @@ impl EulerTrig {
     /// `Ẇ·Θ̇`, the rate-product term of `ω̇ = W·Θ̈ + Ẇ·Θ̇`.
     #[inline]
     pub fn w_dot_times_rate(&self, rate: &Vec3) -> Vec3 {
-        let Self { sphi, cphi, sth, cth, .. } = *self;
+        let Self {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            ..
+        } = *self;
         let (dphi, dth, dpsi) = (rate[0], rate[1], rate[2]);
         Vec3::new(
             -cth * dth * dpsi,
@@ -93,7 +135,11 @@ pub fn rotation_zyx(euler: &Vec3) -> Mat3 {
 /// ZYX Euler angles `[φ, θ, ψ]` of a rotation matrix (θ in [−90°, 90°]).
 pub fn euler_zyx(r: &Mat3) -> Vec3 {
     let sth = (-r[(2, 0)]).clamp(-1.0, 1.0);
-    Vec3::new(r[(2, 1)].atan2(r[(2, 2)]), sth.asin(), r[(1, 0)].atan2(r[(0, 0)]))
+    Vec3::new(
+        r[(2, 1)].atan2(r[(2, 2)]),
+        sth.asin(),
+        r[(1, 0)].atan2(r[(0, 0)]),
+    )
 }
 
 /// Rotation about x by `a`, rad.
@@ -151,7 +197,8 @@ mod tests {
         assert!((t.w() * de - omega).norm() < 1e-9);
         assert!((t.w_inv() * t.w() - Mat3::identity()).norm() < 1e-14);
         // Ẇ·Θ̇ against a finite difference of W along the motion.
-        let wd = (EulerTrig::new(&(e + de * h)).w() - EulerTrig::new(&(e - de * h)).w()) / (2.0 * h);
+        let wd =
+            (EulerTrig::new(&(e + de * h)).w() - EulerTrig::new(&(e - de * h)).w()) / (2.0 * h);
         assert!((t.w_dot_times_rate(&de) - wd * de).norm() < 1e-9);
     }
 

@@ -19,7 +19,8 @@ impl Battery {
     pub fn new(vehicle: &t3_config::Vehicle) -> Self {
         let b = &vehicle.battery;
         let area = std::f64::consts::PI * vehicle.rotors.prop_radius.max(1e-3).powi(2);
-        let power_coeff = 1.0 / (b.propulsive_efficiency * (2.0 * vehicle.aero.air_density * area).sqrt());
+        let power_coeff =
+            1.0 / (b.propulsive_efficiency * (2.0 * vehicle.aero.air_density * area).sqrt());
         Self {
             cfg: b.clone(),
             power_coeff,
@@ -37,7 +38,10 @@ impl Battery {
 
     /// Draws the power of rotor thrusts `thrust` (N) for `dt` seconds.
     pub fn step(&mut self, thrust: &[f64; 4], dt: f64) {
-        let power: f64 = thrust.iter().map(|f| self.power_coeff * f.max(0.0).powf(1.5)).sum();
+        let power: f64 = thrust
+            .iter()
+            .map(|f| self.power_coeff * f.max(0.0).powf(1.5))
+            .sum();
         let v_oc = self.open_circuit();
         // Terminal voltage from the last current (no algebraic loop); current from the power.
         let v = (v_oc - self.current * self.cfg.internal_resistance).max(0.1 * v_oc);

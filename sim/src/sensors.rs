@@ -107,10 +107,12 @@ struct Schedule {
 
 impl Schedule {
     fn new(rate_hz: f64, dt: f64) -> Self {
-        Self { period: ((1.0 / (rate_hz * dt)).round() as u64).max(1) }
+        Self {
+            period: ((1.0 / (rate_hz * dt)).round() as u64).max(1),
+        }
     }
     fn due(&self, step: u64) -> bool {
-        step % self.period == 0
+        step.is_multiple_of(self.period)
     }
     fn interval(&self, dt: f64) -> f64 {
         self.period as f64 * dt
@@ -130,7 +132,13 @@ impl ImuModel {
     fn new(cfg: &t3_config::Imu, dt: f64, mut rng: Rng) -> Self {
         let gyro_bias = Vec3::from_fn(|_, _| cfg.gyro_bias_initial * rng.normal());
         let accel_bias = Vec3::from_fn(|_, _| cfg.accel_bias_initial * rng.normal());
-        Self { cfg: cfg.clone(), sched: Schedule::new(cfg.rate_hz, dt), rng, gyro_bias, accel_bias }
+        Self {
+            cfg: cfg.clone(),
+            sched: Schedule::new(cfg.rate_hz, dt),
+            rng,
+            gyro_bias,
+            accel_bias,
+        }
     }
 
     fn sample(&mut self, t: f64, body: &BodyTruth, gravity: f64, dt: f64) -> ImuSample {
@@ -139,9 +147,14 @@ impl ImuModel {
         let r = Vec3::from(c.position);
         // Acceleration of the mount point; specific force f = Rᵀ·(a − g).
         let a_point = body.acceleration_ned
-            + body.rotation * (body.angular_acceleration_frd.cross(&r) + body.rates_frd.cross(&body.rates_frd.cross(&r)));
+            + body.rotation
+                * (body.angular_acceleration_frd.cross(&r)
+                    + body.rates_frd.cross(&body.rates_frd.cross(&r)));
         let f = body.rotation.transpose() * (a_point - Vec3::new(0.0, 0.0, gravity));
-        let (gn, an) = (c.gyro_noise_density / ts.sqrt(), c.accel_noise_density / ts.sqrt());
+        let (gn, an) = (
+            c.gyro_noise_density / ts.sqrt(),
+            c.accel_noise_density / ts.sqrt(),
+        );
         let rng = &mut self.rng;
         let gyro = (body.rates_frd + self.gyro_bias + Vec3::from_fn(|_, _| gn * rng.normal()))
             .map(|x| x.clamp(-c.gyro_range, c.gyro_range));
@@ -150,7 +163,11 @@ impl ImuModel {
         let (gw, aw) = (c.gyro_bias_walk * ts.sqrt(), c.accel_bias_walk * ts.sqrt());
         self.gyro_bias += Vec3::from_fn(|_, _| gw * rng.normal());
         self.accel_bias += Vec3::from_fn(|_, _| aw * rng.normal());
-        ImuSample { t, gyro_frd: gyro, accel_frd: accel }
+        ImuSample {
+            t,
+            gyro_frd: gyro,
+            accel_frd: accel,
+        }
     }
 }
 
@@ -250,15 +267,18 @@ impl SensorSuite {
                 s_acc: g.velocity_noise,
             });
         }
-        if let Some(front) = self.gps_queue.front() {
-            if front.t + self.gps.latency <= t + 1e-9 {
-                out.gps = self.gps_queue.pop_front();
-            }
+        if self
+            .gps_queue
+            .front()
+            .is_some_and(|front| front.t + self.gps.latency <= t + 1e-9)
+        {
+            out.gps = self.gps_queue.pop_front();
         }
         if self.baro_sched.due(step) {
             let ts = self.baro_sched.interval(dt);
             self.baro_bias += self.baro.bias_walk * ts.sqrt() * self.baro_rng.normal();
-            let alt = self.origin_altitude - truth.fp.position_ned[2] + self.baro_bias
+            let alt = self.origin_altitude - truth.fp.position_ned[2]
+                + self.baro_bias
                 + self.baro.noise * self.baro_rng.normal();
             out.baro = Some(BaroSample {
                 t,
@@ -271,7 +291,10 @@ impl SensorSuite {
             let field = truth.fp.rotation.transpose() * Vec3::from(self.mag.field_ned);
             let rng = &mut self.mag_rng;
             let n = self.mag.noise;
-            out.mag = Some(MagSample { t, field_frd: field + Vec3::from_fn(|_, _| n * rng.normal()) });
+            out.mag = Some(MagSample {
+                t,
+                field_frd: field + Vec3::from_fn(|_, _| n * rng.normal()),
+            });
         }
         if self.servo_sched.due(step) {
             let res = self.servo.resolution_deg.to_radians();
@@ -279,9 +302,16 @@ impl SensorSuite {
             let rng = &mut self.servo_rng;
             let read = truth.servo.shaft_angle.map(|b| {
                 let v = b + noise * rng.normal();
-                if res > 0.0 { (v / res).round() * res } else { v }
+                if res > 0.0 {
+                    (v / res).round() * res
+                } else {
+                    v
+                }
             });
-            out.servo = Some(ServoFeedbackSample { t, shaft_angle: read });
+            out.servo = Some(ServoFeedbackSample {
+                t,
+                shaft_angle: read,
+            });
         }
         if self.battery_sched.due(step) {
             let rng = &mut self.battery_rng;

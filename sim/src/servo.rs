@@ -58,11 +58,20 @@ impl ServoActuator {
 
     /// Shaft torques for `command` at shaft angles `beta` and speeds `beta_dot`; `None` for
     /// [`ServoCommand::JointTorque`], which bypasses the servo.
-    pub fn shaft_torque(&self, command: &ServoCommand, beta: &Pair, beta_dot: &Pair) -> Option<Pair> {
+    pub fn shaft_torque(
+        &self,
+        command: &ServoCommand,
+        beta: &Pair,
+        beta_dot: &Pair,
+    ) -> Option<Pair> {
         match command {
             ServoCommand::Off => Some(Pair::zeros()),
             ServoCommand::ShaftAngle(goal) => Some(Pair::from_fn(|i, _| {
-                let g = if goal[i].is_finite() { goal[i].clamp(-self.travel, self.travel) } else { 0.0 };
+                let g = if goal[i].is_finite() {
+                    goal[i].clamp(-self.travel, self.travel)
+                } else {
+                    0.0
+                };
                 self.limit(self.kp * (g - beta[i]) - self.kd * beta_dot[i], beta_dot[i])
             })),
             ServoCommand::ShaftTorque(goal) => Some(Pair::from_fn(|i, _| {
@@ -82,15 +91,29 @@ mod tests {
     fn torque_speed_envelope() {
         let s = ServoActuator::from_vehicle(&t3_config::Vehicle::default());
         let cmd = ServoCommand::ShaftTorque(Pair::new(10.0, -10.0));
-        let at_rest = s.shaft_torque(&cmd, &Pair::zeros(), &Pair::zeros()).unwrap();
+        let at_rest = s
+            .shaft_torque(&cmd, &Pair::zeros(), &Pair::zeros())
+            .unwrap();
         assert_eq!(at_rest, Pair::new(s.stall_torque, -s.stall_torque));
         let half = s.no_load_speed / 2.0;
-        let moving = s.shaft_torque(&cmd, &Pair::zeros(), &Pair::new(half, half)).unwrap();
-        assert!((moving[0] - s.stall_torque / 2.0).abs() < 1e-12, "driving at half speed: half torque");
-        assert!((moving[1] + s.stall_torque).abs() < 1e-12, "braking: full stall torque");
+        let moving = s
+            .shaft_torque(&cmd, &Pair::zeros(), &Pair::new(half, half))
+            .unwrap();
+        assert!(
+            (moving[0] - s.stall_torque / 2.0).abs() < 1e-12,
+            "driving at half speed: half torque"
+        );
+        assert!(
+            (moving[1] + s.stall_torque).abs() < 1e-12,
+            "braking: full stall torque"
+        );
         // position mode holds: torque opposes the error
         let hold = s
-            .shaft_torque(&ServoCommand::ShaftAngle(Pair::new(0.1, f64::NAN)), &Pair::zeros(), &Pair::zeros())
+            .shaft_torque(
+                &ServoCommand::ShaftAngle(Pair::new(0.1, f64::NAN)),
+                &Pair::zeros(),
+                &Pair::zeros(),
+            )
             .unwrap();
         assert!(hold[0] > 0.0 && hold[1] == 0.0);
     }

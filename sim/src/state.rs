@@ -58,7 +58,14 @@ impl State {
     /// A state at rest with the FP COM at `p_f` (NED), FP attitude `euler_f` and Cardan joint
     /// angles `(roll, pitch)` of the TGP relative to the FP; the TGP is placed so the joint
     /// centres coincide. `r_t`, `r_f`: joint centre from each COM in the body frame.
-    pub fn at_rest(p_f: Vec3, euler_f: Vec3, roll: f64, pitch: f64, r_t: &Vec3, r_f: &Vec3) -> Self {
+    pub fn at_rest(
+        p_f: Vec3,
+        euler_f: Vec3,
+        roll: f64,
+        pitch: f64,
+        r_t: &Vec3,
+        r_f: &Vec3,
+    ) -> Self {
         let r_f_w = EulerTrig::new(&euler_f).rotation();
         let r_t_w = r_f_w * rot_y(pitch) * rot_x(roll);
         let euler_t = euler_zyx(&r_t_w);
@@ -69,7 +76,10 @@ impl State {
         q.fixed_rows_mut::<3>(3).copy_from(&euler_t);
         q.fixed_rows_mut::<3>(6).copy_from(&p_f);
         q.fixed_rows_mut::<3>(9).copy_from(&euler_f);
-        Self { q, qd: Vec12::zeros() }
+        Self {
+            q,
+            qd: Vec12::zeros(),
+        }
     }
 }
 

@@ -83,7 +83,12 @@ impl Default for WorldParams {
             wind: WindParams::default(),
             drag: true,
             origin_altitude: 0.0,
-            start: Start::OnGround { north: 0.0, east: 0.0, yaw: 0.0, tgp_level: false },
+            start: Start::OnGround {
+                north: 0.0,
+                east: 0.0,
+                yaw: 0.0,
+                tgp_level: false,
+            },
         }
     }
 }
@@ -93,7 +98,11 @@ impl WorldParams {
     pub fn free_flight(fp_position: Vec3) -> Self {
         Self {
             ground: None,
-            start: Start::Pose { fp_position, fp_euler: Vec3::zeros(), joint: Pair::zeros() },
+            start: Start::Pose {
+                fp_position,
+                fp_euler: Vec3::zeros(),
+                joint: Pair::zeros(),
+            },
             ..Self::default()
         }
     }
@@ -151,7 +160,14 @@ struct ForceReport {
 
 impl Plant {
     /// Every applied wrench at one evaluation.
-    fn wrenches(&self, kin: &Kinematics, thrust: &[f64; 4], input: &Input, wind: &Vec3, contacts: Option<&Contacts>) -> (Wrenches, ForceReport) {
+    fn wrenches(
+        &self,
+        kin: &Kinematics,
+        thrust: &[f64; 4],
+        input: &Input,
+        wind: &Vec3,
+        contacts: Option<&Contacts>,
+    ) -> (Wrenches, ForceReport) {
         let v = &self.vehicle;
         let mut w = Wrenches::default();
         let mut rep = ForceReport::default();
@@ -190,9 +206,19 @@ impl Plant {
             ref cmd => match self.linkage.inverse(&x) {
                 Ok(beta) => {
                     let jac = self.linkage.jacobian(&beta, &x);
-                    let beta_dot = jac.try_inverse().map(|m| m * xd).unwrap_or_else(Pair::zeros);
-                    let tau = self.servo.shaft_torque(cmd, &beta, &beta_dot).unwrap_or_else(Pair::zeros);
-                    rep.servo = ServoTruth { shaft_angle: beta, shaft_rate: beta_dot, shaft_torque: tau };
+                    let beta_dot = jac
+                        .try_inverse()
+                        .map(|m| m * xd)
+                        .unwrap_or_else(Pair::zeros);
+                    let tau = self
+                        .servo
+                        .shaft_torque(cmd, &beta, &beta_dot)
+                        .unwrap_or_else(Pair::zeros);
+                    rep.servo = ServoTruth {
+                        shaft_angle: beta,
+                        shaft_rate: beta_dot,
+                        shaft_torque: tau,
+                    };
                     self.linkage.joint_torque(&jac, &tau)
                 }
                 // Beyond the linkage's reach the tie rods bind: no servo torque.
@@ -228,12 +254,21 @@ impl World {
     /// A world for `vehicle` (already validated by `t3-config`) with `params`.
     pub fn new(vehicle: &t3_config::Vehicle, params: WorldParams) -> Result<Self, SimError> {
         if !(params.dt > 0.0 && params.dt <= 0.01) {
-            return Err(SimError::InvalidParam { name: "dt", reason: format!("must lie in (0, 0.01] s, got {}", params.dt) });
+            return Err(SimError::InvalidParam {
+                name: "dt",
+                reason: format!("must lie in (0, 0.01] s, got {}", params.dt),
+            });
         }
-        if let Some(g) = &params.ground {
-            if !(g.slope.is_finite() && g.slope.abs() < 1.2 && g.z.is_finite() && g.downhill.is_finite()) {
-                return Err(SimError::InvalidParam { name: "ground", reason: format!("slope must be finite and below 68°: {g:?}") });
-            }
+        if let Some(g) = params.ground.as_ref().filter(|g| {
+            !(g.slope.is_finite()
+                && g.slope.abs() < 1.2
+                && g.z.is_finite()
+                && g.downhill.is_finite())
+        }) {
+            return Err(SimError::InvalidParam {
+                name: "ground",
+                reason: format!("slope must be finite and below 68°: {g:?}"),
+            });
         }
         let mut model = Model::from_vehicle(vehicle);
         model.joint_model = params.joint_model;
@@ -242,14 +277,18 @@ impl World {
         let plant = Plant {
             linkage: Linkage::from_vehicle(vehicle),
             servo: ServoActuator::from_vehicle(vehicle),
-            travel: Pair::new(vehicle.joint.roll_travel_deg.to_radians(), vehicle.joint.pitch_travel_deg.to_radians()),
+            travel: Pair::new(
+                vehicle.joint.roll_travel_deg.to_radians(),
+                vehicle.joint.pitch_travel_deg.to_radians(),
+            ),
             drag: params.drag,
             vehicle: vehicle.clone(),
             model,
         };
         let contacts = params.ground.map(|g| {
             let lg = &vehicle.landing_gear;
-            let tip = (vehicle.rotors.arm + vehicle.rotors.prop_radius) * std::f64::consts::FRAC_1_SQRT_2;
+            let tip =
+                (vehicle.rotors.arm + vehicle.rotors.prop_radius) * std::f64::consts::FRAC_1_SQRT_2;
             let gear = lg.points.iter().map(|p| (Part::Fp, Vec3::from(*p)));
             let tips = [(1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0)]
                 .into_iter()
@@ -292,7 +331,13 @@ impl World {
     /// Advances the world by one physics step under `input`, then samples the sensors.
     pub fn step(&mut self, input: &Input) -> Result<&SensorOutputs, SimError> {
         let r = &self.plant.vehicle.rotors;
-        let cmd = input.thrust.map(|f| if f.is_finite() { f.clamp(r.min_thrust, r.max_thrust) } else { r.min_thrust });
+        let cmd = input.thrust.map(|f| {
+            if f.is_finite() {
+                f.clamp(r.min_thrust, r.max_thrust)
+            } else {
+                r.min_thrust
+            }
+        });
         let dt = self.params.dt;
         let tc = r.time_constant;
         let f0 = self.thrust;
@@ -307,7 +352,9 @@ impl World {
         let plant = &self.plant;
         let contacts = self.contacts.as_ref();
         let next = rk4_step(&plant.model, &self.state, dt, |tau, _, kin| {
-            plant.wrenches(kin, &thrust_at(tau), input, &wind, contacts).0
+            plant
+                .wrenches(kin, &thrust_at(tau), input, &wind, contacts)
+                .0
         });
         self.thrust = thrust_at(dt);
         self.state = next;
@@ -326,14 +373,26 @@ impl World {
     }
 
     fn check(&self) -> Result<(), SimError> {
-        if !self.state.q.iter().chain(self.state.qd.iter()).all(|x| x.is_finite()) {
-            return Err(SimError::Diverged { t: self.t, reason: "non-finite state".into() });
+        if !self
+            .state
+            .q
+            .iter()
+            .chain(self.state.qd.iter())
+            .all(|x| x.is_finite())
+        {
+            return Err(SimError::Diverged {
+                t: self.t,
+                reason: "non-finite state".into(),
+            });
         }
         for (name, i) in [("TGP", 4), ("FP", 10)] {
             if self.state.q[i].abs() > 89f64.to_radians() {
                 return Err(SimError::Diverged {
                     t: self.t,
-                    reason: format!("{name} pitch {:.1}° reached the Euler-angle singularity", self.state.q[i].to_degrees()),
+                    reason: format!(
+                        "{name} pitch {:.1}° reached the Euler-angle singularity",
+                        self.state.q[i].to_degrees()
+                    ),
                 });
             }
         }
@@ -346,11 +405,16 @@ impl World {
         let contacts = self.contacts.as_ref();
         let mut report = ForceReport::default();
         let thrust = self.thrust;
-        let (kin, acc) = evaluate(&plant.model, &self.state, 0.0, &mut |_, _, kin: &Kinematics| {
-            let (w, rep) = plant.wrenches(kin, &thrust, input, &wind, contacts);
-            report = rep;
-            w
-        });
+        let (kin, acc) = evaluate(
+            &plant.model,
+            &self.state,
+            0.0,
+            &mut |_, _, kin: &Kinematics| {
+                let (w, rep) = plant.wrenches(kin, &thrust, input, &wind, contacts);
+                report = rep;
+                w
+            },
+        );
         let body = |part: Part| {
             let b = kin.part(part);
             let o = part.offset();
@@ -427,10 +491,23 @@ impl World {
 }
 
 /// The state the parameters ask for.
-fn initial_state(vehicle: &t3_config::Vehicle, model: &Model, params: &WorldParams) -> Result<State, SimError> {
+fn initial_state(
+    vehicle: &t3_config::Vehicle,
+    model: &Model,
+    params: &WorldParams,
+) -> Result<State, SimError> {
     match params.start {
-        Start::Pose { fp_position, fp_euler, joint } => Ok(model.state_at_rest(fp_position, fp_euler, joint[0], joint[1])),
-        Start::OnGround { north, east, yaw, tgp_level } => {
+        Start::Pose {
+            fp_position,
+            fp_euler,
+            joint,
+        } => Ok(model.state_at_rest(fp_position, fp_euler, joint[0], joint[1])),
+        Start::OnGround {
+            north,
+            east,
+            yaw,
+            tgp_level,
+        } => {
             let g = params.ground.ok_or(SimError::InvalidParam {
                 name: "start",
                 reason: "OnGround needs a ground plane".into(),
@@ -455,7 +532,11 @@ fn initial_state(vehicle: &t3_config::Vehicle, model: &Model, params: &WorldPara
             // Rest on the lowest gear point, pre-compressed by the static load.
             let lg = &vehicle.landing_gear;
             let k_total = lg.stiffness * lg.points.len().max(1) as f64;
-            let sink = if k_total > 0.0 { vehicle.total_mass() * vehicle.gravity * g.slope.cos() / k_total } else { 0.0 };
+            let sink = if k_total > 0.0 {
+                vehicle.total_mass() * vehicle.gravity * g.slope.cos() / k_total
+            } else {
+                0.0
+            };
             let ground_point = Vec3::new(north, east, g.z_at(north, east));
             let lowest = lg
                 .points

@@ -1,5 +1,6 @@
 //! Helpers shared by the validation tests.
 #![allow(dead_code, missing_docs)]
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
 use t3_sim::dynamics::{Model, Wrenches};
 use t3_sim::integrator::rk4_step;
@@ -72,8 +73,11 @@ where
 /// A deterministic pseudo-random sequence in [-1, 1] (test inputs only).
 pub struct Lcg(pub u64);
 impl Lcg {
-    pub fn next(&mut self) -> f64 {
-        self.0 = self.0.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+    pub fn uniform(&mut self) -> f64 {
+        self.0 = self
+            .0
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
         ((self.0 >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
     }
 }
@@ -101,13 +105,18 @@ pub struct RandomStabilised {
 
 impl RandomStabilised {
     pub fn new(seed: u64, hover: f64) -> Self {
-        Self { rng: Lcg(seed), next: 0.0, offsets: [0.0; 6], hover }
+        Self {
+            rng: Lcg(seed),
+            next: 0.0,
+            offsets: [0.0; 6],
+            hover,
+        }
     }
     pub fn input(&mut self, t: f64, s: &State) -> ([f64; 4], f64, f64) {
         if t >= self.next {
             self.next += 0.05;
             for o in &mut self.offsets {
-                *o = self.rng.next();
+                *o = self.rng.uniform();
             }
         }
         let k = Kinematics::new(s);

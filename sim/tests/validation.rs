@@ -1,5 +1,7 @@
 //! Validation of the U-K model against physics (issue: simulator §5). Every test asserts numbers.
 
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
 mod common;
 
 use common::*;
@@ -12,7 +14,12 @@ const DT: f64 = 1e-3;
 #[test]
 fn free_fall_accelerates_both_coms_at_g_and_keeps_the_joint_angles() {
     let m = model();
-    let s0 = m.state_at_rest(Vec3::new(0.0, 0.0, -10.0), Vec3::new(0.1, -0.2, 0.4), 0.15, -0.25);
+    let s0 = m.state_at_rest(
+        Vec3::new(0.0, 0.0, -10.0),
+        Vec3::new(0.1, -0.2, 0.4),
+        0.15,
+        -0.25,
+    );
     let k0 = Kinematics::new(&s0);
     let j0 = k0.joint_angles();
     let mut w = Wrenches::default();
@@ -27,7 +34,10 @@ fn free_fall_accelerates_both_coms_at_g_and_keeps_the_joint_angles() {
     let t = 2.0;
     for p in [Part::Tgp, Part::Fp] {
         let dz = s.position(p)[2] - s0.position(p)[2];
-        assert!((dz - 0.5 * m.gravity * t * t).abs() < 1e-9, "{p:?} fell {dz}");
+        assert!(
+            (dz - 0.5 * m.gravity * t * t).abs() < 1e-9,
+            "{p:?} fell {dz}"
+        );
         assert!((s.velocity(p)[2] - m.gravity * t).abs() < 1e-9);
     }
     let j = Kinematics::new(s).joint_angles();
@@ -40,10 +50,7 @@ fn hover_thrust_holds_position_for_ten_seconds() {
     let f = (m.m_t + m.m_f) * m.gravity / 4.0;
     let s0 = m.state_at_rest(Vec3::new(0.0, 0.0, -10.0), Vec3::zeros(), 0.0, 0.0);
     let traj = run(&m, s0, DT, 10_000, true, |_, _| ([f; 4], 0.0, 0.0));
-    let drift = traj
-        .iter()
-        .map(|s| (s.q - s0.q).norm())
-        .fold(0.0, f64::max);
+    let drift = traj.iter().map(|s| (s.q - s0.q).norm()).fold(0.0, f64::max);
     assert!(drift < 1e-9, "hover drift {drift:e}");
 }
 
@@ -87,7 +94,12 @@ fn a_servo_torque_on_the_fp_turns_fp_and_tgp_in_opposite_senses() {
 #[test]
 fn energy_is_conserved_without_inputs_or_drag() {
     let m = model();
-    let mut s0 = m.state_at_rest(Vec3::new(0.0, 0.0, -50.0), Vec3::new(0.3, -0.2, 0.5), 0.25, -0.3);
+    let mut s0 = m.state_at_rest(
+        Vec3::new(0.0, 0.0, -50.0),
+        Vec3::new(0.3, -0.2, 0.5),
+        0.25,
+        -0.3,
+    );
     // Give the system a consistent twist: spin both parts together plus relative joint rates.
     let spin = State { q: s0.q, qd: s0.qd };
     let _ = spin;
@@ -114,7 +126,10 @@ fn project_velocity(m: &t3_sim::dynamics::Model, s: State) -> State {
     let minv = mm.try_inverse().unwrap();
     let g = a * minv * a.transpose();
     let lam = g.try_inverse().unwrap() * (a * s.qd);
-    State { q: s.q, qd: s.qd - minv * a.transpose() * lam }
+    State {
+        q: s.q,
+        qd: s.qd - minv * a.transpose() * lam,
+    }
 }
 
 #[test]
@@ -126,7 +141,10 @@ fn constraint_residuals_stay_below_1e9_through_60s_of_random_inputs() {
     let traj = run(&m, s0, DT, 60_000, true, |t, s| inputs.input(t, s));
     let s_end = traj.last().unwrap();
     let j = Kinematics::new(s_end).joint_angles();
-    println!("after 60 s: FP at {:?}, joint {j:?}", s_end.position(Part::Fp));
+    println!(
+        "after 60 s: FP at {:?}, joint {j:?}",
+        s_end.position(Part::Fp)
+    );
     let (mut point, mut ang) = (0.0f64, 0.0f64);
     for s in traj.iter().step_by(10) {
         let c = m.constraint(&Kinematics::new(s));
@@ -143,17 +161,31 @@ fn full_rank_and_pseudoinverse_solutions_agree() {
     let mut m = model();
     let mut rng = Lcg(3);
     for _ in 0..50 {
-        let e = Vec3::new(0.4 * rng.next(), 0.4 * rng.next(), 3.0 * rng.next());
-        let mut s = m.state_at_rest(Vec3::new(rng.next(), rng.next(), -5.0), e, 0.4 * rng.next(), 0.4 * rng.next());
+        let e = Vec3::new(
+            0.4 * rng.uniform(),
+            0.4 * rng.uniform(),
+            3.0 * rng.uniform(),
+        );
+        let mut s = m.state_at_rest(
+            Vec3::new(rng.uniform(), rng.uniform(), -5.0),
+            e,
+            0.4 * rng.uniform(),
+            0.4 * rng.uniform(),
+        );
         for i in 0..12 {
-            s.qd[i] = rng.next();
+            s.qd[i] = rng.uniform();
         }
         let s = project_velocity(&m, s);
         let k = Kinematics::new(&s);
         let mut w = Wrenches::default();
         w.add_gravity(&m);
-        w.add_rotors(&k, 0.225, 0.0165, &[6.0 + rng.next(), 5.0, 4.0, 5.5 + rng.next()]);
-        w.add_joint_torque(&k, 0.3 * rng.next(), 0.3 * rng.next());
+        w.add_rotors(
+            &k,
+            0.225,
+            0.0165,
+            &[6.0 + rng.uniform(), 5.0, 4.0, 5.5 + rng.uniform()],
+        );
+        w.add_joint_torque(&k, 0.3 * rng.uniform(), 0.3 * rng.uniform());
         for jm in [JointModel::Cardan, JointModel::PaperYaw] {
             m.joint_model = jm;
             m.solver = UkSolver::FullRank;
@@ -161,9 +193,21 @@ fn full_rank_and_pseudoinverse_solutions_agree() {
             m.solver = UkSolver::Pseudoinverse;
             let b = m.accelerations(&s, &k, &w);
             let scale = a.qdd.norm().max(1.0);
-            println!("{jm:?} qdd diff {:e} scale {scale:e}", (a.qdd - b.qdd).norm());
-            assert!((a.qdd - b.qdd).norm() / scale < 1e-10, "{jm:?}: {:e}", (a.qdd - b.qdd).norm());
-            assert!((a.lambda - b.lambda).norm() < 1e-8 * a.lambda.norm().max(1.0), "{jm:?} λ {} vs {}", a.lambda, b.lambda);
+            println!(
+                "{jm:?} qdd diff {:e} scale {scale:e}",
+                (a.qdd - b.qdd).norm()
+            );
+            assert!(
+                (a.qdd - b.qdd).norm() / scale < 1e-10,
+                "{jm:?}: {:e}",
+                (a.qdd - b.qdd).norm()
+            );
+            assert!(
+                (a.lambda - b.lambda).norm() < 1e-8 * a.lambda.norm().max(1.0),
+                "{jm:?} λ {} vs {}",
+                a.lambda,
+                b.lambda
+            );
         }
     }
 }
@@ -180,6 +224,10 @@ fn joint_reaction_in_hover_carries_the_fuselage_weight() {
     let acc = m.accelerations(&s, &k, &w);
     let r = m.joint_reaction(&k, &acc.lambda);
     // The joint holds the FP up: force on the FP is −m_f·g along z (upwards), and F_t opposite.
-    assert!((r.force_on_fp - Vec3::new(0.0, 0.0, -m.m_f * m.gravity)).norm() < 1e-9, "{:?}", r.force_on_fp);
+    assert!(
+        (r.force_on_fp - Vec3::new(0.0, 0.0, -m.m_f * m.gravity)).norm() < 1e-9,
+        "{:?}",
+        r.force_on_fp
+    );
     assert!((r.force_on_tgp + r.force_on_fp).norm() < 1e-9);
 }

@@ -17,7 +17,11 @@ use t3_sim::dynamics::JointModel;
 use t3_sim::replay::{ReplayError, ReplayOptions, replay_files};
 
 #[derive(Parser)]
-#[command(name = "t3-sim", version, about = "Udwadia–Kalaba simulator of the T³-multirotor")]
+#[command(
+    name = "t3-sim",
+    version,
+    about = "Udwadia–Kalaba simulator of the T³-multirotor"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -93,7 +97,14 @@ fn load_vehicle(path: &Option<PathBuf>) -> Result<t3_config::Vehicle, ExitCode> 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Replay { vehicle, inputs, out, dt, duration, joint_model } => {
+        Command::Replay {
+            vehicle,
+            inputs,
+            out,
+            dt,
+            duration,
+            joint_model,
+        } => {
             let vehicle = match load_vehicle(&vehicle) {
                 Ok(v) => v,
                 Err(code) => return code,
@@ -171,7 +182,10 @@ fn bench(steps: u64, json: bool) -> ExitCode {
             })
         );
     } else {
-        println!("U-K model, RK4, dt 1 ms, near hover: {median:.0} ns/step (median of {chunks} chunks; mean {mean:.0} ns) over {} steps, {total:.3} s", per * chunks);
+        println!(
+            "U-K model, RK4, dt 1 ms, near hover: {median:.0} ns/step (median of {chunks} chunks; mean {mean:.0} ns) over {} steps, {total:.3} s",
+            per * chunks
+        );
     }
     ExitCode::SUCCESS
 }
@@ -186,7 +200,13 @@ mod demo {
     /// On the ground, spin up and lift off with symmetric thrust, hover, then step the pitch
     /// servo: the TGP pitches one way, the FP the other, and the servo holds the new angle.
     pub fn run(vehicle: &t3_config::Vehicle, seed: u64) -> ExitCode {
-        let mut world = match World::new(vehicle, WorldParams { seed, ..WorldParams::default() }) {
+        let mut world = match World::new(
+            vehicle,
+            WorldParams {
+                seed,
+                ..WorldParams::default()
+            },
+        ) {
             Ok(w) => w,
             Err(e) => {
                 eprintln!("t3-sim: {e}");
@@ -194,14 +214,36 @@ mod demo {
             }
         };
         let hover = vehicle.hover_thrust_per_rotor();
-        let goal = world.linkage().inverse(&Pair::new(0.0, 8f64.to_radians())).unwrap_or_else(|_| Pair::zeros());
-        println!("T³-multirotor, default vehicle: m_t {} kg, m_f {} kg, hover {:.3} N per rotor", vehicle.tgp.mass, vehicle.fp.mass, hover);
-        println!("0–2 s: 1.15× hover thrust from the ground; 2 s: hover thrust; 2.5 s: pitch servo to +8° joint pitch.");
-        println!("No flight controller runs here (that is the daemon's job): after the servo step the tilted thrust");
+        let goal = world
+            .linkage()
+            .inverse(&Pair::new(0.0, 8f64.to_radians()))
+            .unwrap_or_else(|_| Pair::zeros());
+        println!(
+            "T³-multirotor, default vehicle: m_t {} kg, m_f {} kg, hover {:.3} N per rotor",
+            vehicle.tgp.mass, vehicle.fp.mass, hover
+        );
+        println!(
+            "0–2 s: 1.15× hover thrust from the ground; 2 s: hover thrust; 2.5 s: pitch servo to +8° joint pitch."
+        );
+        println!(
+            "No flight controller runs here (that is the daemon's job): after the servo step the tilted thrust"
+        );
         println!("swings the open-loop vehicle over, so the run stops at 3.2 s.");
         println!(
             "{:>5} {:>8} {:>8} | {:>7} {:>7} | {:>7} {:>7} | {:>7} {:>7} | {:>8} {:>8} | {:>9} {:>6}",
-            "t s", "alt m", "vz m/s", "TGP φ°", "TGP θ°", "FP φ°", "FP θ°", "jnt φ°", "jnt θ°", "Ff_z N", "servo Nm", "resid m", "batt V"
+            "t s",
+            "alt m",
+            "vz m/s",
+            "TGP φ°",
+            "TGP θ°",
+            "FP φ°",
+            "FP θ°",
+            "jnt φ°",
+            "jnt θ°",
+            "Ff_z N",
+            "servo Nm",
+            "resid m",
+            "batt V"
         );
         let steps = (3.2 / world.params().dt).round() as u64;
         let every = (0.25 / world.params().dt).round() as u64;
@@ -242,10 +284,16 @@ mod demo {
     /// The servo→joint map over the servo travel.
     pub fn linkage(vehicle: &t3_config::Vehicle) -> ExitCode {
         let lk = t3_sim::linkage::Linkage::from_vehicle(vehicle);
-        println!("{:>8} {:>10} {:>10} {:>12}", "servo °", "roll °", "pitch °", "cross °");
+        println!(
+            "{:>8} {:>10} {:>10} {:>12}",
+            "servo °", "roll °", "pitch °", "cross °"
+        );
         for i in -6..=6 {
             let b = (i as f64 * 10.0).to_radians();
-            match (lk.forward(&Pair::new(b, 0.0)), lk.forward(&Pair::new(0.0, b))) {
+            match (
+                lk.forward(&Pair::new(b, 0.0)),
+                lk.forward(&Pair::new(0.0, b)),
+            ) {
                 (Ok(r), Ok(p)) => println!(
                     "{:8.1} {:10.3} {:10.3} {:12.3}",
                     b.to_degrees(),

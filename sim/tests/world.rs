@@ -1,0 +1,342 @@
+//! The full world: ground contact, friction on a slope, motors, servos, hard stops, sensors,
+//! determinism.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use t3_sim::environment::{GroundPlane, WindParams};
+use t3_sim::linkage::Pair;
+use t3_sim::math::Vec3;
+use t3_sim::servo::ServoCommand;
+use t3_sim::world::{Input, Start, World, WorldParams};
+
+fn vehicle() -> t3_config::Vehicle {
+    t3_config::Vehicle::default()
+}
+
+fn run(world: &mut World, seconds: f64, input: Input) {
+    let n = (seconds / world.params().dt).round() as usize;
+    for _ in 0..n {
+        world.step(&input).expect("world steps");
+    }
+}
+
+#[test]
+fn standing_on_level_ground_carries_the_weight_and_stays_put() {
+    let v = vehicle();
+    let mut w = World::new(&v, WorldParams::default()).unwrap();
+    let p0 = w.truth().fp.position_ned;
+    run(&mut w, 3.0, Input::default());
+    let t = w.truth();
+    let (load, touching) = t.ground_load;
+    assert_eq!(touching, 4, "the four feet touch");
+    let weight = v.total_mass() * v.gravity;
+    assert!(
+        (load - weight).abs() < 1e-3 * weight,
+        "ground load {load} vs weight {weight}"
+    );
+    assert!(
+        (t.fp.position_ned - p0).norm() < 1e-3,
+        "moved {:?}",
+        t.fp.position_ned - p0
+    );
+    assert!(t.fp.velocity_ned.norm() < 1e-4);
+}
+
+fn slope(deg: f64) -> WorldParams {
+    WorldParams {
+        ground: Some(GroundPlane {
+            z: 0.0,
+            slope: deg.to_radians(),
+            downhill: 30f64.to_radians(),
+        }),
+        start: Start::OnGround {
+            north: 0.0,
+            east: 0.0,
+            yaw: 0.0,
+            tgp_level: true,
+        },
+        ..WorldParams::default()
+    }
+}
+
+#[test]
+fn static_friction_holds_the_vehicle_on_a_15_degree_slope() {
+    let v = vehicle();
+    let mut w = World::new(&v, slope(15.0)).unwrap();
+    // The servos hold the TGP level (the slope take-off stance of Fig. 11).
+    let x0 = Pair::new(w.truth().joint.angles.roll, w.truth().joint.angles.pitch);
+    let hold = Input {
+        thrust: [0.0; 4],
+        servo: ServoCommand::ShaftAngle(w.linkage().inverse(&x0).unwrap()),
+    };
+    run(&mut w, 1.0, hold);
+    let p1 = w.truth().fp.position_ned;
+    run(&mut w, 3.0, hold);
+    let t = w.truth();
+    let creep = (t.fp.position_ned - p1).norm();
+    println!(
+        "creep on 15°: {creep:e} m in 3 s; TGP roll/pitch {:?}°",
+        [t.tgp.euler[0].to_degrees(), t.tgp.euler[1].to_degrees()]
+    );
+    assert!(creep < 1e-4, "slid {creep} m");
+    assert!(
+        t.tgp.euler[0].abs() < 2f64.to_radians() && t.tgp.euler[1].abs() < 2f64.to_radians(),
+        "TGP level"
+    );
+    let fp_tilt = (t.fp.rotation * Vec3::z()).angle(&Vec3::z());
+    assert!(
+        (fp_tilt - 15f64.to_radians()).abs() < 1f64.to_radians(),
+        "FP lies on the slope: {}",
+        fp_tilt.to_degrees()
+    );
+}
+
+#[test]
+fn a_slope_steeper_than_the_friction_angle_slides() {
+    let v = vehicle();
+    assert!(v.landing_gear.friction < 45f64.to_radians().tan());
+    let mut w = World::new(&v, slope(45.0)).unwrap();
+    let p0 = w.truth().fp.position_ned;
+    run(&mut w, 0.5, Input::default());
+    let moved = (w.truth().fp.position_ned - p0).norm();
+    assert!(moved > 0.1, "slid only {moved} m");
+}
+
+#[test]
+fn motors_follow_a_first_order_lag_and_the_battery_sags() {
+    let v = vehicle();
+    let mut w = World::new(&v, WorldParams::free_flight(Vec3::new(0.0, 0.0, -50.0))).unwrap();
+    let cmd = Input {
+        thrust: [6.0; 4],
+        servo: ServoCommand::Off,
+    };
+    let v_rest = w.truth().battery.voltage;
+    run(&mut w, v.rotors.time_constant, cmd);
+    let f = w.truth().motor_thrust[0];
+    let want = 6.0 * (1.0 - (-1f64).exp());
+    assert!(
+        (f - want).abs() < 1e-9,
+        "thrust after one time constant {f} vs {want}"
+    );
+    run(
+        &mut w,
+        1.0,
+        Input {
+            thrust: [100.0; 4],
+            servo: ServoCommand::Off,
+        },
+    );
+    assert!(
+        (w.truth().motor_thrust[0] - v.rotors.max_thrust).abs() < 1e-6,
+        "clamped to max"
+    );
+    let b = w.truth().battery;
+    assert!(b.current > 10.0 && b.voltage < v_rest - 0.3, "{b:?}");
+    let nan = Input {
+        thrust: [f64::NAN; 4],
+        servo: ServoCommand::Off,
+    };
+    w.step(&nan)
+        .expect("a NaN command is treated as minimum thrust, not a crash");
+}
+
+#[test]
+fn position_servos_hold_the_commanded_joint_angle_in_hover() {
+    let v = vehicle();
+    let mut w = World::new(
+        &v,
+        WorldParams {
+            drag: false,
+            ..WorldParams::free_flight(Vec3::new(0.0, 0.0, -50.0))
+        },
+    )
+    .unwrap();
+    let goal = Pair::new(-5f64.to_radians(), 10f64.to_radians());
+    let beta = w.linkage().inverse(&goal).unwrap();
+    let h = v.hover_thrust_per_rotor();
+    run(
+        &mut w,
+        0.4,
+        Input {
+            thrust: [h; 4],
+            servo: ServoCommand::ShaftAngle(beta),
+        },
+    );
+    let j = w.truth().joint.angles;
+    println!(
+        "joint after 0.4 s: roll {:.3}°, pitch {:.3}°",
+        j.roll.to_degrees(),
+        j.pitch.to_degrees()
+    );
+    // The servo's proportional loop leaves a small droop under the joint's load.
+    assert!((j.roll - goal[0]).abs() < 0.5f64.to_radians());
+    assert!((j.pitch - goal[1]).abs() < 0.5f64.to_radians());
+    let fb = w.sensors();
+    let _ = fb;
+}
+
+#[test]
+fn hard_stops_end_the_joint_travel() {
+    let v = vehicle();
+    let mut w = World::new(
+        &v,
+        WorldParams {
+            drag: false,
+            ..WorldParams::free_flight(Vec3::new(0.0, 0.0, -50.0))
+        },
+    )
+    .unwrap();
+    let push = Input {
+        thrust: [0.0; 4],
+        servo: ServoCommand::JointTorque(Pair::new(0.0, -0.5)),
+    };
+    let mut worst = 0.0f64;
+    for _ in 0..1500 {
+        w.step(&push).unwrap();
+        worst = worst.max(w.truth().joint.angles.pitch.abs());
+    }
+    let travel = v.joint.pitch_travel_deg.to_radians();
+    let stop = w.truth().joint.stop_torque_on_fp[1];
+    println!(
+        "0.5 N·m against the stop: worst pitch {:.2}°, stop torque {stop:.3} N·m",
+        worst.to_degrees()
+    );
+    assert!(worst > travel, "reached the stop");
+    assert!(
+        worst < travel + 2.5f64.to_radians(),
+        "held within 2.5° past the travel: {}",
+        worst.to_degrees()
+    );
+    assert!(
+        (stop - 0.5).abs() < 0.05,
+        "the stop carries the torque: {stop}"
+    );
+}
+
+#[test]
+fn imus_measure_gravity_at_rest_and_gps_arrives_after_its_latency() {
+    let v = vehicle();
+    let mut w = World::new(
+        &v,
+        WorldParams {
+            seed: 5,
+            ..WorldParams::default()
+        },
+    )
+    .unwrap();
+    let (mut acc, mut n) = (Vec3::zeros(), 0);
+    let mut gps = Vec::new();
+    for _ in 0..3000 {
+        let out = *w.step(&Input::default()).unwrap();
+        if let Some(s) = out.imu_fp.filter(|_| w.time() > 1.0) {
+            acc += s.accel_frd;
+            n += 1;
+        }
+        if let Some(g) = out.gps {
+            gps.push((w.time(), g));
+        }
+    }
+    let mean = acc / n as f64;
+    assert_eq!(n, 2000, "1 kHz IMU");
+    // Level on the ground: f = (0, 0, −g) plus the turn-on bias (σ 0.05 m/s²).
+    assert!(
+        (mean - Vec3::new(0.0, 0.0, -v.gravity)).amax() < 0.2,
+        "{mean:?}"
+    );
+    assert!((28..=30).contains(&gps.len()), "10 Hz GPS: {}", gps.len());
+    for (delivered, g) in &gps {
+        assert!(
+            (delivered - g.t - v.sensors.gps.latency).abs() < 1.5e-3,
+            "latency"
+        );
+    }
+}
+
+fn record(seed: u64) -> Vec<u64> {
+    let v = vehicle();
+    let params = WorldParams {
+        seed,
+        wind: WindParams::from_direction(3.0, 0.5, 1.0),
+        ..slope(8.0)
+    };
+    let mut w = World::new(&v, params).unwrap();
+    let h = v.hover_thrust_per_rotor();
+    let mut bits = Vec::new();
+    for k in 0..2000 {
+        let f = if k < 500 { 0.0 } else { 1.05 * h };
+        let out = *w
+            .step(&Input {
+                thrust: [f; 4],
+                servo: ServoCommand::ShaftAngle(Pair::new(0.05, -0.05)),
+            })
+            .unwrap();
+        bits.extend(w.state().q.iter().map(|x| x.to_bits()));
+        for s in [out.imu_tgp, out.imu_fp].into_iter().flatten() {
+            bits.extend(
+                s.accel_frd
+                    .iter()
+                    .chain(s.gyro_frd.iter())
+                    .map(|x| x.to_bits()),
+            );
+        }
+        if let Some(g) = out.gps {
+            bits.extend(g.position_ned.iter().map(|x| x.to_bits()));
+        }
+        if let Some(b) = out.baro {
+            bits.push(b.altitude_m.to_bits());
+        }
+        if let Some(m) = out.mag {
+            bits.extend(m.field_frd.iter().map(|x| x.to_bits()));
+        }
+        if let Some(s) = out.servo {
+            bits.extend(s.shaft_angle.iter().map(|x| x.to_bits()));
+        }
+    }
+    bits
+}
+
+#[test]
+fn the_same_seed_gives_bit_identical_runs() {
+    let a = record(11);
+    let b = record(11);
+    assert_eq!(a.len(), b.len());
+    assert!(a == b, "runs with the same seed differ");
+    let c = record(12);
+    assert!(a != c, "a different seed changes the noise");
+}
+
+#[test]
+fn bad_world_parameters_are_errors() {
+    let v = vehicle();
+    assert!(
+        World::new(
+            &v,
+            WorldParams {
+                dt: 0.0,
+                ..WorldParams::default()
+            }
+        )
+        .is_err()
+    );
+    assert!(
+        World::new(
+            &v,
+            WorldParams {
+                dt: f64::NAN,
+                ..WorldParams::default()
+            }
+        )
+        .is_err()
+    );
+    assert!(
+        World::new(
+            &v,
+            WorldParams {
+                ground: None,
+                ..WorldParams::default()
+            }
+        )
+        .is_err(),
+        "OnGround without ground"
+    );
+}
