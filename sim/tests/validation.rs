@@ -51,6 +51,7 @@ fn hover_thrust_holds_position_for_ten_seconds() {
     let s0 = m.state_at_rest(Vec3::new(0.0, 0.0, -10.0), Vec3::zeros(), 0.0, 0.0);
     let traj = run(&m, s0, DT, 10_000, true, |_, _| ([f; 4], 0.0, 0.0));
     let drift = traj.iter().map(|s| (s.q - s0.q).norm()).fold(0.0, f64::max);
+    println!("hover drift over 10 s: {drift:e} m");
     assert!(drift < 1e-9, "hover drift {drift:e}");
 }
 
@@ -101,8 +102,6 @@ fn energy_is_conserved_without_inputs_or_drag() {
         -0.3,
     );
     // Give the system a consistent twist: spin both parts together plus relative joint rates.
-    let spin = State { q: s0.q, qd: s0.qd };
-    let _ = spin;
     s0.qd[3] = 0.8; // TGP roll rate
     s0.qd[4] = -0.5;
     s0.qd[5] = 0.3;
@@ -115,6 +114,7 @@ fn energy_is_conserved_without_inputs_or_drag() {
         .iter()
         .map(|s| ((energy(&m, s) - e0) / e0.abs()).abs())
         .fold(0.0, f64::max);
+    println!("relative energy drift over 10 s: {worst:e}");
     assert!(worst < 1e-6, "relative energy drift {worst:e}");
 }
 

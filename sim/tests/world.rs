@@ -340,3 +340,133 @@ fn bad_world_parameters_are_errors() {
         "OnGround without ground"
     );
 }
+
+/// Standard deviation of a sample.
+fn std(xs: &[f64]) -> f64 {
+    let n = xs.len() as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    (xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (n - 1.0)).sqrt()
+}
+
+#[test]
+fn sensor_noise_matches_the_configured_densities() {
+    let mut v = vehicle();
+    // Switch off the slow terms so the white noise alone is measured.
+    for imu in [&mut v.sensors.imu_tgp, &mut v.sensors.imu_fp] {
+        imu.gyro_bias_walk = 0.0;
+        imu.accel_bias_walk = 0.0;
+    }
+    v.sensors.baro.bias_walk = 0.0;
+    let mut w = World::new(
+        &v,
+        WorldParams {
+            seed: 9,
+            ..WorldParams::default()
+        },
+    )
+    .unwrap();
+    run(&mut w, 0.5, Input::default()); // settle on the gear
+    let (mut gx, mut az, mut baro, mut magx, mut gpsn) = (vec![], vec![], vec![], vec![], vec![]);
+    for _ in 0..20_000 {
+        let out = *w.step(&Input::default()).unwrap();
+        if let Some(s) = out.imu_tgp {
+            gx.push(s.gyro_frd[0]);
+            az.push(s.accel_frd[2]);
+        }
+        if let Some(b) = out.baro {
+            baro.push(b.altitude_m);
+        }
+        if let Some(m) = out.mag {
+            magx.push(m.field_frd[0]);
+        }
+        if let Some(g) = out.gps {
+            gpsn.push(g.position_ned[0]);
+        }
+    }
+    let imu = &v.sensors.imu_tgp;
+    let rate = imu.rate_hz;
+    let checks = [
+        ("gyro", std(&gx), imu.gyro_noise_density * rate.sqrt()),
+        ("accel", std(&az), imu.accel_noise_density * rate.sqrt()),
+        ("baro", std(&baro), v.sensors.baro.noise),
+        ("mag", std(&magx), v.sensors.mag.noise),
+        ("gps north", std(&gpsn), v.sensors.gps.horizontal_noise),
+    ];
+    for (name, got, want) in checks {
+        println!("{name}: σ {got:.5} (configured {want:.5})");
+        assert!((got / want - 1.0).abs() < 0.2, "{name}: σ {got} vs {want}");
+    }
+}
+
+#[test]
+fn drag_pushes_the_vehicle_with_the_wind() {
+    let v = vehicle();
+    let wind = WindParams::from_direction(4.0, 0.0, 0.0); // from the north: the air moves south
+    let mut w = World::new(
+        &v,
+        WorldParams {
+            wind,
+            ..WorldParams::free_flight(Vec3::new(0.0, 0.0, -100.0))
+        },
+    )
+    .unwrap();
+    let h = v.hover_thrust_per_rotor();
+    // Let the motors spin up to hover first, so the thrust balances gravity exactly.
+    let input = Input {
+        thrust: [h; 4],
+        servo: ServoCommand::ShaftAngle(Pair::zeros()),
+    };
+    w.step(&input).unwrap();
+    let tr = w.truth();
+    // Newton for the whole vehicle: Σ m·a = gravity + thrust + drag; the joint forces cancel.
+    let total = tr.tgp.acceleration_ned * v.tgp.mass + tr.fp.acceleration_ned * v.fp.mass;
+    let thrust: f64 = tr.motor_thrust.iter().sum();
+    let rel = |b: &t3_sim::truth::BodyTruth| b.velocity_ned - wind.steady_ned;
+    let drag = -(rel(&tr.tgp) * v.aero.drag_tgp + rel(&tr.fp) * v.aero.drag_fp);
+    let thrust_ned = tr.tgp.rotation * Vec3::new(0.0, 0.0, -thrust);
+    let want = Vec3::new(0.0, 0.0, v.total_mass() * v.gravity) + thrust_ned + drag;
+    assert!((total - want).norm() < 1e-9, "Σ m·a {total:?} vs {want:?}");
+    assert!(drag[0] < -2.3, "the drag pushes south: {drag:?}");
+}
+
+#[test]
+fn a_vehicle_on_its_side_rests_on_a_rotor_tip() {
+    let v = vehicle();
+    // Start rolled 60° just above the ground: the gear and a rotor tip take the weight.
+    let params = WorldParams {
+        start: Start::Pose {
+            fp_position: Vec3::new(0.0, 0.0, -0.25),
+            fp_euler: Vec3::new(60f64.to_radians(), 0.0, 0.0),
+            joint: Pair::zeros(),
+        },
+        ..WorldParams::default()
+    };
+    let mut w = World::new(&v, params).unwrap();
+    let mut tip_contact = false;
+    for _ in 0..3000 {
+        w.step(&Input {
+            thrust: [0.0; 4],
+            servo: ServoCommand::ShaftAngle(Pair::zeros()),
+        })
+        .unwrap();
+        let tr = w.truth();
+        // the right rotor tips sit at TGP y = +0.226 m; rolled right they touch first
+        let tip = (v.rotors.arm + v.rotors.prop_radius) / 2f64.sqrt();
+        for (x, y) in [(tip, tip), (-tip, tip)] {
+            let p = tr.tgp.position_ned + tr.tgp.rotation * Vec3::new(x, y, 0.0);
+            tip_contact |= p[2] > -1e-3;
+        }
+    }
+    let tr = w.truth();
+    assert!(tip_contact, "a rotor tip reached the ground");
+    assert!(
+        tr.fp.velocity_ned.norm() < 0.05,
+        "came to rest: {:?}",
+        tr.fp.velocity_ned
+    );
+    assert!(
+        tr.ground_load.0 > 0.9 * v.total_mass() * v.gravity,
+        "the ground carries it: {:?}",
+        tr.ground_load
+    );
+}
