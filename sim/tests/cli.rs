@@ -175,12 +175,12 @@ fn replay_options_duration_dt_and_joint_model() {
 #[test]
 fn bench_json_reports_ns_per_step_and_steps() {
     let o = bin()
-        .args(["bench", "--steps", "20000", "--json"])
+        .args(["bench", "--steps", "20007", "--json"])
         .output()
         .unwrap();
     assert!(o.status.success());
     let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(v["steps"], 20000);
+    assert_eq!(v["steps"], 20007);
     let ns = v["ns_per_step"].as_f64().unwrap();
     assert!(ns > 0.0 && ns.is_finite());
 }

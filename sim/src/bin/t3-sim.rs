@@ -153,29 +153,29 @@ fn bench(steps: u64, json: bool) -> ExitCode {
     for _ in 0..steps.min(20_000) {
         black_box(b.step());
     }
-    // Median over 20 chunks, robust to the other core's load.
-    let chunks = 20u64;
-    let per = (steps / chunks).max(1);
+    // Median over up to 20 chunks (robust to the other core's load); exactly `steps` steps timed.
+    let chunks = steps.min(20);
     let mut times = Vec::with_capacity(chunks as usize);
     let start = Instant::now();
-    for _ in 0..chunks {
+    for i in 0..chunks {
+        let n = steps / chunks + u64::from(i < steps % chunks);
         let t0 = Instant::now();
-        for _ in 0..per {
+        for _ in 0..n {
             black_box(b.step());
         }
-        times.push(t0.elapsed().as_nanos() as f64 / per as f64);
+        times.push(t0.elapsed().as_nanos() as f64 / n as f64);
     }
     let total = start.elapsed().as_secs_f64();
     times.sort_by(f64::total_cmp);
     let median = times[times.len() / 2];
-    let mean = total * 1e9 / (per * chunks) as f64;
+    let mean = total * 1e9 / steps as f64;
     if json {
         println!(
             "{}",
             serde_json::json!({
                 "ns_per_step": median,
                 "mean_ns_per_step": mean,
-                "steps": per * chunks,
+                "steps": steps,
                 "total_s": total,
                 "integrator": "rk4",
                 "dt_s": 1e-3,
@@ -183,8 +183,7 @@ fn bench(steps: u64, json: bool) -> ExitCode {
         );
     } else {
         println!(
-            "U-K model, RK4, dt 1 ms, near hover: {median:.0} ns/step (median of {chunks} chunks; mean {mean:.0} ns) over {} steps, {total:.3} s",
-            per * chunks
+            "U-K model, RK4, dt 1 ms, near hover: {median:.0} ns/step (median of {chunks} chunks; mean {mean:.0} ns) over {steps} steps, {total:.3} s"
         );
     }
     ExitCode::SUCCESS
