@@ -1,7 +1,70 @@
-//! `t3-hal`: the hardware abstraction layer of the T³ flight stack (not filled yet).
+//! `t3-hal`: the hardware abstraction layer of the T³ flight stack.
 //!
-//! It will hold the timestamped sample types (IMU of each part, GPS, baro, mag, servo feedback,
-//! battery, RC) and actuator commands, narrow device traits (IMU, GNSS, servo bus, motor output,
-//! battery, RC) gathered in one aggregate with a null device for absent hardware, and the clock:
-//! `wait_tick()` waits for the next IMU sample on hardware and steps the physics in simulation.
-//! Backends: `sim` (wraps `t3-sim` in lockstep) and `serial` (device drivers over serial ports).
+//! Module map:
+//! - [`types`]: timestamped samples (IMU of each part, GNSS, baro, mag, servo feedback, battery,
+//!   RC) and actuator commands (four normalised motors, two servos by angle or torque, an explicit
+//!   disarmed state);
+//! - [`geo`]: WGS-84 geodetic positions and the local tangent-plane projection;
+//! - [`device`]: narrow device traits (IMU, GNSS, servo bus, motor output, battery, RC), null
+//!   devices for absent hardware, and [`device::DeviceHal`], which paces ticks on the IMU;
+//! - [`sim`]: [`sim::SimHal`], the lockstep backend over `t3-sim`.
+//!
+//! **The HAL owns the clock.** [`Hal::wait_tick`] waits for the next IMU-paced tick on hardware
+//! and *steps the physics* in simulation; the [`Tick`](types::Tick) it returns carries `now` and
+//! every sample that arrived since the previous tick. Nothing outside the HAL reads a wall clock,
+//! so a flight core driven through this trait is deterministic and runs faster than real time in
+//! simulation.
+//!
+//! ```
+//! use t3_hal::{Hal, sim::{SimHal, SimHalConfig}, types::ActuatorCommand};
+//! let mut hal = SimHal::new(&t3_config::Vehicle::default(), SimHalConfig::default()).unwrap();
+//! let tick = hal.wait_tick().unwrap();            // 2 ms of physics at the default 500 Hz core rate
+//! assert_eq!(tick.now.as_micros(), 2000);
+//! assert!(tick.imu_fp.is_some());
+//! hal.write_actuators(&ActuatorCommand::Disarmed).unwrap();
+//! ```
+
+pub mod device;
+pub mod geo;
+pub mod sim;
+pub mod types;
+
+use types::{ActuatorCommand, Tick, Timestamp};
+
+/// Why the HAL could not deliver a tick or take a command.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum HalError {
+    /// The primary IMU delivered nothing within its timeout: no tick can be paced.
+    #[error("no sample from the primary IMU within {timeout_ms} ms")]
+    ImuTimeout {
+        /// How long the HAL waited, ms.
+        timeout_ms: u64,
+    },
+    /// The simulator refused to step.
+    #[error("simulator: {0}")]
+    Sim(#[from] t3_sim::world::SimError),
+    /// A device failed.
+    #[error("{device}: {reason}")]
+    Device {
+        /// Which device.
+        device: &'static str,
+        /// What happened.
+        reason: String,
+    },
+    /// A configuration value is out of its domain.
+    #[error("HAL configuration: {0}")]
+    Config(String),
+}
+
+/// The hardware as the flight core sees it.
+pub trait Hal {
+    /// Waits for the next tick and returns the samples that arrived since the previous one.
+    /// On hardware this blocks on the primary IMU; in simulation it steps the physics.
+    fn wait_tick(&mut self) -> Result<Tick, HalError>;
+
+    /// Sends actuator commands; they act from now until the next call.
+    fn write_actuators(&mut self, command: &ActuatorCommand) -> Result<(), HalError>;
+
+    /// The time of the last tick.
+    fn now(&self) -> Timestamp;
+}
