@@ -1,5 +1,15 @@
-//! `t3-daemon`: the flight core and the `t3d` MAVLink daemon (not filled yet).
+//! `t3-daemon`: the flight core of the T³ flight stack and (later) the `t3d` MAVLink daemon.
 //!
-//! Its library will hold the flight core (estimator, outer loop, the TGP and FP attitude loops,
-//! force estimation, allocation, mixer), the commander (arming, checks, modes, failsafes), the
-//! MAVLink links, router, streams and handlers, and logging; its binary is `t3d`.
+//! Module map:
+//! - [`core`]: the flight core — attitude estimation per IMU, the position/velocity Kalman
+//!   filter, the outer loop, the two attitude loops (TGP and FP), force estimation (eq. 18–19),
+//!   allocation (eq. 20–21), the quad-X mixer, and [`core::FlightCore`], which runs them once per
+//!   HAL tick;
+//! - [`scenario`]: closed-loop flights in lockstep on the simulator HAL with metrics from truth
+//!   (`t3d scenario NAME`).
+//!
+//! Still to come (later issues): the commander (arming, checks, modes, failsafes), the MAVLink
+//! links, router, streams and handlers, and logging.
+
+pub mod core;
+pub mod scenario;

@@ -253,7 +253,7 @@ impl Hal for DeviceHal {
         match command {
             ActuatorCommand::Disarmed => {
                 self.devices.motors.write(None)?;
-                self.devices.servos.write(&ServoOutput::Off)
+                self.devices.servos.write(&ServoOutput::Angle([0.0, 0.0]))
             }
             ActuatorCommand::Armed { servos, .. } => {
                 self.devices.motors.write(Some(&command.motors()))?;

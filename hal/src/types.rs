@@ -190,7 +190,7 @@ pub enum ServoOutput {
 /// What the actuators are told.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum ActuatorCommand {
-    /// Disarmed: motors stopped, servos off.
+    /// Disarmed: motors stopped; servos at their neutral position (joint centred).
     #[default]
     Disarmed,
     /// Armed.

@@ -1,0 +1,121 @@
+//! `t3d`: the T³ flight-stack daemon. Today: `t3d scenario NAME` flies a closed-loop scenario
+//! on the simulator and reports its metrics.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand, ValueEnum};
+use t3_daemon::core::{FuselageMode, ServoMode};
+use t3_daemon::scenario::{self, CircleParams, GnssGrade, ScenarioOptions};
+
+#[derive(Parser)]
+#[command(name = "t3d", version, about = "T³-multirotor flight-stack daemon")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum Fuselage {
+    Level,
+    Hold,
+    Follow,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum ServoArg {
+    Torque,
+    Position,
+}
+
+#[derive(Clone, Copy, ValueEnum)]
+enum GnssArg {
+    Rtk,
+    Standard,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Fly a scenario in lockstep on the simulator and report its metrics.
+    Scenario {
+        /// hover | circle
+        name: String,
+        /// Fuselage mode.
+        #[arg(long, value_enum, default_value_t = Fuselage::Level)]
+        fuselage: Fuselage,
+        /// Servo mode.
+        #[arg(long, value_enum, default_value_t = ServoArg::Torque)]
+        servo_mode: ServoArg,
+        /// Noise seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// GNSS grade.
+        #[arg(long, value_enum, default_value_t = GnssArg::Rtk)]
+        gnss: GnssArg,
+        /// Circle radius, m.
+        #[arg(long, default_value_t = 3.0)]
+        radius: f64,
+        /// Circle speed, m/s.
+        #[arg(long, default_value_t = 2.0)]
+        speed: f64,
+        /// Circle duration, s.
+        #[arg(long, default_value_t = 30.0)]
+        duration: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[allow(clippy::disallowed_methods)] // the binary measures its own wall time
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let Command::Scenario { name, fuselage, servo_mode, seed, gnss, radius, speed, duration, json } = cli.command;
+    let opts = ScenarioOptions {
+        fuselage: match fuselage {
+            Fuselage::Level => FuselageMode::Level,
+            Fuselage::Hold => FuselageMode::Hold { roll: 0.0, pitch: 10f64.to_radians() },
+            Fuselage::Follow => FuselageMode::Follow,
+        },
+        servo_mode: match servo_mode {
+            ServoArg::Torque => ServoMode::Torque,
+            ServoArg::Position => ServoMode::Position,
+        },
+        seed,
+        gnss: match gnss {
+            GnssArg::Rtk => GnssGrade::Rtk,
+            GnssArg::Standard => GnssGrade::Standard,
+        },
+    };
+    let start = std::time::Instant::now();
+    let result = match name.as_str() {
+        "hover" => scenario::hover(&opts),
+        "circle" => scenario::circle(&opts, &CircleParams { radius, speed, duration }),
+        other => Err(scenario::ScenarioError::Unknown(other.to_owned())),
+    };
+    let wall = start.elapsed().as_secs_f64();
+    match result {
+        Ok(r) => {
+            if json {
+                let metrics: serde_json::Map<String, serde_json::Value> = r.metrics.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect();
+                println!(
+                    "{}",
+                    serde_json::json!({"scenario": r.name, "passed": r.passed, "seed": r.seed, "sim_time_s": r.sim_time_s, "wall_time_s": wall, "metrics": metrics})
+                );
+            } else {
+                println!("scenario {} (seed {}): {}", r.name, r.seed, if r.passed { "PASSED" } else { "FAILED" });
+                for (k, v) in &r.metrics {
+                    println!("  {k} = {v:.4}");
+                }
+                for (c, ok) in &r.checks {
+                    println!("  [{}] {c}", if *ok { "ok" } else { "FAIL" });
+                }
+                println!("  {:.1} s simulated in {:.3} s wall ({:.0}× real time)", r.sim_time_s, wall, r.sim_time_s / wall);
+            }
+            if r.passed { ExitCode::SUCCESS } else { ExitCode::from(1) }
+        }
+        Err(e) => {
+            eprintln!("t3d: {e}");
+            ExitCode::from(2)
+        }
+    }
+}

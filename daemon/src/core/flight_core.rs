@@ -1,0 +1,406 @@
+//! [`FlightCore`]: one tick of estimation and control, from a HAL [`Tick`] to an
+//! [`ActuatorCommand`].
+
+use nalgebra::{Matrix3, UnitQuaternion, Vector2, Vector3};
+use t3_hal::geo::{GeoPoint, LocalFrame};
+use t3_hal::types::{ActuatorCommand, ServoOutput, Tick, Timestamp};
+use t3_sim::linkage::Linkage;
+
+use super::allocation::{Allocation, ForceEstimate, Mixer, MixerOutput, allocate, estimate_forces};
+use super::attitude_control::{AttitudeControlParams, AttitudeController, AttitudeSetpoint};
+use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams, HeadingReference};
+use super::position_control::{PositionControlParams, PositionController, PositionSetpoint, ThrustSetpoint};
+use super::position_estimator::{GnssMeasurement, PositionEstimator, PositionEstimatorParams};
+
+type V3 = Vector3<f64>;
+type M3 = Matrix3<f64>;
+
+/// What the fuselage does.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FuselageMode {
+    /// Level: zero roll and pitch whatever the TGP does (the default; paper Fig. 7–10).
+    Level,
+    /// Hold a posture within the joint travel: roll and pitch, rad.
+    Hold {
+        /// Roll, rad.
+        roll: f64,
+        /// Pitch, rad.
+        pitch: f64,
+    },
+    /// Servos lock the joint at zero: a conventional quadrotor (paper Fig. 9, top).
+    Follow,
+}
+
+/// How the servos are driven.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ServoMode {
+    /// Shaft torque: the paper's allocation law.
+    Torque,
+    /// Shaft angle through the inverse linkage map, the torque law as feed-forward.
+    Position,
+}
+
+/// The state estimate.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Estimate {
+    /// TGP attitude.
+    pub q_tgp: UnitQuaternion<f64>,
+    /// FP attitude.
+    pub q_fp: UnitQuaternion<f64>,
+    /// TGP body rates, rad/s.
+    pub rates_tgp: V3,
+    /// FP body rates, rad/s.
+    pub rates_fp: V3,
+    /// Joint angles (roll, pitch), rad.
+    pub joint: Vector2<f64>,
+    /// FP position, local NED, m.
+    pub position: V3,
+    /// FP velocity, NED, m/s.
+    pub velocity: V3,
+    /// Acceleration, NED, m/s².
+    pub acceleration: V3,
+    /// Attitude estimators converged and a position fix fused.
+    pub healthy: bool,
+}
+
+/// Everything one tick computed, for telemetry and logs.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CoreStatus {
+    /// Time of the tick.
+    pub now: Timestamp,
+    /// Collective thrust asked for, N.
+    pub thrust: f64,
+    /// TGP attitude setpoint.
+    pub q_tgp_sp: Option<UnitQuaternion<f64>>,
+    /// FP attitude setpoint.
+    pub q_fp_sp: Option<UnitQuaternion<f64>>,
+    /// `τ_t,tot^des`, TGP frame, N·m.
+    pub tau_tgp_total: V3,
+    /// `τ_f,tot^des`, FP frame, N·m.
+    pub tau_fp_total: V3,
+    /// Force estimate (eq. 18–19).
+    pub forces: ForceEstimate,
+    /// Allocation (eq. 20–21).
+    pub allocation: Allocation,
+    /// Mixer output.
+    pub mixer: MixerOutput,
+    /// Servo command.
+    pub servo: ServoOutput,
+}
+
+/// The flight core.
+#[derive(Debug, Clone)]
+pub struct FlightCore {
+    fuselage: FuselageMode,
+    servo_mode: ServoMode,
+    m_f: f64,
+    l_uf: f64,
+    l_ut: f64,
+    gravity: f64,
+    max_thrust: f64,
+    min_thrust: f64,
+    servo_kp: f64,
+    servo_stall: f64,
+    field_yaw: f64,
+    linkage: Linkage,
+    mixer: Mixer,
+    att_tgp: AttitudeEstimator,
+    att_fp: AttitudeEstimator,
+    pos: PositionEstimator,
+    frame: Option<LocalFrame>,
+    origin_alt: f64,
+    joint: Vector2<f64>,
+    accel_fp: V3,
+    /// Acceleration from differentiated GNSS velocity (low-passed): the attitude filters'
+    /// reference, independent of the attitude estimate.
+    accel_gnss: V3,
+    last_gnss_vel: Option<(f64, V3)>,
+    pos_ctrl: PositionController,
+    tgp_ctrl: AttitudeController,
+    tgp_follow_ctrl: AttitudeController,
+    fp_ctrl: AttitudeController,
+    last: Option<Timestamp>,
+    saturated: [bool; 3],
+    thrust_saturated: bool,
+    status: CoreStatus,
+}
+
+impl FlightCore {
+    /// A core for `vehicle`.
+    pub fn new(vehicle: &t3_config::Vehicle, fuselage: FuselageMode, servo_mode: ServoMode) -> Self {
+        let jt = V3::from(vehicle.tgp.inertia);
+        let jf = V3::from(vehicle.fp.inertia);
+        let mass = vehicle.total_mass();
+        // The whole vehicle locked rigid, about its COM (follow mode).
+        let d = vehicle.tgp.joint_offset + vehicle.fp.joint_offset;
+        let (mt, mf) = (vehicle.tgp.mass, vehicle.fp.mass);
+        let parallel = mt * mf / mass * d * d;
+        let j_locked = V3::new(jt[0] + jf[0] + parallel, jt[1] + jf[1] + parallel, jt[2] + jf[2]);
+        // The joint carries the FP's yaw: the TGP yaw loop turns both.
+        let j_tgp = V3::new(jt[0], jt[1], jt[2] + jf[2]);
+        let tgp = AttitudeControlParams {
+            k_att: V3::new(6.0, 6.0, 3.0),
+            k_rate: V3::new(18.0, 18.0, 8.0),
+            k_rate_i: V3::new(6.0, 6.0, 2.0),
+            rate_max: V3::new(4.0, 4.0, 1.5),
+            i_max: V3::new(20.0, 20.0, 10.0),
+            inertia: j_tgp,
+        };
+        let fp = AttitudeControlParams {
+            k_att: V3::new(10.0, 10.0, 0.0),
+            k_rate: V3::new(30.0, 30.0, 0.0),
+            k_rate_i: V3::new(15.0, 15.0, 0.0),
+            rate_max: V3::new(4.0, 4.0, 1.0),
+            i_max: V3::new(30.0, 30.0, 0.0),
+            inertia: jf,
+        };
+        let follow = AttitudeControlParams { inertia: j_locked, ..tgp };
+        let field = vehicle.sensors.mag.field_ned;
+        Self {
+            fuselage,
+            servo_mode,
+            m_f: mf,
+            l_uf: vehicle.fp.joint_offset,
+            l_ut: vehicle.tgp.joint_offset,
+            gravity: vehicle.gravity,
+            max_thrust: vehicle.rotors.max_thrust,
+            min_thrust: vehicle.rotors.min_thrust,
+            servo_kp: vehicle.servos.position_gain,
+            servo_stall: vehicle.servos.stall_torque,
+            field_yaw: field[1].atan2(field[0]),
+            linkage: Linkage::from_vehicle(vehicle),
+            mixer: Mixer::from_vehicle(vehicle),
+            att_tgp: AttitudeEstimator::new(AttitudeEstimatorParams::default()),
+            att_fp: AttitudeEstimator::new(AttitudeEstimatorParams::default()),
+            pos: PositionEstimator::new(PositionEstimatorParams::default()),
+            frame: None,
+            origin_alt: 0.0,
+            joint: Vector2::zeros(),
+            accel_fp: V3::new(0.0, 0.0, -vehicle.gravity),
+            accel_gnss: V3::zeros(),
+            last_gnss_vel: None,
+            pos_ctrl: PositionController::new(PositionControlParams {
+                k_pos: [1.2, 1.5],
+                k_vel: [3.0, 4.0],
+                k_vel_i: [0.8, 1.5],
+                vel_max: [6.0, 2.5],
+                tilt_max: 40f64.to_radians(),
+                thrust_min: 0.5,
+                thrust_max: 4.0 * vehicle.rotors.max_thrust,
+                mass,
+                gravity: vehicle.gravity,
+            }),
+            tgp_ctrl: AttitudeController::new(tgp),
+            tgp_follow_ctrl: AttitudeController::new(follow),
+            fp_ctrl: AttitudeController::new(fp),
+            last: None,
+            saturated: [false; 3],
+            thrust_saturated: false,
+            status: CoreStatus::default(),
+        }
+    }
+
+    /// The fuselage mode.
+    pub fn fuselage_mode(&self) -> FuselageMode {
+        self.fuselage
+    }
+    /// Changes the fuselage mode (between ticks).
+    pub fn set_fuselage_mode(&mut self, mode: FuselageMode) {
+        self.fuselage = mode;
+    }
+    /// The local frame's origin (the first GNSS fix), once known.
+    pub fn origin(&self) -> Option<GeoPoint> {
+        self.frame.map(|f| f.origin())
+    }
+    /// The last tick's status.
+    pub fn status(&self) -> &CoreStatus {
+        &self.status
+    }
+
+    /// The state estimate.
+    pub fn estimate(&self) -> Estimate {
+        Estimate {
+            q_tgp: self.att_tgp.attitude(),
+            q_fp: self.att_fp.attitude(),
+            rates_tgp: self.att_tgp.rates(),
+            rates_fp: self.att_fp.rates(),
+            joint: self.joint,
+            position: self.pos.position(),
+            velocity: self.pos.velocity(),
+            acceleration: self.pos.acceleration(),
+            healthy: self.att_tgp.converged() && self.att_fp.converged() && self.pos.initialised(),
+        }
+    }
+
+    fn estimate_tick(&mut self, tick: &Tick, dt: f64) {
+        let t = tick.now.as_secs_f64();
+        if let Some(g) = tick.gnss {
+            let tg = g.t.as_secs_f64();
+            if let Some((t0, v0)) = self.last_gnss_vel {
+                if tg > t0 && tg - t0 < 0.5 {
+                    let raw = (g.velocity_ned - v0) / (tg - t0);
+                    self.accel_gnss += (raw - self.accel_gnss) * 0.3;
+                }
+            }
+            self.last_gnss_vel = Some((tg, g.velocity_ned));
+        }
+        let acc_ned = self.accel_gnss;
+        if let Some(imu) = tick.imu_fp {
+            let heading = tick.mag.map(|m| {
+                let mw = self.att_fp.attitude() * m.field_frd;
+                let (_, _, yaw) = self.att_fp.attitude().euler_angles();
+                let d = mw[1].atan2(mw[0]) - self.field_yaw;
+                HeadingReference { yaw: yaw - d.sin().atan2(d.cos()) }
+            });
+            self.att_fp.update(&imu.gyro_frd, &imu.accel_frd, dt, &acc_ned, self.gravity, heading);
+            self.accel_fp = imu.accel_frd;
+        }
+        if let Some(s) = tick.servo {
+            if let Ok(x) = self.linkage.forward(&Vector2::new(s.shaft_angle[0], s.shaft_angle[1])) {
+                self.joint = x;
+            }
+        }
+        let r_rel = nalgebra::Rotation3::from_euler_angles(0.0, self.joint[1], 0.0) * nalgebra::Rotation3::from_euler_angles(self.joint[0], 0.0, 0.0);
+        if let Some(imu) = tick.imu_tgp {
+            // The TGP's heading is the FP's carried through the joint (no relative yaw).
+            let q_implied = self.att_fp.attitude() * UnitQuaternion::from_rotation_matrix(&r_rel);
+            let heading = self.att_fp.converged().then(|| HeadingReference { yaw: q_implied.euler_angles().2 });
+            self.att_tgp.update(&imu.gyro_frd, &imu.accel_frd, dt, &acc_ned, self.gravity, heading);
+        }
+        let f_ned = self.att_fp.attitude() * self.accel_fp;
+        self.pos.predict(t, &f_ned, self.gravity, dt);
+        if let Some(g) = tick.gnss {
+            let frame = *self.frame.get_or_insert_with(|| LocalFrame::new(g.position));
+            if self.pos.initialised() || self.att_fp.converged() {
+                let p = frame.to_ned(&g.position);
+                self.origin_alt = frame.origin().alt_m;
+                self.pos.fuse_gnss(&GnssMeasurement {
+                    t: g.t.as_secs_f64(),
+                    position: V3::new(p[0], p[1], p[2]),
+                    velocity: g.velocity_ned,
+                    h_acc: g.h_acc,
+                    v_acc: g.v_acc,
+                    s_acc: g.s_acc,
+                });
+            }
+        }
+        if let Some(b) = tick.baro {
+            if self.frame.is_some() {
+                self.pos.fuse_baro(b.altitude_m - self.origin_alt);
+            }
+        }
+    }
+
+    /// One tick. `setpoint`: the position setpoint while flying, `None` while disarmed.
+    pub fn update(&mut self, tick: &Tick, setpoint: Option<&PositionSetpoint>) -> ActuatorCommand {
+        let dt = self.last.map(|l| tick.now.secs_since(l)).unwrap_or(0.0);
+        self.last = Some(tick.now);
+        self.estimate_tick(tick, dt);
+        self.status.now = tick.now;
+        let Some(sp) = setpoint else {
+            self.pos_ctrl.reset();
+            self.tgp_ctrl.reset();
+            self.tgp_follow_ctrl.reset();
+            self.fp_ctrl.reset();
+            self.status.servo = ServoOutput::Off;
+            return ActuatorCommand::Disarmed;
+        };
+        let est = self.estimate();
+        let r_t: M3 = *est.q_tgp.to_rotation_matrix().matrix();
+        let r_f: M3 = *est.q_fp.to_rotation_matrix().matrix();
+        let thrust_axis = -r_t.column(2).into_owned();
+        let ThrustSetpoint { q_tgp: q_tgp_sp, thrust, .. } =
+            self.pos_ctrl.update(sp, &est.position, &est.velocity, &thrust_axis, dt, self.thrust_saturated);
+        let tgp_sp = AttitudeSetpoint { q: q_tgp_sp, rate_ff: V3::zeros() };
+        let forces = estimate_forces(self.m_f, &self.accel_fp, &r_f, &r_t);
+
+        let (alloc, tau_t_tot, tau_f_tot, q_fp_sp, servo) = match self.fuselage {
+            FuselageMode::Follow => {
+                let tau = self.tgp_follow_ctrl.update(&tgp_sp, &est.q_tgp, &est.rates_tgp, dt, self.saturated);
+                let servo = self.servo_hold_centre(&est);
+                let alloc = Allocation { tau_rotors: tau.torque_frd, ..Allocation::default() };
+                (alloc, tau.torque_frd, V3::zeros(), None, servo)
+            }
+            FuselageMode::Level | FuselageMode::Hold { .. } => {
+                let (roll, pitch) = match self.fuselage {
+                    FuselageMode::Hold { roll, pitch } => (roll, pitch),
+                    _ => (0.0, 0.0),
+                };
+                let yaw_fp = est.q_fp.euler_angles().2;
+                let q_fp_sp = UnitQuaternion::from_euler_angles(roll, pitch, yaw_fp);
+                let tau_t = self.tgp_ctrl.update(&tgp_sp, &est.q_tgp, &est.rates_tgp, dt, self.saturated);
+                let tau_f = self.fp_ctrl.update(&AttitudeSetpoint { q: q_fp_sp, rate_ff: V3::zeros() }, &est.q_fp, &est.rates_fp, dt, [false; 3]);
+                let alloc = allocate(&tau_t.torque_frd, &tau_f.torque_frd, &forces, &r_f, &r_t, self.l_uf, self.l_ut);
+                let servo = self.servo_output(&alloc, &est, &q_fp_sp);
+                (alloc, tau_t.torque_frd, tau_f.torque_frd, Some(q_fp_sp), servo)
+            }
+        };
+        let mix = self.mixer.mix(thrust, &alloc.tau_rotors);
+        self.saturated = [mix.saturated[0], mix.saturated[1], mix.saturated[2]];
+        self.thrust_saturated = mix.thrust_saturated;
+        let span = self.max_thrust - self.min_thrust;
+        let motors = mix.thrust.map(|f| ((f - self.min_thrust) / span).clamp(0.0, 1.0));
+        self.status = CoreStatus {
+            now: tick.now,
+            thrust,
+            q_tgp_sp: Some(q_tgp_sp),
+            q_fp_sp,
+            tau_tgp_total: tau_t_tot,
+            tau_fp_total: tau_f_tot,
+            forces,
+            allocation: alloc,
+            mixer: mix,
+            servo,
+        };
+        ActuatorCommand::Armed { motors, servos: servo }
+    }
+
+    /// Shaft torques for joint torques `q` on the Cardan angles (`q = J⁻ᵀ·τ_β` ⇒ `τ_β = Jᵀ·q`).
+    fn shaft_torque(&self, q: &Vector2<f64>) -> Option<Vector2<f64>> {
+        let beta = self.linkage.inverse(&self.joint).ok()?;
+        let j = self.linkage.jacobian(&beta, &self.joint);
+        Some((j.transpose() * q).map(|t| t.clamp(-self.servo_stall, self.servo_stall)))
+    }
+
+    fn servo_output(&self, alloc: &Allocation, est: &Estimate, q_fp_sp: &UnitQuaternion<f64>) -> ServoOutput {
+        // Generalised torques on the joint angles: the torque on the FP about each axis is −Q.
+        let q = Vector2::new(-alloc.tau_roll, -alloc.tau_pitch);
+        let Some(tau_beta) = self.shaft_torque(&q) else { return ServoOutput::Off };
+        match self.servo_mode {
+            ServoMode::Torque => ServoOutput::Torque([tau_beta[0], tau_beta[1]]),
+            ServoMode::Position => {
+                // The joint angles that put the FP at its setpoint under the present TGP attitude,
+                // plus the torque law as feed-forward through the servo's own stiffness.
+                let r_rel = q_fp_sp.inverse() * est.q_tgp;
+                let (roll, pitch) = t3_sim::math::cardan_angles(&t3_sim::math::Mat3::from_fn(|i, j| r_rel.to_rotation_matrix()[(i, j)]));
+                match self.linkage.inverse(&Vector2::new(roll, pitch)) {
+                    Ok(beta) => {
+                        let ff = tau_beta / self.servo_kp.max(1e-6);
+                        ServoOutput::Angle([beta[0] + ff[0], beta[1] + ff[1]])
+                    }
+                    Err(_) => ServoOutput::Torque([tau_beta[0], tau_beta[1]]),
+                }
+            }
+        }
+    }
+
+    fn servo_hold_centre(&self, est: &Estimate) -> ServoOutput {
+        match self.servo_mode {
+            ServoMode::Position => match self.linkage.inverse(&Vector2::zeros()) {
+                Ok(b) => ServoOutput::Angle([b[0], b[1]]),
+                Err(_) => ServoOutput::Off,
+            },
+            ServoMode::Torque => {
+                let rel = est.q_tgp * est.rates_tgp - est.q_fp * est.rates_fp;
+                let roll_axis = est.q_tgp * V3::x();
+                let pitch_axis = est.q_fp * V3::y();
+                let rate = Vector2::new(rel.dot(&roll_axis), rel.dot(&pitch_axis));
+                let q = -self.joint * 40.0 - rate * 1.0;
+                match self.shaft_torque(&q) {
+                    Some(t) => ServoOutput::Torque([t[0], t[1]]),
+                    None => ServoOutput::Off,
+                }
+            }
+        }
+    }
+}
