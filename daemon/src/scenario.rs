@@ -93,8 +93,10 @@ pub struct Sample {
     pub tau_rotor: [f64; 2],
     /// Servo torque on the FP (roll, pitch axes), N·m, truth.
     pub tau_servo: [f64; 2],
-    /// Estimated FP attitude error vs truth, rad.
+    /// Tilt error of the FP attitude estimate (angle between estimated and true z axes), rad.
     pub fp_att_est_err: f64,
+    /// Tilt of the estimated FP attitude (what the FP loop sees), rad.
+    pub fp_tilt_est: f64,
 }
 
 /// What a scenario measured.
@@ -189,7 +191,8 @@ where
                 fp_tilt: tilt(&tr.fp.rotation),
                 tau_rotor: [st.allocation.tau_rotors[0], st.allocation.tau_rotors[1]],
                 tau_servo: [tr.joint.servo_torque_on_fp[0], tr.joint.servo_torque_on_fp[1]],
-                fp_att_est_err: (core.estimate().q_fp.inverse() * q_true).angle(),
+                fp_att_est_err: (core.estimate().q_fp * V3::z()).angle(&(q_true * V3::z())),
+                fp_tilt_est: (core.estimate().q_fp * V3::z()).angle(&V3::z()),
             });
         }
     }
@@ -223,6 +226,7 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let pos_err = rms(window().map(|s| (s.fp_position - s.reference).norm()));
     let fp_tilt = rms(window().map(|s| s.fp_tilt.to_degrees()));
     let est_err = rms(window().map(|s| s.fp_att_est_err.to_degrees()));
+    let est_tilt = rms(window().map(|s| s.fp_tilt_est.to_degrees()));
     let judged = opts.gnss == GnssGrade::Rtk;
     let checks = vec![
         (format!("pos_err_rms_m {pos_err:.3} < 0.10"), !judged || pos_err < 0.10),
@@ -233,7 +237,7 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         passed: checks.iter().all(|c| c.1),
         seed: opts.seed,
         sim_time_s: sim_time,
-        metrics: vec![("pos_err_rms_m".into(), pos_err), ("fp_tilt_rms_deg".into(), fp_tilt), ("fp_att_est_err_rms_deg".into(), est_err)],
+        metrics: vec![("pos_err_rms_m".into(), pos_err), ("fp_tilt_rms_deg".into(), fp_tilt), ("fp_tilt_est_err_rms_deg".into(), est_err), ("fp_tilt_of_estimate_rms_deg".into(), est_tilt)],
         checks,
         samples,
     })
@@ -290,6 +294,8 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
     // Torques equalise: the rotor roll/pitch torque on the TGP against the servo torque on the FP.
     let eq = rms(window().map(|s| ((s.tau_rotor[0] - s.tau_servo[0]).powi(2) + (s.tau_rotor[1] - s.tau_servo[1]).powi(2)).sqrt()));
     let expected = (c.speed * c.speed / (c.radius * 9.81)).atan().to_degrees();
+    let est_err = rms(window().map(|s| s.fp_att_est_err.to_degrees()));
+    let est_tilt = rms(window().map(|s| s.fp_tilt_est.to_degrees()));
     let follow = opts.fuselage == FuselageMode::Follow;
     let judged = opts.gnss == GnssGrade::Rtk;
     let checks = if follow {
@@ -313,6 +319,8 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
             ("tgp_tilt_expected_deg".into(), expected),
             ("track_err_rms_m".into(), track),
             ("torque_equalisation_rms_nm".into(), eq),
+            ("fp_tilt_est_err_rms_deg".into(), est_err),
+            ("fp_tilt_of_estimate_rms_deg".into(), est_tilt),
         ],
         checks,
         samples,

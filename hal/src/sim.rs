@@ -118,9 +118,11 @@ impl SimHal {
 
     fn input(&self) -> Input {
         match self.command {
+            // Disarmed: motors stopped; the servos hold their neutral position (joint centred), as
+            // powered servos do, so the TGP does not topple onto its stops.
             ActuatorCommand::Disarmed => Input {
                 thrust: [0.0; 4],
-                servo: ServoCommand::Off,
+                servo: ServoCommand::ShaftAngle(Default::default()),
             },
             ActuatorCommand::Armed { servos, .. } => {
                 let m = self.command.motors();

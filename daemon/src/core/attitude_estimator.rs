@@ -77,6 +77,26 @@ impl AttitudeEstimator {
         self.initialised = true;
     }
 
+    /// One update against a full attitude reference `q_ref` (for the TGP: the FP attitude carried
+    /// through the measured joint angles), `k` the correction gain, rad/s per rad.
+    pub fn update_with_reference(&mut self, gyro: &V3, dt: f64, q_ref: &UnitQuaternion<f64>, k: f64) {
+        if !(dt > 0.0 && dt < 0.1) || !gyro.iter().all(|x| x.is_finite()) {
+            return;
+        }
+        if !self.initialised {
+            self.q = *q_ref;
+            self.initialised = true;
+        }
+        self.elapsed += dt;
+        let e = self.q.inverse() * q_ref;
+        let e = if e.w < 0.0 { UnitQuaternion::new_unchecked(-e.into_inner()) } else { e };
+        let error = e.scaled_axis() * k;
+        self.bias -= error * (self.params.k_bias * dt);
+        self.bias = self.bias.map(|b| b.clamp(-self.params.bias_max, self.params.bias_max));
+        self.rate = gyro - self.bias;
+        self.q = self.q * UnitQuaternion::from_scaled_axis((self.rate + error) * dt);
+    }
+
     /// One update: `gyro`, `accel` (specific force) in the body frame, `dt` s since the last,
     /// `accel_ned` the vehicle's estimated acceleration (NED, m/s²), `gravity` m/s², `heading` an
     /// optional yaw reference.

@@ -9,8 +9,8 @@ use t3_sim::linkage::Linkage;
 use super::allocation::{Allocation, ForceEstimate, Mixer, MixerOutput, allocate, estimate_forces};
 use super::attitude_control::{AttitudeControlParams, AttitudeController, AttitudeSetpoint};
 use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams, HeadingReference};
+use super::ekf::{Ekf, EkfParams};
 use super::position_control::{PositionControlParams, PositionController, PositionSetpoint, ThrustSetpoint};
-use super::position_estimator::{GnssMeasurement, PositionEstimator, PositionEstimatorParams};
 
 type V3 = Vector3<f64>;
 type M3 = Matrix3<f64>;
@@ -105,16 +105,13 @@ pub struct FlightCore {
     linkage: Linkage,
     mixer: Mixer,
     att_tgp: AttitudeEstimator,
-    att_fp: AttitudeEstimator,
-    pos: PositionEstimator,
+    ekf: Ekf,
     frame: Option<LocalFrame>,
     origin_alt: f64,
     joint: Vector2<f64>,
+    joint_measured: bool,
+    mag_count: u64,
     accel_fp: V3,
-    /// Acceleration from differentiated GNSS velocity (low-passed): the attitude filters'
-    /// reference, independent of the attitude estimate.
-    accel_gnss: V3,
-    last_gnss_vel: Option<(f64, V3)>,
     pos_ctrl: PositionController,
     tgp_ctrl: AttitudeController,
     tgp_follow_ctrl: AttitudeController,
@@ -147,9 +144,9 @@ impl FlightCore {
             inertia: j_tgp,
         };
         let fp = AttitudeControlParams {
-            k_att: V3::new(10.0, 10.0, 0.0),
-            k_rate: V3::new(30.0, 30.0, 0.0),
-            k_rate_i: V3::new(15.0, 15.0, 0.0),
+            k_att: V3::new(20.0, 20.0, 0.0),
+            k_rate: V3::new(70.0, 70.0, 0.0),
+            k_rate_i: V3::new(60.0, 60.0, 0.0),
             rate_max: V3::new(4.0, 4.0, 1.0),
             i_max: V3::new(30.0, 30.0, 0.0),
             inertia: jf,
@@ -171,14 +168,24 @@ impl FlightCore {
             linkage: Linkage::from_vehicle(vehicle),
             mixer: Mixer::from_vehicle(vehicle),
             att_tgp: AttitudeEstimator::new(AttitudeEstimatorParams::default()),
-            att_fp: AttitudeEstimator::new(AttitudeEstimatorParams::default()),
-            pos: PositionEstimator::new(PositionEstimatorParams::default()),
+            ekf: Ekf::new(
+                EkfParams {
+                    gyro_noise: vehicle.sensors.imu_fp.gyro_noise_density.max(1e-5),
+                    accel_noise: vehicle.sensors.imu_fp.accel_noise_density.max(1e-4),
+                    gyro_bias_walk: vehicle.sensors.imu_fp.gyro_bias_walk.max(1e-6),
+                    accel_bias_walk: vehicle.sensors.imu_fp.accel_bias_walk.max(1e-5),
+                    gyro_bias_init: vehicle.sensors.imu_fp.gyro_bias_initial.max(1e-3),
+                    accel_bias_init: vehicle.sensors.imu_fp.accel_bias_initial.max(1e-3),
+                    ..EkfParams::default()
+                },
+                vehicle.gravity,
+            ),
             frame: None,
             origin_alt: 0.0,
             joint: Vector2::zeros(),
             accel_fp: V3::new(0.0, 0.0, -vehicle.gravity),
-            accel_gnss: V3::zeros(),
-            last_gnss_vel: None,
+            joint_measured: false,
+            mag_count: 0,
             pos_ctrl: PositionController::new(PositionControlParams {
                 k_pos: [1.2, 1.5],
                 k_vel: [3.0, 4.0],
@@ -221,72 +228,58 @@ impl FlightCore {
     pub fn estimate(&self) -> Estimate {
         Estimate {
             q_tgp: self.att_tgp.attitude(),
-            q_fp: self.att_fp.attitude(),
+            q_fp: self.ekf.attitude(),
             rates_tgp: self.att_tgp.rates(),
-            rates_fp: self.att_fp.rates(),
+            rates_fp: self.ekf.rates(),
             joint: self.joint,
-            position: self.pos.position(),
-            velocity: self.pos.velocity(),
-            acceleration: self.pos.acceleration(),
-            healthy: self.att_tgp.converged() && self.att_fp.converged() && self.pos.initialised(),
+            position: self.ekf.position(),
+            velocity: self.ekf.velocity(),
+            acceleration: self.ekf.acceleration(),
+            healthy: self.att_tgp.converged() && self.ekf.status().gnss_initialised && self.ekf.tilt_std() < 1f64.to_radians(),
         }
     }
 
     fn estimate_tick(&mut self, tick: &Tick, dt: f64) {
         let t = tick.now.as_secs_f64();
-        if let Some(g) = tick.gnss {
-            let tg = g.t.as_secs_f64();
-            if let Some((t0, v0)) = self.last_gnss_vel {
-                if tg > t0 && tg - t0 < 0.5 {
-                    let raw = (g.velocity_ned - v0) / (tg - t0);
-                    self.accel_gnss += (raw - self.accel_gnss) * 0.3;
-                }
-            }
-            self.last_gnss_vel = Some((tg, g.velocity_ned));
-        }
-        let acc_ned = self.accel_gnss;
         if let Some(imu) = tick.imu_fp {
-            let heading = tick.mag.map(|m| {
-                let mw = self.att_fp.attitude() * m.field_frd;
-                let (_, _, yaw) = self.att_fp.attitude().euler_angles();
-                let d = mw[1].atan2(mw[0]) - self.field_yaw;
-                HeadingReference { yaw: yaw - d.sin().atan2(d.cos()) }
-            });
-            self.att_fp.update(&imu.gyro_frd, &imu.accel_frd, dt, &acc_ned, self.gravity, heading);
-            self.accel_fp = imu.accel_frd;
+            self.ekf.predict(t, &imu.gyro_frd, &imu.accel_frd, dt);
+            self.accel_fp = imu.accel_frd - self.ekf.accel_bias();
+        }
+        if let Some(g) = tick.gnss {
+            let frame = *self.frame.get_or_insert_with(|| LocalFrame::new(g.position));
+            self.origin_alt = frame.origin().alt_m;
+            let p = frame.to_ned(&g.position);
+            self.ekf.fuse_gnss(g.t.as_secs_f64(), &V3::new(p[0], p[1], p[2]), &g.velocity_ned, g.h_acc, g.v_acc, g.s_acc);
+        }
+        if let Some(b) = tick.baro {
+            if self.frame.is_some() {
+                self.ekf.fuse_baro(b.altitude_m - self.origin_alt);
+            }
+        }
+        if let Some(m) = tick.mag {
+            self.mag_count += 1;
+            // A tenth of the samples: the heading noise is not white over a few milliseconds.
+            if self.mag_count % 10 == 0 {
+                self.ekf.fuse_mag(&m.field_frd, self.field_yaw);
+            }
         }
         if let Some(s) = tick.servo {
             if let Ok(x) = self.linkage.forward(&Vector2::new(s.shaft_angle[0], s.shaft_angle[1])) {
                 self.joint = x;
+                self.joint_measured = true;
             }
         }
-        let r_rel = nalgebra::Rotation3::from_euler_angles(0.0, self.joint[1], 0.0) * nalgebra::Rotation3::from_euler_angles(self.joint[0], 0.0, 0.0);
         if let Some(imu) = tick.imu_tgp {
-            // The TGP's heading is the FP's carried through the joint (no relative yaw).
-            let q_implied = self.att_fp.attitude() * UnitQuaternion::from_rotation_matrix(&r_rel);
-            let heading = self.att_fp.converged().then(|| HeadingReference { yaw: q_implied.euler_angles().2 });
-            self.att_tgp.update(&imu.gyro_frd, &imu.accel_frd, dt, &acc_ned, self.gravity, heading);
-        }
-        let f_ned = self.att_fp.attitude() * self.accel_fp;
-        self.pos.predict(t, &f_ned, self.gravity, dt);
-        if let Some(g) = tick.gnss {
-            let frame = *self.frame.get_or_insert_with(|| LocalFrame::new(g.position));
-            if self.pos.initialised() || self.att_fp.converged() {
-                let p = frame.to_ned(&g.position);
-                self.origin_alt = frame.origin().alt_m;
-                self.pos.fuse_gnss(&GnssMeasurement {
-                    t: g.t.as_secs_f64(),
-                    position: V3::new(p[0], p[1], p[2]),
-                    velocity: g.velocity_ned,
-                    h_acc: g.h_acc,
-                    v_acc: g.v_acc,
-                    s_acc: g.s_acc,
-                });
-            }
-        }
-        if let Some(b) = tick.baro {
-            if self.frame.is_some() {
-                self.pos.fuse_baro(b.altitude_m - self.origin_alt);
+            if self.joint_measured {
+                // The TGP attitude is the FP's carried through the measured joint angles; the TGP
+                // gyro fills in between and its bias is estimated against that reference.
+                let r_rel = nalgebra::Rotation3::from_euler_angles(0.0, self.joint[1], 0.0)
+                    * nalgebra::Rotation3::from_euler_angles(self.joint[0], 0.0, 0.0);
+                let q_ref = self.ekf.attitude() * UnitQuaternion::from_rotation_matrix(&r_rel);
+                self.att_tgp.update_with_reference(&imu.gyro_frd, dt, &q_ref, 5.0);
+            } else {
+                let heading = Some(HeadingReference { yaw: self.ekf.attitude().euler_angles().2 });
+                self.att_tgp.update(&imu.gyro_frd, &imu.accel_frd, dt, &self.ekf.acceleration(), self.gravity, heading);
             }
         }
     }

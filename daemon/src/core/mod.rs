@@ -5,8 +5,8 @@
 pub mod allocation;
 pub mod attitude_control;
 pub mod attitude_estimator;
+pub mod ekf;
 pub mod flight_core;
 pub mod position_control;
-pub mod position_estimator;
 
 pub use flight_core::{CoreStatus, Estimate, FlightCore, FuselageMode, ServoMode};
