@@ -37,7 +37,12 @@ pub struct ScenarioOptions {
 
 impl Default for ScenarioOptions {
     fn default() -> Self {
-        Self { fuselage: FuselageMode::Level, servo_mode: ServoMode::Torque, seed: 1, gnss: GnssGrade::Rtk }
+        Self {
+            fuselage: FuselageMode::Level,
+            servo_mode: ServoMode::Torque,
+            seed: 1,
+            gnss: GnssGrade::Rtk,
+        }
     }
 }
 
@@ -49,6 +54,11 @@ pub fn scenario_vehicle(base: &t3_config::Vehicle, gnss: GnssGrade) -> t3_config
         imu.rate_hz = 1000.0;
         imu.gyro_noise_density = imu.gyro_noise_density.max(3.4e-4);
         imu.accel_noise_density = imu.accel_noise_density.max(4.0e-3);
+        imu.gyro_bias_walk = imu.gyro_bias_walk.max(3e-5);
+        imu.accel_bias_walk = imu.accel_bias_walk.max(3e-4);
+        // A calibrated accelerometer: 0.02 m/s² (1σ) of turn-on bias remains. In a steady hover
+        // with a level fuselage no filter can tell this bias from a tilt (0.02 m/s² ≈ 0.12°).
+        imu.accel_bias_initial = 0.02;
     }
     let g = &mut v.sensors.gps;
     match gnss {
@@ -136,12 +146,27 @@ fn tilt(r: &t3_sim::math::Mat3) -> f64 {
 
 /// Flies a reference: `reference(t, start)` gives the setpoint (local NED of the estimator) or
 /// `None` to stay disarmed; `start` is the estimated position at arming.
-fn fly<F>(name: &str, opts: &ScenarioOptions, world: WorldParams, duration: f64, mut reference: F) -> Result<(Vec<Sample>, f64), ScenarioError>
+fn fly<F>(
+    name: &str,
+    opts: &ScenarioOptions,
+    world: WorldParams,
+    duration: f64,
+    mut reference: F,
+) -> Result<(Vec<Sample>, f64), ScenarioError>
 where
     F: FnMut(f64, V3) -> Option<PositionSetpoint>,
 {
     let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), opts.gnss);
-    let mut hal = SimHal::new(&vehicle, SimHalConfig { world: WorldParams { seed: opts.seed, ..world }, ..SimHalConfig::default() })?;
+    let mut hal = SimHal::new(
+        &vehicle,
+        SimHalConfig {
+            world: WorldParams {
+                seed: opts.seed,
+                ..world
+            },
+            ..SimHalConfig::default()
+        },
+    )?;
     let mut core = FlightCore::new(&vehicle, opts.fuselage, opts.servo_mode);
     let mut samples = Vec::with_capacity((duration * 50.0) as usize + 2);
     let mut start: Option<V3> = None;
@@ -162,10 +187,19 @@ where
         hal.write_actuators(&cmd)?;
         if k % 10 == 0 {
             let tr = hal.world().truth();
-            let origin = core.origin().map(|o| hal.frame().to_ned(&o)).unwrap_or([0.0; 3]);
-            let r = sp.map(|s| s.position + V3::new(origin[0], origin[1], origin[2])).unwrap_or(V3::new(f64::NAN, f64::NAN, f64::NAN));
+            let origin = core
+                .origin()
+                .map(|o| hal.frame().to_ned(&o))
+                .unwrap_or([0.0; 3]);
+            let r = sp
+                .map(|s| s.position + V3::new(origin[0], origin[1], origin[2]))
+                .unwrap_or(V3::new(f64::NAN, f64::NAN, f64::NAN));
             let p = tr.fp.position_ned;
-            let q_true = nalgebra::UnitQuaternion::from_rotation_matrix(&nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_fn(|i, j| tr.fp.rotation[(i, j)])));
+            let q_true = nalgebra::UnitQuaternion::from_rotation_matrix(
+                &nalgebra::Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_fn(|i, j| {
+                    tr.fp.rotation[(i, j)]
+                })),
+            );
             let st = core.status();
             if trace && k % 250 == 0 {
                 let e = core.estimate();
@@ -173,12 +207,32 @@ where
                 let (fr, fpp, _) = e.q_fp.euler_angles();
                 eprintln!(
                     "t {t:6.2} p [{:6.2} {:6.2} {:6.2}] ref [{:6.2} {:6.2} {:6.2}] est [{:6.2} {:6.2} {:6.2}] tgp {:6.1} {:6.1} (est {:6.1} {:6.1}) fp {:6.2} {:6.2} (est {:6.2} {:6.2}) joint {:6.1} {:6.1} T {:5.1} tau [{:6.3} {:6.3} {:6.3}] servo [{:6.3} {:6.3}] sat {:?}",
-                    p[0], p[1], p[2], r[0], r[1], r[2], e.position[0], e.position[1], e.position[2],
-                    tr.tgp.euler[0].to_degrees(), tr.tgp.euler[1].to_degrees(), er.to_degrees(), ep.to_degrees(),
-                    tr.fp.euler[0].to_degrees(), tr.fp.euler[1].to_degrees(), fr.to_degrees(), fpp.to_degrees(),
-                    tr.joint.angles.roll.to_degrees(), tr.joint.angles.pitch.to_degrees(), st.thrust,
-                    st.allocation.tau_rotors[0], st.allocation.tau_rotors[1], st.allocation.tau_rotors[2],
-                    st.allocation.tau_roll, st.allocation.tau_pitch, st.mixer.saturated
+                    p[0],
+                    p[1],
+                    p[2],
+                    r[0],
+                    r[1],
+                    r[2],
+                    e.position[0],
+                    e.position[1],
+                    e.position[2],
+                    tr.tgp.euler[0].to_degrees(),
+                    tr.tgp.euler[1].to_degrees(),
+                    er.to_degrees(),
+                    ep.to_degrees(),
+                    tr.fp.euler[0].to_degrees(),
+                    tr.fp.euler[1].to_degrees(),
+                    fr.to_degrees(),
+                    fpp.to_degrees(),
+                    tr.joint.angles.roll.to_degrees(),
+                    tr.joint.angles.pitch.to_degrees(),
+                    st.thrust,
+                    st.allocation.tau_rotors[0],
+                    st.allocation.tau_rotors[1],
+                    st.allocation.tau_rotors[2],
+                    st.allocation.tau_roll,
+                    st.allocation.tau_pitch,
+                    st.mixer.saturated
                 );
             }
             samples.push(Sample {
@@ -190,7 +244,10 @@ where
                 tgp_tilt: tilt(&tr.tgp.rotation),
                 fp_tilt: tilt(&tr.fp.rotation),
                 tau_rotor: [st.allocation.tau_rotors[0], st.allocation.tau_rotors[1]],
-                tau_servo: [tr.joint.servo_torque_on_fp[0], tr.joint.servo_torque_on_fp[1]],
+                tau_servo: [
+                    tr.joint.servo_torque_on_fp[0],
+                    tr.joint.servo_torque_on_fp[1],
+                ],
                 fp_att_est_err: (core.estimate().q_fp * V3::z()).angle(&(q_true * V3::z())),
                 fp_tilt_est: (core.estimate().q_fp * V3::z()).angle(&V3::z()),
             });
@@ -201,7 +258,11 @@ where
 
 fn rms(xs: impl Iterator<Item = f64>) -> f64 {
     let (s, n) = xs.fold((0.0, 0usize), |(s, n), x| (s + x * x, n + 1));
-    if n == 0 { f64::NAN } else { (s / n as f64).sqrt() }
+    if n == 0 {
+        f64::NAN
+    } else {
+        (s / n as f64).sqrt()
+    }
 }
 
 /// Climb from the arming position to `height` m at 1 m/s, then hold.
@@ -218,10 +279,15 @@ fn takeoff(t: f64, t_arm: f64, start: V3, height: f64) -> PositionSetpoint {
 
 /// `hover`: take off to 5 m, hold 20 s in a 2 m/s wind with gusts.
 pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
-    let world = WorldParams { wind: WindParams::from_direction(2.0, 1.0, 0.5), ..WorldParams::default() };
+    let world = WorldParams {
+        wind: WindParams::from_direction(2.0, 1.0, 0.5),
+        ..WorldParams::default()
+    };
     let t_arm = 3.5;
     let (eval_start, duration) = (t_arm + 5.0 + 6.0, t_arm + 5.0 + 6.0 + 20.0);
-    let (samples, sim_time) = fly("hover", opts, world, duration, |t, start| (t >= t_arm).then(|| takeoff(t, t_arm, start, 5.0)))?;
+    let (samples, sim_time) = fly("hover", opts, world, duration, |t, start| {
+        (t >= t_arm).then(|| takeoff(t, t_arm, start, 5.0))
+    })?;
     let window = || samples.iter().filter(|s| s.t >= eval_start);
     let pos_err = rms(window().map(|s| (s.fp_position - s.reference).norm()));
     let fp_tilt = rms(window().map(|s| s.fp_tilt.to_degrees()));
@@ -229,7 +295,10 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let est_tilt = rms(window().map(|s| s.fp_tilt_est.to_degrees()));
     let judged = opts.gnss == GnssGrade::Rtk;
     let checks = vec![
-        (format!("pos_err_rms_m {pos_err:.3} < 0.10"), !judged || pos_err < 0.10),
+        (
+            format!("pos_err_rms_m {pos_err:.3} < 0.10"),
+            !judged || pos_err < 0.10,
+        ),
         (format!("fp_tilt_rms_deg {fp_tilt:.3} < 0.5"), fp_tilt < 0.5),
     ];
     Ok(ScenarioResult {
@@ -237,7 +306,12 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         passed: checks.iter().all(|c| c.1),
         seed: opts.seed,
         sim_time_s: sim_time,
-        metrics: vec![("pos_err_rms_m".into(), pos_err), ("fp_tilt_rms_deg".into(), fp_tilt), ("fp_tilt_est_err_rms_deg".into(), est_err), ("fp_tilt_of_estimate_rms_deg".into(), est_tilt)],
+        metrics: vec![
+            ("pos_err_rms_m".into(), pos_err),
+            ("fp_tilt_rms_deg".into(), fp_tilt),
+            ("fp_tilt_est_err_rms_deg".into(), est_err),
+            ("fp_tilt_of_estimate_rms_deg".into(), est_tilt),
+        ],
         checks,
         samples,
     })
@@ -256,7 +330,11 @@ pub struct CircleParams {
 
 impl Default for CircleParams {
     fn default() -> Self {
-        Self { radius: 3.0, speed: 2.0, duration: 30.0 }
+        Self {
+            radius: 3.0,
+            speed: 2.0,
+            duration: 30.0,
+        }
     }
 }
 
@@ -266,24 +344,30 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
     let t_circle = t_arm + 5.0 + 3.0;
     let duration = t_circle + c.duration;
     let w = c.speed / c.radius;
-    let (samples, sim_time) = fly("circle", opts, WorldParams::default(), duration, |t, start| {
-        (t >= t_arm).then(|| {
-            let hold = takeoff(t, t_arm, start, 5.0);
-            if t < t_circle {
-                // Move to the circle's start (radius east of the centre) during the climb.
-                return hold;
-            }
-            let a = w * (t - t_circle);
-            let centre = hold.position - V3::new(c.radius, 0.0, 0.0);
-            let (s, co) = a.sin_cos();
-            PositionSetpoint {
-                position: centre + V3::new(c.radius * co, c.radius * s, 0.0),
-                velocity: V3::new(-c.speed * s, c.speed * co, 0.0),
-                acceleration: V3::new(-c.speed * w * co, -c.speed * w * s, 0.0),
-                yaw: 0.0,
-            }
-        })
-    })?;
+    let (samples, sim_time) = fly(
+        "circle",
+        opts,
+        WorldParams::default(),
+        duration,
+        |t, start| {
+            (t >= t_arm).then(|| {
+                let hold = takeoff(t, t_arm, start, 5.0);
+                if t < t_circle {
+                    // Move to the circle's start (radius east of the centre) during the climb.
+                    return hold;
+                }
+                let a = w * (t - t_circle);
+                let centre = hold.position - V3::new(c.radius, 0.0, 0.0);
+                let (s, co) = a.sin_cos();
+                PositionSetpoint {
+                    position: centre + V3::new(c.radius * co, c.radius * s, 0.0),
+                    velocity: V3::new(-c.speed * s, c.speed * co, 0.0),
+                    acceleration: V3::new(-c.speed * w * co, -c.speed * w * s, 0.0),
+                    yaw: 0.0,
+                }
+            })
+        },
+    )?;
     let eval_start = t_circle + 5.0;
     let window = || samples.iter().filter(|s| s.t >= eval_start);
     let fp_max = window().map(|s| s.fp_tilt.to_degrees()).fold(0.0, f64::max);
@@ -292,19 +376,28 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
     let tgp_mean = sum / n.max(1) as f64;
     let track = rms(window().map(|s| (s.fp_position - s.reference).norm()));
     // Torques equalise: the rotor roll/pitch torque on the TGP against the servo torque on the FP.
-    let eq = rms(window().map(|s| ((s.tau_rotor[0] - s.tau_servo[0]).powi(2) + (s.tau_rotor[1] - s.tau_servo[1]).powi(2)).sqrt()));
+    let eq = rms(window().map(|s| {
+        ((s.tau_rotor[0] - s.tau_servo[0]).powi(2) + (s.tau_rotor[1] - s.tau_servo[1]).powi(2))
+            .sqrt()
+    }));
     let expected = (c.speed * c.speed / (c.radius * 9.81)).atan().to_degrees();
     let est_err = rms(window().map(|s| s.fp_att_est_err.to_degrees()));
     let est_tilt = rms(window().map(|s| s.fp_tilt_est.to_degrees()));
     let follow = opts.fuselage == FuselageMode::Follow;
     let judged = opts.gnss == GnssGrade::Rtk;
     let checks = if follow {
-        vec![(format!("fp_tilt_rms_deg {fp_rms:.2} > 5 (follow)"), fp_rms > 5.0)]
+        vec![(
+            format!("fp_tilt_rms_deg {fp_rms:.2} > 5 (follow)"),
+            fp_rms > 5.0,
+        )]
     } else {
         vec![
             (format!("fp_tilt_max_deg {fp_max:.3} < 1.5"), fp_max < 1.5),
             (format!("fp_tilt_rms_deg {fp_rms:.3} < 0.5"), fp_rms < 0.5),
-            (format!("track_err_rms_m {track:.3} < 0.25"), !judged || track < 0.25),
+            (
+                format!("track_err_rms_m {track:.3} < 0.25"),
+                !judged || track < 0.25,
+            ),
         ]
     };
     Ok(ScenarioResult {

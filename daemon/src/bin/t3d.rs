@@ -69,11 +69,24 @@ enum Command {
 #[allow(clippy::disallowed_methods)] // the binary measures its own wall time
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let Command::Scenario { name, fuselage, servo_mode, seed, gnss, radius, speed, duration, json } = cli.command;
+    let Command::Scenario {
+        name,
+        fuselage,
+        servo_mode,
+        seed,
+        gnss,
+        radius,
+        speed,
+        duration,
+        json,
+    } = cli.command;
     let opts = ScenarioOptions {
         fuselage: match fuselage {
             Fuselage::Level => FuselageMode::Level,
-            Fuselage::Hold => FuselageMode::Hold { roll: 0.0, pitch: 10f64.to_radians() },
+            Fuselage::Hold => FuselageMode::Hold {
+                roll: 0.0,
+                pitch: 10f64.to_radians(),
+            },
             Fuselage::Follow => FuselageMode::Follow,
         },
         servo_mode: match servo_mode {
@@ -89,29 +102,54 @@ fn main() -> ExitCode {
     let start = std::time::Instant::now();
     let result = match name.as_str() {
         "hover" => scenario::hover(&opts),
-        "circle" => scenario::circle(&opts, &CircleParams { radius, speed, duration }),
+        "circle" => scenario::circle(
+            &opts,
+            &CircleParams {
+                radius,
+                speed,
+                duration,
+            },
+        ),
         other => Err(scenario::ScenarioError::Unknown(other.to_owned())),
     };
     let wall = start.elapsed().as_secs_f64();
     match result {
         Ok(r) => {
             if json {
-                let metrics: serde_json::Map<String, serde_json::Value> = r.metrics.iter().map(|(k, v)| (k.clone(), serde_json::json!(v))).collect();
+                let metrics: serde_json::Map<String, serde_json::Value> = r
+                    .metrics
+                    .iter()
+                    .map(|(k, v)| (k.clone(), serde_json::json!(v)))
+                    .collect();
                 println!(
                     "{}",
                     serde_json::json!({"scenario": r.name, "passed": r.passed, "seed": r.seed, "sim_time_s": r.sim_time_s, "wall_time_s": wall, "metrics": metrics})
                 );
             } else {
-                println!("scenario {} (seed {}): {}", r.name, r.seed, if r.passed { "PASSED" } else { "FAILED" });
+                println!(
+                    "scenario {} (seed {}): {}",
+                    r.name,
+                    r.seed,
+                    if r.passed { "PASSED" } else { "FAILED" }
+                );
                 for (k, v) in &r.metrics {
                     println!("  {k} = {v:.4}");
                 }
                 for (c, ok) in &r.checks {
                     println!("  [{}] {c}", if *ok { "ok" } else { "FAIL" });
                 }
-                println!("  {:.1} s simulated in {:.3} s wall ({:.0}× real time)", r.sim_time_s, wall, r.sim_time_s / wall);
+                println!(
+                    "  {:.1} s simulated in {:.3} s wall ({:.0}× real time)",
+                    r.sim_time_s,
+                    wall,
+                    r.sim_time_s / wall
+                );
             }
-            if r.passed { ExitCode::SUCCESS } else { ExitCode::from(1) }
+            if r.passed {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::from(1)
+            }
         }
         Err(e) => {
             eprintln!("t3d: {e}");

@@ -24,7 +24,10 @@ pub struct ForceEstimate {
 /// Eq. 18–19: `accel_fp` is the FP's specific force at its COM (FP frame, m/s²).
 pub fn estimate_forces(m_f: f64, accel_fp: &V3, r_f: &M3, r_t: &M3) -> ForceEstimate {
     let on_fp = accel_fp * m_f;
-    ForceEstimate { on_fp, on_tgp: -(r_t.transpose() * (r_f * on_fp)) }
+    ForceEstimate {
+        on_fp,
+        on_tgp: -(r_t.transpose() * (r_f * on_fp)),
+    }
 }
 
 /// The allocation's result.
@@ -41,7 +44,15 @@ pub struct Allocation {
 }
 
 /// Eq. 20–21 with the servo torque resolved onto the joint axes.
-pub fn allocate(tau_tgp_total: &V3, tau_fp_total: &V3, forces: &ForceEstimate, r_f: &M3, r_t: &M3, l_uf: f64, l_ut: f64) -> Allocation {
+pub fn allocate(
+    tau_tgp_total: &V3,
+    tau_fp_total: &V3,
+    forces: &ForceEstimate,
+    r_f: &M3,
+    r_t: &M3,
+    l_uf: f64,
+    l_ut: f64,
+) -> Allocation {
     let lambda_uf = V3::new(0.0, 0.0, -l_uf);
     let lambda_ut = V3::new(0.0, 0.0, l_ut);
     let tau_s_world = r_f * (tau_fp_total - lambda_uf.cross(&forces.on_fp));
@@ -51,8 +62,14 @@ pub fn allocate(tau_tgp_total: &V3, tau_fp_total: &V3, forces: &ForceEstimate, r
     let tau_roll = tau_s_world.dot(&roll_axis);
     let tau_pitch = tau_s_world.dot(&pitch_axis);
     let produced_world = roll_axis * tau_roll + pitch_axis * tau_pitch;
-    let tau_rotors = tau_tgp_total + r_t.transpose() * produced_world - lambda_ut.cross(&forces.on_tgp);
-    Allocation { tau_roll, tau_pitch, tau_unproduced: tau_s_world.dot(&n), tau_rotors }
+    let tau_rotors =
+        tau_tgp_total + r_t.transpose() * produced_world - lambda_ut.cross(&forces.on_tgp);
+    Allocation {
+        tau_roll,
+        tau_pitch,
+        tau_unproduced: tau_s_world.dot(&n),
+        tau_rotors,
+    }
 }
 
 /// Quad-X geometry and rotor limits.
@@ -92,7 +109,12 @@ impl Mixer {
 
     fn raw(&self, total: f64, tau: &V3) -> [f64; 4] {
         let (x, y, z) = (tau[0] / self.d, tau[1] / self.d, tau[2] / self.k_m);
-        [(total - x + y + z) / 4.0, (total + x - y + z) / 4.0, (total + x + y - z) / 4.0, (total - x - y - z) / 4.0]
+        [
+            (total - x + y + z) / 4.0,
+            (total + x - y + z) / 4.0,
+            (total + x + y - z) / 4.0,
+            (total - x - y - z) / 4.0,
+        ]
     }
 
     /// Rotor thrusts for a collective and a TGP torque. Priorities: roll and pitch over the
@@ -103,7 +125,11 @@ impl Mixer {
         // Roll and pitch alone.
         let rp = V3::new(tau[0], tau[1], 0.0);
         let mut f = self.raw(0.0, &rp);
-        let (lo, hi) = f.iter().fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+        let (lo, hi) = f
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
         let mut scale = 1.0;
         if hi - lo > span {
             scale = span / (hi - lo);
@@ -172,7 +198,12 @@ mod tests {
         assert_eq!(out.saturated, [false; 3]);
         // The simulator's own rotor force model on a level TGP.
         let model = Model::from_vehicle(&v);
-        let s = model.state_at_rest(t3_sim::math::Vec3::zeros(), t3_sim::math::Vec3::zeros(), 0.0, 0.0);
+        let s = model.state_at_rest(
+            t3_sim::math::Vec3::zeros(),
+            t3_sim::math::Vec3::zeros(),
+            0.0,
+            0.0,
+        );
         let kin = Kinematics::new(&s);
         let mut w = Wrenches::default();
         w.add_rotors(&kin, v.rotors.arm, v.rotors.yaw_moment_coeff, &out.thrust);
@@ -199,20 +230,39 @@ mod tests {
     fn force_estimate_matches_the_simulator_reaction_force() {
         use t3_sim::world::{Input, World, WorldParams};
         let v = t3_config::Vehicle::default();
-        let mut w = World::new(&v, WorldParams { drag: false, ..WorldParams::free_flight(t3_sim::math::Vec3::new(0.0, 0.0, -50.0)) }).unwrap();
+        let mut w = World::new(
+            &v,
+            WorldParams {
+                drag: false,
+                ..WorldParams::free_flight(t3_sim::math::Vec3::new(0.0, 0.0, -50.0))
+            },
+        )
+        .unwrap();
         let h = v.hover_thrust_per_rotor();
         for k in 0..600 {
             let f = [h * 1.1, h * 0.95, h * 1.05, h];
-            let servo = t3_sim::servo::ServoCommand::JointTorque(t3_sim::linkage::Pair::new(0.05 * (k as f64 * 0.01).sin(), 0.03));
+            let servo = t3_sim::servo::ServoCommand::JointTorque(t3_sim::linkage::Pair::new(
+                0.05 * (k as f64 * 0.01).sin(),
+                0.03,
+            ));
             w.step(&Input { thrust: f, servo }).unwrap();
         }
         let tr = w.truth();
         // Exact specific force at the FP COM (no sensor noise): f = R_fᵀ·(a − g).
-        let f = tr.fp.rotation.transpose() * (tr.fp.acceleration_ned - t3_sim::math::Vec3::new(0.0, 0.0, v.gravity));
-        let est = estimate_forces(v.fp.mass, &V3::new(f[0], f[1], f[2]), &conv(&tr.fp.rotation), &conv(&tr.tgp.rotation));
+        let f = tr.fp.rotation.transpose()
+            * (tr.fp.acceleration_ned - t3_sim::math::Vec3::new(0.0, 0.0, v.gravity));
+        let est = estimate_forces(
+            v.fp.mass,
+            &V3::new(f[0], f[1], f[2]),
+            &conv(&tr.fp.rotation),
+            &conv(&tr.tgp.rotation),
+        );
         let truth_fp = tr.joint.reaction.force_on_fp;
         let truth_tgp = tr.joint.reaction.force_on_tgp;
-        assert!((est.on_fp - V3::new(truth_fp[0], truth_fp[1], truth_fp[2])).norm() < 1e-9, "{est:?} vs {truth_fp:?}");
+        assert!(
+            (est.on_fp - V3::new(truth_fp[0], truth_fp[1], truth_fp[2])).norm() < 1e-9,
+            "{est:?} vs {truth_fp:?}"
+        );
         assert!((est.on_tgp - V3::new(truth_tgp[0], truth_tgp[1], truth_tgp[2])).norm() < 1e-9);
     }
 
@@ -226,7 +276,15 @@ mod tests {
         // on the roll axis and partly on the joint's yaw direction.
         let r_f = M3::identity();
         let r_t = *nalgebra::Rotation3::from_euler_angles(0.35, 0.17, 0.0).matrix();
-        let a = allocate(&V3::zeros(), &V3::new(0.1, 0.0, 0.05), &ForceEstimate::default(), &r_f, &r_t, 0.09, 0.06);
+        let a = allocate(
+            &V3::zeros(),
+            &V3::new(0.1, 0.0, 0.05),
+            &ForceEstimate::default(),
+            &r_f,
+            &r_t,
+            0.09,
+            0.06,
+        );
         let v = r_t.column(0).into_owned();
         let u = r_f.column(1).into_owned();
         let n = u.cross(&v);

@@ -53,7 +53,10 @@ pub struct AttitudeController {
 impl AttitudeController {
     /// A loop with zeroed integrators.
     pub fn new(params: AttitudeControlParams) -> Self {
-        Self { params, integral: V3::zeros() }
+        Self {
+            params,
+            integral: V3::zeros(),
+        }
     }
 
     /// The gains.
@@ -69,26 +72,42 @@ impl AttitudeController {
     /// Attitude error as a rotation vector in the body frame: the rotation from `q` to `q_sp`.
     pub fn attitude_error(q: &UnitQuaternion<f64>, q_sp: &UnitQuaternion<f64>) -> V3 {
         let e = q.inverse() * q_sp;
-        let e = if e.w < 0.0 { UnitQuaternion::new_unchecked(-e.into_inner()) } else { e };
+        let e = if e.w < 0.0 {
+            UnitQuaternion::new_unchecked(-e.into_inner())
+        } else {
+            e
+        };
         e.scaled_axis()
     }
 
     /// One update. `saturated[i]`: the allocation could not produce axis `i` last tick.
-    pub fn update(&mut self, sp: &AttitudeSetpoint, q: &UnitQuaternion<f64>, rates: &V3, dt: f64, saturated: [bool; 3]) -> TorqueSetpoint {
+    pub fn update(
+        &mut self,
+        sp: &AttitudeSetpoint,
+        q: &UnitQuaternion<f64>,
+        rates: &V3,
+        dt: f64,
+        saturated: [bool; 3],
+    ) -> TorqueSetpoint {
         let p = &self.params;
         let err = Self::attitude_error(q, &sp.q);
-        let rate_sp = (err.component_mul(&p.k_att) + sp.rate_ff).zip_map(&p.rate_max, |r, m| r.clamp(-m, m));
+        let rate_sp =
+            (err.component_mul(&p.k_att) + sp.rate_ff).zip_map(&p.rate_max, |r, m| r.clamp(-m, m));
         let rate_err = rate_sp - rates;
         if dt > 0.0 && dt < 0.1 {
             for i in 0..3 {
                 if !saturated[i] {
-                    self.integral[i] = (self.integral[i] + p.k_rate_i[i] * rate_err[i] * dt).clamp(-p.i_max[i], p.i_max[i]);
+                    self.integral[i] = (self.integral[i] + p.k_rate_i[i] * rate_err[i] * dt)
+                        .clamp(-p.i_max[i], p.i_max[i]);
                 }
             }
         }
         let alpha = rate_err.component_mul(&p.k_rate) + self.integral;
         let jw = p.inertia.component_mul(rates);
-        TorqueSetpoint { torque_frd: p.inertia.component_mul(&alpha) + rates.cross(&jw), rate_sp }
+        TorqueSetpoint {
+            torque_frd: p.inertia.component_mul(&alpha) + rates.cross(&jw),
+            rate_sp,
+        }
     }
 }
 
@@ -115,7 +134,10 @@ mod tests {
         let mut q = UnitQuaternion::identity();
         let mut w = V3::zeros();
         let target = UnitQuaternion::from_euler_angles(20f64.to_radians(), 0.0, 0.0);
-        let sp = AttitudeSetpoint { q: target, rate_ff: V3::zeros() };
+        let sp = AttitudeSetpoint {
+            q: target,
+            rate_ff: V3::zeros(),
+        };
         let dt = 0.002;
         let mut peak = 0.0f64;
         let mut t_settle = None;
@@ -123,7 +145,7 @@ mod tests {
             let tau = c.update(&sp, &q, &w, dt, [false; 3]).torque_frd;
             let wd = (tau - w.cross(&p.inertia.component_mul(&w))).component_div(&p.inertia);
             w += wd * dt;
-            q = q * UnitQuaternion::from_scaled_axis(w * dt);
+            q *= UnitQuaternion::from_scaled_axis(w * dt);
             let roll = q.euler_angles().0.to_degrees();
             peak = peak.max(roll);
             if t_settle.is_none() && (roll - 20.0).abs() < 0.4 {
@@ -139,12 +161,27 @@ mod tests {
     #[test]
     fn rate_setpoint_is_limited_and_saturation_freezes_the_integrator() {
         let mut c = AttitudeController::new(params());
-        let sp = AttitudeSetpoint { q: UnitQuaternion::from_euler_angles(3.0, 0.0, 0.0), rate_ff: V3::zeros() };
-        let out = c.update(&sp, &UnitQuaternion::identity(), &V3::zeros(), 0.002, [false; 3]);
+        let sp = AttitudeSetpoint {
+            q: UnitQuaternion::from_euler_angles(3.0, 0.0, 0.0),
+            rate_ff: V3::zeros(),
+        };
+        let out = c.update(
+            &sp,
+            &UnitQuaternion::identity(),
+            &V3::zeros(),
+            0.002,
+            [false; 3],
+        );
         assert!((out.rate_sp[0] - 3.0).abs() < 1e-12, "clamped to rate_max");
         let mut c2 = AttitudeController::new(params());
         for _ in 0..100 {
-            c2.update(&sp, &UnitQuaternion::identity(), &V3::zeros(), 0.002, [true, false, false]);
+            c2.update(
+                &sp,
+                &UnitQuaternion::identity(),
+                &V3::zeros(),
+                0.002,
+                [true, false, false],
+            );
         }
         assert_eq!(c2.integral[0], 0.0, "frozen while saturated");
     }

@@ -26,7 +26,13 @@ pub struct AttitudeEstimatorParams {
 
 impl Default for AttitudeEstimatorParams {
     fn default() -> Self {
-        Self { k_tilt: 0.5, k_heading: 0.3, k_bias: 0.02, bias_max: 0.1, converge_time: 3.0 }
+        Self {
+            k_tilt: 0.5,
+            k_heading: 0.3,
+            k_bias: 0.02,
+            bias_max: 0.1,
+            converge_time: 3.0,
+        }
     }
 }
 
@@ -51,7 +57,14 @@ pub struct HeadingReference {
 impl AttitudeEstimator {
     /// A new estimator; it initialises its tilt from the first accelerometer sample.
     pub fn new(params: AttitudeEstimatorParams) -> Self {
-        Self { params, q: UnitQuaternion::identity(), bias: V3::zeros(), rate: V3::zeros(), initialised: false, elapsed: 0.0 }
+        Self {
+            params,
+            q: UnitQuaternion::identity(),
+            bias: V3::zeros(),
+            rate: V3::zeros(),
+            initialised: false,
+            elapsed: 0.0,
+        }
     }
 
     /// Body-to-NED attitude.
@@ -79,8 +92,14 @@ impl AttitudeEstimator {
 
     /// One update against a full attitude reference `q_ref` (for the TGP: the FP attitude carried
     /// through the measured joint angles), `k` the correction gain, rad/s per rad.
-    pub fn update_with_reference(&mut self, gyro: &V3, dt: f64, q_ref: &UnitQuaternion<f64>, k: f64) {
-        if !(dt > 0.0 && dt < 0.1) || !gyro.iter().all(|x| x.is_finite()) {
+    pub fn update_with_reference(
+        &mut self,
+        gyro: &V3,
+        dt: f64,
+        q_ref: &UnitQuaternion<f64>,
+        k: f64,
+    ) {
+        if !(dt > 0.0 && dt < 0.1 && gyro.iter().all(|x| x.is_finite())) {
             return;
         }
         if !self.initialised {
@@ -89,19 +108,33 @@ impl AttitudeEstimator {
         }
         self.elapsed += dt;
         let e = self.q.inverse() * q_ref;
-        let e = if e.w < 0.0 { UnitQuaternion::new_unchecked(-e.into_inner()) } else { e };
+        let e = if e.w < 0.0 {
+            UnitQuaternion::new_unchecked(-e.into_inner())
+        } else {
+            e
+        };
         let error = e.scaled_axis() * k;
         self.bias -= error * (self.params.k_bias * dt);
-        self.bias = self.bias.map(|b| b.clamp(-self.params.bias_max, self.params.bias_max));
+        self.bias = self
+            .bias
+            .map(|b| b.clamp(-self.params.bias_max, self.params.bias_max));
         self.rate = gyro - self.bias;
-        self.q = self.q * UnitQuaternion::from_scaled_axis((self.rate + error) * dt);
+        self.q *= UnitQuaternion::from_scaled_axis((self.rate + error) * dt);
     }
 
     /// One update: `gyro`, `accel` (specific force) in the body frame, `dt` s since the last,
     /// `accel_ned` the vehicle's estimated acceleration (NED, m/s²), `gravity` m/s², `heading` an
     /// optional yaw reference.
-    pub fn update(&mut self, gyro: &V3, accel: &V3, dt: f64, accel_ned: &V3, gravity: f64, heading: Option<HeadingReference>) {
-        if !(dt > 0.0 && dt < 0.1) || !gyro.iter().chain(accel.iter()).all(|x| x.is_finite()) {
+    pub fn update(
+        &mut self,
+        gyro: &V3,
+        accel: &V3,
+        dt: f64,
+        accel_ned: &V3,
+        gravity: f64,
+        heading: Option<HeadingReference>,
+    ) {
+        if !(dt > 0.0 && dt < 0.1 && gyro.iter().chain(accel.iter()).all(|x| x.is_finite())) {
             return;
         }
         if !self.initialised {
@@ -114,7 +147,11 @@ impl AttitudeEstimator {
             self.initialised = true;
         }
         self.elapsed += dt;
-        let boost = if self.elapsed < self.params.converge_time { 10.0 } else { 1.0 };
+        let boost = if self.elapsed < self.params.converge_time {
+            10.0
+        } else {
+            1.0
+        };
         let r = self.q.to_rotation_matrix();
         // Tilt: measured vs predicted specific force, both normalised.
         let predicted = r.inverse() * (accel_ned - V3::new(0.0, 0.0, gravity));
@@ -135,10 +172,12 @@ impl AttitudeEstimator {
         error *= boost;
         if self.elapsed >= 0.5 {
             self.bias -= error * (self.params.k_bias * dt);
-            self.bias = self.bias.map(|b| b.clamp(-self.params.bias_max, self.params.bias_max));
+            self.bias = self
+                .bias
+                .map(|b| b.clamp(-self.params.bias_max, self.params.bias_max));
         }
         self.rate = gyro - self.bias;
         let omega = self.rate + error;
-        self.q = self.q * UnitQuaternion::from_scaled_axis(omega * dt);
+        self.q *= UnitQuaternion::from_scaled_axis(omega * dt);
     }
 }

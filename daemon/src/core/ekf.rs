@@ -206,7 +206,7 @@ impl Ekf {
 
     /// Propagates with one IMU sample (mean over the tick): `gyro` rad/s, `accel` m/s², body.
     pub fn predict(&mut self, t: f64, gyro: &V3, accel: &V3, dt: f64) {
-        if !(dt > 0.0 && dt < 0.1) || !gyro.iter().chain(accel.iter()).all(|x| x.is_finite()) {
+        if !(dt > 0.0 && dt < 0.1 && gyro.iter().chain(accel.iter()).all(|x| x.is_finite())) {
             return;
         }
         if !self.status.aligned {
@@ -226,7 +226,11 @@ impl Ekf {
             self.p += self.v * dt + a * (0.5 * dt * dt);
             self.v += a * dt;
         }
-        self.history[self.head] = Past { t, p: self.p, v: self.v };
+        self.history[self.head] = Past {
+            t,
+            p: self.p,
+            v: self.v,
+        };
         self.head = (self.head + 1) % HISTORY;
         self.filled = (self.filled + 1).min(HISTORY);
 
@@ -254,9 +258,11 @@ impl Ekf {
         let mut phi = Cov::identity();
         let ra = r * f_body;
         phi.fixed_view_mut::<3, 3>(TH, BG).copy_from(&(-r * dt));
-        phi.fixed_view_mut::<3, 3>(VEL, TH).copy_from(&(-skew(&ra) * dt));
+        phi.fixed_view_mut::<3, 3>(VEL, TH)
+            .copy_from(&(-skew(&ra) * dt));
         phi.fixed_view_mut::<3, 3>(VEL, BA).copy_from(&(-r * dt));
-        phi.fixed_view_mut::<3, 3>(POS, VEL).copy_from(&(M3::identity() * dt));
+        phi.fixed_view_mut::<3, 3>(POS, VEL)
+            .copy_from(&(M3::identity() * dt));
         let mut cov = phi * self.cov * phi.transpose();
         let pr = &self.params;
         for i in 0..3 {
@@ -271,7 +277,14 @@ impl Ekf {
 
     /// Scalar update of error-state index `i` with coefficient `h`, innovation `y`, variance `r`
     /// (`extra`: a second (index, coefficient) in the same row). Returns false when gated.
-    fn fuse_scalar(&mut self, i: usize, h: f64, y: f64, r: f64, extra: Option<(usize, f64)>) -> bool {
+    fn fuse_scalar(
+        &mut self,
+        i: usize,
+        h: f64,
+        y: f64,
+        r: f64,
+        extra: Option<(usize, f64)>,
+    ) -> bool {
         let mut hrow = Row::zeros();
         hrow[i] = h;
         if let Some((j, hj)) = extra {
@@ -281,7 +294,7 @@ impl Ekf {
         let y = y - hrow.dot(&self.pending);
         let ph = self.cov * hrow;
         let s = hrow.dot(&ph) + r;
-        if !(s > 0.0) || !y.is_finite() || y * y > self.params.gate.powi(2) * s {
+        if s.is_nan() || s <= 0.0 || !y.is_finite() || y * y > self.params.gate.powi(2) * s {
             self.status.rejected += 1;
             return false;
         }
@@ -310,12 +323,29 @@ impl Ekf {
         (0..self.filled)
             .map(|k| self.history[(self.head + HISTORY - 1 - k) % HISTORY])
             .min_by(|a, b| (a.t - t).abs().total_cmp(&(b.t - t).abs()))
-            .unwrap_or(Past { t, p: self.p, v: self.v })
+            .unwrap_or(Past {
+                t,
+                p: self.p,
+                v: self.v,
+            })
     }
 
     /// Fuses a GNSS fix (local NED position and velocity at epoch `t`, with accuracies).
-    pub fn fuse_gnss(&mut self, t: f64, position: &V3, velocity: &V3, h_acc: f64, v_acc: f64, s_acc: f64) {
-        if !self.status.aligned || !position.iter().chain(velocity.iter()).all(|x| x.is_finite()) {
+    pub fn fuse_gnss(
+        &mut self,
+        t: f64,
+        position: &V3,
+        velocity: &V3,
+        h_acc: f64,
+        v_acc: f64,
+        s_acc: f64,
+    ) {
+        if !self.status.aligned
+            || !position
+                .iter()
+                .chain(velocity.iter())
+                .all(|x| x.is_finite())
+        {
             return;
         }
         let timed_out = self.last_gnss.is_some_and(|last| t - last > 1.0);
@@ -365,14 +395,23 @@ impl Ekf {
         }
         // h = −p_d + o
         let y = height - (-self.p[2] + self.baro);
-        self.fuse_scalar(POS + 2, -1.0, y, self.params.baro_noise.powi(2), Some((BARO, 1.0)));
+        self.fuse_scalar(
+            POS + 2,
+            -1.0,
+            y,
+            self.params.baro_noise.powi(2),
+            Some((BARO, 1.0)),
+        );
         self.inject_errors();
     }
 
     /// Fuses the magnetic heading: `field_frd` measured, `field_yaw` the azimuth of Earth's
     /// horizontal field at the site (rad).
     pub fn fuse_mag(&mut self, field_frd: &V3, field_yaw: f64) {
-        if !self.status.aligned || !field_frd.iter().all(|x| x.is_finite()) || field_frd.norm() < 1e-6 {
+        if !self.status.aligned
+            || !field_frd.iter().all(|x| x.is_finite())
+            || field_frd.norm() < 1e-6
+        {
             return;
         }
         let mw = self.q * field_frd;

@@ -10,7 +10,9 @@ use super::allocation::{Allocation, ForceEstimate, Mixer, MixerOutput, allocate,
 use super::attitude_control::{AttitudeControlParams, AttitudeController, AttitudeSetpoint};
 use super::attitude_estimator::{AttitudeEstimator, AttitudeEstimatorParams, HeadingReference};
 use super::ekf::{Ekf, EkfParams};
-use super::position_control::{PositionControlParams, PositionController, PositionSetpoint, ThrustSetpoint};
+use super::position_control::{
+    PositionControlParams, PositionController, PositionSetpoint, ThrustSetpoint,
+};
 
 type V3 = Vector3<f64>;
 type M3 = Matrix3<f64>;
@@ -124,7 +126,11 @@ pub struct FlightCore {
 
 impl FlightCore {
     /// A core for `vehicle`.
-    pub fn new(vehicle: &t3_config::Vehicle, fuselage: FuselageMode, servo_mode: ServoMode) -> Self {
+    pub fn new(
+        vehicle: &t3_config::Vehicle,
+        fuselage: FuselageMode,
+        servo_mode: ServoMode,
+    ) -> Self {
         let jt = V3::from(vehicle.tgp.inertia);
         let jf = V3::from(vehicle.fp.inertia);
         let mass = vehicle.total_mass();
@@ -132,7 +138,11 @@ impl FlightCore {
         let d = vehicle.tgp.joint_offset + vehicle.fp.joint_offset;
         let (mt, mf) = (vehicle.tgp.mass, vehicle.fp.mass);
         let parallel = mt * mf / mass * d * d;
-        let j_locked = V3::new(jt[0] + jf[0] + parallel, jt[1] + jf[1] + parallel, jt[2] + jf[2]);
+        let j_locked = V3::new(
+            jt[0] + jf[0] + parallel,
+            jt[1] + jf[1] + parallel,
+            jt[2] + jf[2],
+        );
         // The joint carries the FP's yaw: the TGP yaw loop turns both.
         let j_tgp = V3::new(jt[0], jt[1], jt[2] + jf[2]);
         let tgp = AttitudeControlParams {
@@ -151,7 +161,10 @@ impl FlightCore {
             i_max: V3::new(30.0, 30.0, 0.0),
             inertia: jf,
         };
-        let follow = AttitudeControlParams { inertia: j_locked, ..tgp };
+        let follow = AttitudeControlParams {
+            inertia: j_locked,
+            ..tgp
+        };
         let field = vehicle.sensors.mag.field_ned;
         Self {
             fuselage,
@@ -235,7 +248,9 @@ impl FlightCore {
             position: self.ekf.position(),
             velocity: self.ekf.velocity(),
             acceleration: self.ekf.acceleration(),
-            healthy: self.att_tgp.converged() && self.ekf.status().gnss_initialised && self.ekf.tilt_std() < 1f64.to_radians(),
+            healthy: self.att_tgp.converged()
+                && self.ekf.status().gnss_initialised
+                && self.ekf.tilt_std() < 1f64.to_radians(),
         }
     }
 
@@ -246,28 +261,39 @@ impl FlightCore {
             self.accel_fp = imu.accel_frd - self.ekf.accel_bias();
         }
         if let Some(g) = tick.gnss {
-            let frame = *self.frame.get_or_insert_with(|| LocalFrame::new(g.position));
+            let frame = *self
+                .frame
+                .get_or_insert_with(|| LocalFrame::new(g.position));
             self.origin_alt = frame.origin().alt_m;
             let p = frame.to_ned(&g.position);
-            self.ekf.fuse_gnss(g.t.as_secs_f64(), &V3::new(p[0], p[1], p[2]), &g.velocity_ned, g.h_acc, g.v_acc, g.s_acc);
+            self.ekf.fuse_gnss(
+                g.t.as_secs_f64(),
+                &V3::new(p[0], p[1], p[2]),
+                &g.velocity_ned,
+                g.h_acc,
+                g.v_acc,
+                g.s_acc,
+            );
         }
-        if let Some(b) = tick.baro {
-            if self.frame.is_some() {
-                self.ekf.fuse_baro(b.altitude_m - self.origin_alt);
-            }
+        if let Some(b) = tick.baro
+            && self.frame.is_some()
+        {
+            self.ekf.fuse_baro(b.altitude_m - self.origin_alt);
         }
         if let Some(m) = tick.mag {
             self.mag_count += 1;
             // A tenth of the samples: the heading noise is not white over a few milliseconds.
-            if self.mag_count % 10 == 0 {
+            if self.mag_count.is_multiple_of(10) {
                 self.ekf.fuse_mag(&m.field_frd, self.field_yaw);
             }
         }
-        if let Some(s) = tick.servo {
-            if let Ok(x) = self.linkage.forward(&Vector2::new(s.shaft_angle[0], s.shaft_angle[1])) {
-                self.joint = x;
-                self.joint_measured = true;
-            }
+        if let Some(s) = tick.servo
+            && let Ok(x) = self
+                .linkage
+                .forward(&Vector2::new(s.shaft_angle[0], s.shaft_angle[1]))
+        {
+            self.joint = x;
+            self.joint_measured = true;
         }
         if let Some(imu) = tick.imu_tgp {
             if self.joint_measured {
@@ -276,10 +302,20 @@ impl FlightCore {
                 let r_rel = nalgebra::Rotation3::from_euler_angles(0.0, self.joint[1], 0.0)
                     * nalgebra::Rotation3::from_euler_angles(self.joint[0], 0.0, 0.0);
                 let q_ref = self.ekf.attitude() * UnitQuaternion::from_rotation_matrix(&r_rel);
-                self.att_tgp.update_with_reference(&imu.gyro_frd, dt, &q_ref, 5.0);
+                self.att_tgp
+                    .update_with_reference(&imu.gyro_frd, dt, &q_ref, 5.0);
             } else {
-                let heading = Some(HeadingReference { yaw: self.ekf.attitude().euler_angles().2 });
-                self.att_tgp.update(&imu.gyro_frd, &imu.accel_frd, dt, &self.ekf.acceleration(), self.gravity, heading);
+                let heading = Some(HeadingReference {
+                    yaw: self.ekf.attitude().euler_angles().2,
+                });
+                self.att_tgp.update(
+                    &imu.gyro_frd,
+                    &imu.accel_frd,
+                    dt,
+                    &self.ekf.acceleration(),
+                    self.gravity,
+                    heading,
+                );
             }
         }
     }
@@ -302,16 +338,38 @@ impl FlightCore {
         let r_t: M3 = *est.q_tgp.to_rotation_matrix().matrix();
         let r_f: M3 = *est.q_fp.to_rotation_matrix().matrix();
         let thrust_axis = -r_t.column(2).into_owned();
-        let ThrustSetpoint { q_tgp: q_tgp_sp, thrust, .. } =
-            self.pos_ctrl.update(sp, &est.position, &est.velocity, &thrust_axis, dt, self.thrust_saturated);
-        let tgp_sp = AttitudeSetpoint { q: q_tgp_sp, rate_ff: V3::zeros() };
+        let ThrustSetpoint {
+            q_tgp: q_tgp_sp,
+            thrust,
+            ..
+        } = self.pos_ctrl.update(
+            sp,
+            &est.position,
+            &est.velocity,
+            &thrust_axis,
+            dt,
+            self.thrust_saturated,
+        );
+        let tgp_sp = AttitudeSetpoint {
+            q: q_tgp_sp,
+            rate_ff: V3::zeros(),
+        };
         let forces = estimate_forces(self.m_f, &self.accel_fp, &r_f, &r_t);
 
         let (alloc, tau_t_tot, tau_f_tot, q_fp_sp, servo) = match self.fuselage {
             FuselageMode::Follow => {
-                let tau = self.tgp_follow_ctrl.update(&tgp_sp, &est.q_tgp, &est.rates_tgp, dt, self.saturated);
+                let tau = self.tgp_follow_ctrl.update(
+                    &tgp_sp,
+                    &est.q_tgp,
+                    &est.rates_tgp,
+                    dt,
+                    self.saturated,
+                );
                 let servo = self.servo_hold_centre(&est);
-                let alloc = Allocation { tau_rotors: tau.torque_frd, ..Allocation::default() };
+                let alloc = Allocation {
+                    tau_rotors: tau.torque_frd,
+                    ..Allocation::default()
+                };
                 (alloc, tau.torque_frd, V3::zeros(), None, servo)
             }
             FuselageMode::Level | FuselageMode::Hold { .. } => {
@@ -321,18 +379,45 @@ impl FlightCore {
                 };
                 let yaw_fp = est.q_fp.euler_angles().2;
                 let q_fp_sp = UnitQuaternion::from_euler_angles(roll, pitch, yaw_fp);
-                let tau_t = self.tgp_ctrl.update(&tgp_sp, &est.q_tgp, &est.rates_tgp, dt, self.saturated);
-                let tau_f = self.fp_ctrl.update(&AttitudeSetpoint { q: q_fp_sp, rate_ff: V3::zeros() }, &est.q_fp, &est.rates_fp, dt, [false; 3]);
-                let alloc = allocate(&tau_t.torque_frd, &tau_f.torque_frd, &forces, &r_f, &r_t, self.l_uf, self.l_ut);
+                let tau_t =
+                    self.tgp_ctrl
+                        .update(&tgp_sp, &est.q_tgp, &est.rates_tgp, dt, self.saturated);
+                let tau_f = self.fp_ctrl.update(
+                    &AttitudeSetpoint {
+                        q: q_fp_sp,
+                        rate_ff: V3::zeros(),
+                    },
+                    &est.q_fp,
+                    &est.rates_fp,
+                    dt,
+                    [false; 3],
+                );
+                let alloc = allocate(
+                    &tau_t.torque_frd,
+                    &tau_f.torque_frd,
+                    &forces,
+                    &r_f,
+                    &r_t,
+                    self.l_uf,
+                    self.l_ut,
+                );
                 let servo = self.servo_output(&alloc, &est, &q_fp_sp);
-                (alloc, tau_t.torque_frd, tau_f.torque_frd, Some(q_fp_sp), servo)
+                (
+                    alloc,
+                    tau_t.torque_frd,
+                    tau_f.torque_frd,
+                    Some(q_fp_sp),
+                    servo,
+                )
             }
         };
         let mix = self.mixer.mix(thrust, &alloc.tau_rotors);
         self.saturated = [mix.saturated[0], mix.saturated[1], mix.saturated[2]];
         self.thrust_saturated = mix.thrust_saturated;
         let span = self.max_thrust - self.min_thrust;
-        let motors = mix.thrust.map(|f| ((f - self.min_thrust) / span).clamp(0.0, 1.0));
+        let motors = mix
+            .thrust
+            .map(|f| ((f - self.min_thrust) / span).clamp(0.0, 1.0));
         self.status = CoreStatus {
             now: tick.now,
             thrust,
@@ -345,7 +430,10 @@ impl FlightCore {
             mixer: mix,
             servo,
         };
-        ActuatorCommand::Armed { motors, servos: servo }
+        ActuatorCommand::Armed {
+            motors,
+            servos: servo,
+        }
     }
 
     /// Shaft torques for joint torques `q` on the Cardan angles (`q = J⁻ᵀ·τ_β` ⇒ `τ_β = Jᵀ·q`).
@@ -355,17 +443,27 @@ impl FlightCore {
         Some((j.transpose() * q).map(|t| t.clamp(-self.servo_stall, self.servo_stall)))
     }
 
-    fn servo_output(&self, alloc: &Allocation, est: &Estimate, q_fp_sp: &UnitQuaternion<f64>) -> ServoOutput {
+    fn servo_output(
+        &self,
+        alloc: &Allocation,
+        est: &Estimate,
+        q_fp_sp: &UnitQuaternion<f64>,
+    ) -> ServoOutput {
         // Generalised torques on the joint angles: the torque on the FP about each axis is −Q.
         let q = Vector2::new(-alloc.tau_roll, -alloc.tau_pitch);
-        let Some(tau_beta) = self.shaft_torque(&q) else { return ServoOutput::Off };
+        let Some(tau_beta) = self.shaft_torque(&q) else {
+            return ServoOutput::Off;
+        };
         match self.servo_mode {
             ServoMode::Torque => ServoOutput::Torque([tau_beta[0], tau_beta[1]]),
             ServoMode::Position => {
                 // The joint angles that put the FP at its setpoint under the present TGP attitude,
                 // plus the torque law as feed-forward through the servo's own stiffness.
                 let r_rel = q_fp_sp.inverse() * est.q_tgp;
-                let (roll, pitch) = t3_sim::math::cardan_angles(&t3_sim::math::Mat3::from_fn(|i, j| r_rel.to_rotation_matrix()[(i, j)]));
+                let (roll, pitch) =
+                    t3_sim::math::cardan_angles(&t3_sim::math::Mat3::from_fn(|i, j| {
+                        r_rel.to_rotation_matrix()[(i, j)]
+                    }));
                 match self.linkage.inverse(&Vector2::new(roll, pitch)) {
                     Ok(beta) => {
                         let ff = tau_beta / self.servo_kp.max(1e-6);

@@ -63,7 +63,10 @@ pub struct PositionController {
 impl PositionController {
     /// A loop with zeroed integrators.
     pub fn new(params: PositionControlParams) -> Self {
-        Self { params, integral: V3::zeros() }
+        Self {
+            params,
+            integral: V3::zeros(),
+        }
     }
 
     /// Clears the integrators.
@@ -73,7 +76,15 @@ impl PositionController {
 
     /// One update; `thrust_axis_ned` is the direction the TGP thrust pushes now (−z body, in NED),
     /// onto which the thrust vector is projected (the collective acts along it now).
-    pub fn update(&mut self, sp: &PositionSetpoint, pos: &V3, vel: &V3, thrust_axis_ned: &V3, dt: f64, saturated: bool) -> ThrustSetpoint {
+    pub fn update(
+        &mut self,
+        sp: &PositionSetpoint,
+        pos: &V3,
+        vel: &V3,
+        thrust_axis_ned: &V3,
+        dt: f64,
+        saturated: bool,
+    ) -> ThrustSetpoint {
         let p = &self.params;
         let kp = V3::new(p.k_pos[0], p.k_pos[0], p.k_pos[1]);
         let kv = V3::new(p.k_vel[0], p.k_vel[0], p.k_vel[1]);
@@ -107,7 +118,11 @@ impl PositionController {
         let z_b = -force.normalize();
         let q_tgp = attitude_from_thrust(&z_b, sp.yaw);
         let thrust = force.dot(thrust_axis_ned).clamp(p.thrust_min, p.thrust_max);
-        ThrustSetpoint { q_tgp, thrust, acceleration: force / p.mass + V3::new(0.0, 0.0, p.gravity) }
+        ThrustSetpoint {
+            q_tgp,
+            thrust,
+            acceleration: force / p.mass + V3::new(0.0, 0.0, p.gravity),
+        }
     }
 }
 
@@ -115,9 +130,15 @@ impl PositionController {
 pub fn attitude_from_thrust(z_b: &V3, yaw: f64) -> UnitQuaternion<f64> {
     let x_c = V3::new(yaw.cos(), yaw.sin(), 0.0);
     let y_b = z_b.cross(&x_c);
-    let y_b = if y_b.norm() > 1e-6 { y_b.normalize() } else { V3::new(-yaw.sin(), yaw.cos(), 0.0) };
+    let y_b = if y_b.norm() > 1e-6 {
+        y_b.normalize()
+    } else {
+        V3::new(-yaw.sin(), yaw.cos(), 0.0)
+    };
     let x_b = y_b.cross(z_b);
-    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(nalgebra::Matrix3::from_columns(&[x_b, y_b, *z_b])))
+    UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(
+        nalgebra::Matrix3::from_columns(&[x_b, y_b, *z_b]),
+    ))
 }
 
 #[cfg(test)]
@@ -141,8 +162,20 @@ mod tests {
     #[test]
     fn hover_asks_for_the_weight_level() {
         let mut c = PositionController::new(params());
-        let sp = PositionSetpoint { position: V3::new(0.0, 0.0, -5.0), velocity: V3::zeros(), acceleration: V3::zeros(), yaw: 0.3 };
-        let out = c.update(&sp, &V3::new(0.0, 0.0, -5.0), &V3::zeros(), &V3::new(0.0, 0.0, -1.0), 0.002, false);
+        let sp = PositionSetpoint {
+            position: V3::new(0.0, 0.0, -5.0),
+            velocity: V3::zeros(),
+            acceleration: V3::zeros(),
+            yaw: 0.3,
+        };
+        let out = c.update(
+            &sp,
+            &V3::new(0.0, 0.0, -5.0),
+            &V3::zeros(),
+            &V3::new(0.0, 0.0, -1.0),
+            0.002,
+            false,
+        );
         assert!((out.thrust - 2.2 * 9.81).abs() < 1e-9);
         let (r, p, y) = out.q_tgp.euler_angles();
         assert!(r.abs() < 1e-12 && p.abs() < 1e-12 && (y - 0.3).abs() < 1e-12);
@@ -151,14 +184,40 @@ mod tests {
     #[test]
     fn acceleration_feed_forward_tilts_the_thrust_and_the_tilt_is_limited() {
         let mut c = PositionController::new(params());
-        let sp = PositionSetpoint { position: V3::zeros(), velocity: V3::zeros(), acceleration: V3::new(2.0, 0.0, 0.0), yaw: 0.0 };
-        let out = c.update(&sp, &V3::zeros(), &V3::zeros(), &V3::new(0.0, 0.0, -1.0), 0.002, false);
+        let sp = PositionSetpoint {
+            position: V3::zeros(),
+            velocity: V3::zeros(),
+            acceleration: V3::new(2.0, 0.0, 0.0),
+            yaw: 0.0,
+        };
+        let out = c.update(
+            &sp,
+            &V3::zeros(),
+            &V3::zeros(),
+            &V3::new(0.0, 0.0, -1.0),
+            0.002,
+            false,
+        );
         let (_, pitch, _) = out.q_tgp.euler_angles();
         // nose down to accelerate north: pitch = −atan(a/g)
         assert!((pitch + (2.0f64 / 9.81).atan()).abs() < 1e-9, "{pitch}");
-        let far = PositionSetpoint { position: V3::new(100.0, 0.0, 0.0), ..sp };
-        let out = c.update(&far, &V3::zeros(), &V3::new(-5.0, 0.0, 0.0), &V3::new(0.0, 0.0, -1.0), 0.002, false);
+        let far = PositionSetpoint {
+            position: V3::new(100.0, 0.0, 0.0),
+            ..sp
+        };
+        let out = c.update(
+            &far,
+            &V3::zeros(),
+            &V3::new(-5.0, 0.0, 0.0),
+            &V3::new(0.0, 0.0, -1.0),
+            0.002,
+            false,
+        );
         let tilt = (out.q_tgp * V3::z()).angle(&V3::z());
-        assert!((tilt - 35f64.to_radians()).abs() < 1e-9, "tilt {}", tilt.to_degrees());
+        assert!(
+            (tilt - 35f64.to_radians()).abs() < 1e-9,
+            "tilt {}",
+            tilt.to_degrees()
+        );
     }
 }

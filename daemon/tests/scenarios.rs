@@ -1,0 +1,93 @@
+//! The scenarios of issue 3 fly and pass, for several seeds and both servo modes.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use t3_daemon::core::{FuselageMode, ServoMode};
+use t3_daemon::scenario::{self, CircleParams, GnssGrade, ScenarioOptions, ScenarioResult};
+
+fn opts(seed: u64, servo_mode: ServoMode) -> ScenarioOptions {
+    ScenarioOptions {
+        seed,
+        servo_mode,
+        ..ScenarioOptions::default()
+    }
+}
+
+fn metric(r: &ScenarioResult, name: &str) -> f64 {
+    r.metrics
+        .iter()
+        .find(|(k, _)| k == name)
+        .map(|(_, v)| *v)
+        .unwrap_or_else(|| panic!("no metric {name}"))
+}
+
+fn assert_passed(r: &ScenarioResult) {
+    assert!(
+        r.passed,
+        "{} seed {} failed: {:?}",
+        r.name, r.seed, r.checks
+    );
+}
+
+#[test]
+fn hover_passes_for_several_seeds_in_both_servo_modes() {
+    for seed in [1, 2, 3] {
+        for mode in [ServoMode::Torque, ServoMode::Position] {
+            let r = scenario::hover(&opts(seed, mode)).unwrap();
+            assert_passed(&r);
+            assert!(metric(&r, "pos_err_rms_m") < 0.10 && metric(&r, "fp_tilt_rms_deg") < 0.5);
+        }
+    }
+}
+
+#[test]
+fn circle_keeps_the_fuselage_level_while_the_tgp_tilts() {
+    for seed in [1, 2, 3] {
+        for mode in [ServoMode::Torque, ServoMode::Position] {
+            let r = scenario::circle(&opts(seed, mode), &CircleParams::default()).unwrap();
+            assert_passed(&r);
+            let expected = metric(&r, "tgp_tilt_expected_deg");
+            let tgp = metric(&r, "tgp_tilt_mean_deg");
+            assert!(
+                (tgp - expected).abs() < 1.5,
+                "TGP tilt {tgp}° vs atan(V²/Rg) = {expected}°"
+            );
+            assert!(metric(&r, "fp_tilt_max_deg") < 1.5);
+        }
+    }
+}
+
+#[test]
+fn circle_in_follow_mode_tilts_the_fuselage_with_the_tgp() {
+    let o = ScenarioOptions {
+        fuselage: FuselageMode::Follow,
+        ..ScenarioOptions::default()
+    };
+    let r = scenario::circle(&o, &CircleParams::default()).unwrap();
+    assert_passed(&r);
+    assert!(metric(&r, "fp_tilt_rms_deg") > 5.0);
+}
+
+#[test]
+fn standard_gnss_still_flies_and_keeps_the_fuselage_level() {
+    let o = ScenarioOptions {
+        gnss: GnssGrade::Standard,
+        ..ScenarioOptions::default()
+    };
+    for r in [
+        scenario::hover(&o).unwrap(),
+        scenario::circle(&o, &CircleParams::default()).unwrap(),
+    ] {
+        assert_passed(&r);
+        assert!(metric(&r, "fp_tilt_rms_deg") < 0.5, "{}", r.name);
+    }
+}
+
+#[test]
+fn the_same_seed_replays_exactly() {
+    let a = scenario::hover(&opts(4, ServoMode::Torque)).unwrap();
+    let b = scenario::hover(&opts(4, ServoMode::Torque)).unwrap();
+    assert_eq!(a.metrics, b.metrics);
+    // Bit for bit (the reference is NaN before arming, so compare the printed bits).
+    assert_eq!(format!("{:?}", a.samples), format!("{:?}", b.samples));
+}
