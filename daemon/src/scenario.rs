@@ -9,7 +9,7 @@ use t3_sim::environment::WindParams;
 use t3_sim::world::WorldParams;
 
 use crate::core::position_control::PositionSetpoint;
-use crate::core::{FlightCore, FuselageMode, ServoMode};
+use crate::core::{Estimate, FlightCore, FuselageMode, ServoMode};
 
 type V3 = Vector3<f64>;
 
@@ -107,6 +107,12 @@ pub struct Sample {
     pub fp_att_est_err: f64,
     /// Tilt of the estimated FP attitude (what the FP loop sees), rad.
     pub fp_tilt_est: f64,
+    /// Height of the FP COM above the ground plane, m (∞ without ground).
+    pub height_agl: f64,
+    /// FP body z axis, NED (truth).
+    pub fp_z_axis: V3,
+    /// The fuselage mode in force.
+    pub fuselage: FuselageMode,
 }
 
 /// What a scenario measured.
@@ -135,7 +141,7 @@ pub enum ScenarioError {
     #[error(transparent)]
     Hal(#[from] t3_hal::HalError),
     /// An unknown scenario name.
-    #[error("unknown scenario `{0}` (known: hover, circle)")]
+    #[error("unknown scenario `{0}` (known: hover, circle, dash, posture, gust, slope)")]
     Unknown(String),
 }
 
@@ -144,17 +150,41 @@ fn tilt(r: &t3_sim::math::Mat3) -> f64 {
     z[2].clamp(-1.0, 1.0).acos()
 }
 
-/// Flies a reference: `reference(t, start)` gives the setpoint (local NED of the estimator) or
-/// `None` to stay disarmed; `start` is the estimated position at arming.
-fn fly<F>(
+/// What a scenario script says at one instant.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Command {
+    /// The setpoint (local NED of the estimator), or `None` to stay disarmed.
+    setpoint: Option<PositionSetpoint>,
+    /// A new fuselage mode, if it changes.
+    fuselage: Option<FuselageMode>,
+    /// A new wind, if it changes.
+    wind: Option<WindParams>,
+}
+
+/// Seconds of spool-up after arming: the collective is held low while the TGP levels.
+const SPOOL_UP: f64 = 1.0;
+
+impl From<Option<PositionSetpoint>> for Command {
+    fn from(setpoint: Option<PositionSetpoint>) -> Self {
+        Self {
+            setpoint,
+            ..Self::default()
+        }
+    }
+}
+
+/// Flies a script: `script(t, start, estimate)` gives the command; `start` is the estimated
+/// position at arming.
+fn fly<F, C>(
     name: &str,
     opts: &ScenarioOptions,
     world: WorldParams,
     duration: f64,
-    mut reference: F,
+    mut script: F,
 ) -> Result<(Vec<Sample>, f64), ScenarioError>
 where
-    F: FnMut(f64, V3) -> Option<PositionSetpoint>,
+    F: FnMut(f64, V3, &Estimate) -> C,
+    C: Into<Command>,
 {
     let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), opts.gnss);
     let mut hal = SimHal::new(
@@ -170,21 +200,37 @@ where
     let mut core = FlightCore::new(&vehicle, opts.fuselage, opts.servo_mode);
     let mut samples = Vec::with_capacity((duration * 50.0) as usize + 2);
     let mut start: Option<V3> = None;
+    let mut arm_time: Option<f64> = None;
+    let weight = vehicle.total_mass() * vehicle.gravity;
     let ticks = (duration * 500.0).round() as u64;
     let _ = name;
     let trace = std::env::var_os("T3_TRACE").is_some();
+    let ground = world.ground;
     for k in 0..ticks {
         let tick = hal.wait_tick()?;
         let t = tick.now.as_secs_f64();
         let est = core.estimate();
-        let sp = if est.healthy || start.is_some() {
+        let cmd: Command = if est.healthy || start.is_some() {
             let s = *start.get_or_insert(est.position);
-            reference(t, s)
+            script(t, s, &est).into()
         } else {
-            None
+            Command::default()
         };
-        let cmd = core.update(&tick, sp.as_ref());
-        hal.write_actuators(&cmd)?;
+        if let Some(mode) = cmd.fuselage {
+            core.set_fuselage_mode(mode);
+        }
+        if let Some(w) = cmd.wind {
+            hal.world_mut().wind_mut().set_params(w);
+        }
+        // The built-in take-off: spool up with a third of the weight, then climb.
+        if cmd.setpoint.is_some() && arm_time.is_none() {
+            arm_time = Some(t);
+        }
+        let spooling = arm_time.is_some_and(|t0| t < t0 + SPOOL_UP);
+        core.set_thrust_limit(spooling.then_some(0.3 * weight));
+        let sp = cmd.setpoint;
+        let out = core.update(&tick, sp.as_ref());
+        hal.write_actuators(&out)?;
         if k % 10 == 0 {
             let tr = hal.world().truth();
             let origin = core
@@ -250,6 +296,15 @@ where
                 ],
                 fp_att_est_err: (core.estimate().q_fp * V3::z()).angle(&(q_true * V3::z())),
                 fp_tilt_est: (core.estimate().q_fp * V3::z()).angle(&V3::z()),
+                height_agl: ground
+                    .map(|g| g.z_at(p[0], p[1]) - p[2])
+                    .unwrap_or(f64::INFINITY),
+                fp_z_axis: V3::new(
+                    tr.fp.rotation[(0, 2)],
+                    tr.fp.rotation[(1, 2)],
+                    tr.fp.rotation[(2, 2)],
+                ),
+                fuselage: core.fuselage_mode(),
             });
         }
     }
@@ -265,9 +320,9 @@ fn rms(xs: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-/// Climb from the arming position to `height` m at 1 m/s, then hold.
+/// After the spool-up, climb from the arming position to `height` m at 1 m/s, then hold.
 fn takeoff(t: f64, t_arm: f64, start: V3, height: f64) -> PositionSetpoint {
-    let climbed = (t - t_arm).max(0.0).min(height);
+    let climbed = (t - t_arm - SPOOL_UP).max(0.0).min(height);
     let climbing = climbed < height;
     PositionSetpoint {
         position: start - V3::new(0.0, 0.0, climbed),
@@ -285,7 +340,7 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     };
     let t_arm = 3.5;
     let (eval_start, duration) = (t_arm + 5.0 + 6.0, t_arm + 5.0 + 6.0 + 20.0);
-    let (samples, sim_time) = fly("hover", opts, world, duration, |t, start| {
+    let (samples, sim_time) = fly("hover", opts, world, duration, |t, start, _| {
         (t >= t_arm).then(|| takeoff(t, t_arm, start, 5.0))
     })?;
     let window = || samples.iter().filter(|s| s.t >= eval_start);
@@ -349,7 +404,7 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
         opts,
         WorldParams::default(),
         duration,
-        |t, start| {
+        |t, start, _| {
             (t >= t_arm).then(|| {
                 let hold = takeoff(t, t_arm, start, 5.0);
                 if t < t_circle {
@@ -418,4 +473,396 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
         checks,
         samples,
     })
+}
+
+fn result(
+    name: &str,
+    opts: &ScenarioOptions,
+    sim_time: f64,
+    metrics: Vec<(&str, f64)>,
+    checks: Vec<(String, bool)>,
+    samples: Vec<Sample>,
+) -> ScenarioResult {
+    ScenarioResult {
+        name: name.into(),
+        passed: checks.iter().all(|c| c.1),
+        seed: opts.seed,
+        sim_time_s: sim_time,
+        metrics: metrics
+            .into_iter()
+            .map(|(k, v)| (k.to_owned(), v))
+            .collect(),
+        checks,
+        samples,
+    }
+}
+
+/// A rest-to-rest move of `distance` m north with acceleration `a` and top speed `v_max`:
+/// position, velocity and acceleration at `t` s after its start.
+fn trapezoid(t: f64, distance: f64, a: f64, v_max: f64) -> (f64, f64, f64) {
+    let t_acc = v_max / a;
+    let d_acc = 0.5 * a * t_acc * t_acc;
+    let t_cruise = ((distance - 2.0 * d_acc) / v_max).max(0.0);
+    let total = 2.0 * t_acc + t_cruise;
+    if t <= 0.0 {
+        (0.0, 0.0, 0.0)
+    } else if t < t_acc {
+        (0.5 * a * t * t, a * t, a)
+    } else if t < t_acc + t_cruise {
+        (d_acc + v_max * (t - t_acc), v_max, 0.0)
+    } else if t < total {
+        let r = total - t;
+        (distance - 0.5 * a * r * r, a * r, -a)
+    } else {
+        (distance, 0.0, 0.0)
+    }
+}
+
+/// `dash`: 10 m north from a hover at 5 m, accelerating at 3 m/s² to 4 m/s and stopping.
+pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
+    let t_arm = 3.5;
+    let t_dash = t_arm + 5.0 + 4.0;
+    let duration = t_dash + 10.0;
+    let (samples, sim_time) = fly(
+        "dash",
+        opts,
+        WorldParams::default(),
+        duration,
+        |t, start, _| {
+            (t >= t_arm).then(|| {
+                let mut sp = takeoff(t, t_arm, start, 5.0);
+                let (p, v, a) = trapezoid(t - t_dash, 10.0, 3.0, 4.0);
+                sp.position[0] += p;
+                sp.velocity[0] = v;
+                sp.acceleration[0] = a;
+                sp
+            })
+        },
+    )?;
+    let window = || samples.iter().filter(|s| s.t >= t_dash - 0.5);
+    let tgp_max = window()
+        .map(|s| s.tgp_tilt.to_degrees())
+        .fold(0.0, f64::max);
+    let fp_max = window().map(|s| s.fp_tilt.to_degrees()).fold(0.0, f64::max);
+    let end_err = samples
+        .last()
+        .map(|s| (s.fp_position - s.reference).norm())
+        .unwrap_or(f64::NAN);
+    let checks = if opts.fuselage == FuselageMode::Follow {
+        vec![(
+            format!("tgp_tilt_max_deg {tgp_max:.2} ≥ 15"),
+            tgp_max >= 15.0,
+        )]
+    } else {
+        vec![
+            (
+                format!("tgp_tilt_max_deg {tgp_max:.2} ≥ 15"),
+                tgp_max >= 15.0,
+            ),
+            (format!("fp_tilt_max_deg {fp_max:.3} < 2.5"), fp_max < 2.5),
+        ]
+    };
+    Ok(result(
+        "dash",
+        opts,
+        sim_time,
+        vec![
+            ("tgp_tilt_max_deg", tgp_max),
+            ("fp_tilt_max_deg", fp_max),
+            ("final_pos_err_m", end_err),
+        ],
+        checks,
+        samples,
+    ))
+}
+
+/// Angle between the FP's true z axis and the one its posture setpoint asks for, rad.
+fn posture_error(s: &Sample) -> Option<f64> {
+    let (roll, pitch) = match s.fuselage {
+        FuselageMode::Hold { roll, pitch } => (roll, pitch),
+        FuselageMode::Level => (0.0, 0.0),
+        FuselageMode::Follow => return None,
+    };
+    let yaw = s.fp_euler[2];
+    let want = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw) * V3::z();
+    Some(want.angle(&s.fp_z_axis))
+}
+
+/// `posture`: in hover and then along a circle the fuselage holds pitch +10°, then roll −8°.
+pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
+    let t_arm = 3.5;
+    let t0 = t_arm + 5.0 + 3.0;
+    let phase = 6.0;
+    let c = CircleParams::default();
+    let w = c.speed / c.radius;
+    let t_circle = t0 + 2.0 * phase;
+    let duration = t_circle + 2.0 * phase + 4.0; // 4 s to join the circle before the postures
+    let pitch10 = FuselageMode::Hold {
+        roll: 0.0,
+        pitch: 10f64.to_radians(),
+    };
+    let roll8 = FuselageMode::Hold {
+        roll: -8f64.to_radians(),
+        pitch: 0.0,
+    };
+    let (samples, sim_time) = fly(
+        "posture",
+        opts,
+        WorldParams::default(),
+        duration,
+        |t, start, _| {
+            if t < t_arm {
+                return Command::default();
+            }
+            let mut sp = takeoff(t, t_arm, start, 5.0);
+            if t >= t_circle {
+                let a = w * (t - t_circle);
+                let centre = sp.position - V3::new(c.radius, 0.0, 0.0);
+                let (s, co) = a.sin_cos();
+                sp.position = centre + V3::new(c.radius * co, c.radius * s, 0.0);
+                sp.velocity = V3::new(-c.speed * s, c.speed * co, 0.0);
+                sp.acceleration = V3::new(-c.speed * w * co, -c.speed * w * s, 0.0);
+            }
+            let circle_posture = t_circle + 4.0;
+            let fuselage = if t < t0 {
+                FuselageMode::Level
+            } else if t < t0 + phase {
+                pitch10
+            } else if t < t0 + 2.0 * phase {
+                roll8
+            } else if t < circle_posture {
+                FuselageMode::Level
+            } else if t < circle_posture + phase {
+                pitch10
+            } else {
+                roll8
+            };
+            Command {
+                setpoint: Some(sp),
+                fuselage: Some(fuselage),
+                wind: None,
+            }
+        },
+    )?;
+    // After each 2 s transition: the last 4 s of every 6 s phase.
+    let starts = [t0, t0 + phase, t_circle + 4.0, t_circle + 4.0 + phase];
+    let mut errs = Vec::new();
+    let mut worst_phase = 0.0f64;
+    for st in starts {
+        let e = rms(samples
+            .iter()
+            .filter(|s| s.t >= st + 2.0 && s.t < st + phase)
+            .filter_map(posture_error)
+            .map(f64::to_degrees));
+        worst_phase = worst_phase.max(e);
+        errs.push(e);
+    }
+    let all = rms(samples
+        .iter()
+        .filter(|s| starts.iter().any(|&st| s.t >= st + 2.0 && s.t < st + phase))
+        .filter_map(posture_error)
+        .map(f64::to_degrees));
+    let checks = vec![(
+        format!("posture_err_rms_deg {all:.3} < 0.5 (worst phase {worst_phase:.3})"),
+        all < 0.5 && worst_phase < 0.5,
+    )];
+    Ok(result(
+        "posture",
+        opts,
+        sim_time,
+        vec![
+            ("posture_err_rms_deg", all),
+            ("posture_err_hover_pitch_deg", errs[0]),
+            ("posture_err_hover_roll_deg", errs[1]),
+            ("posture_err_circle_pitch_deg", errs[2]),
+            ("posture_err_circle_roll_deg", errs[3]),
+        ],
+        checks,
+        samples,
+    ))
+}
+
+/// `gust`: a 5 m/s gust from the side (east) for 4 s in hover.
+pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
+    let t_arm = 3.5;
+    let t_gust = t_arm + 5.0 + 5.0;
+    let gust_len = 4.0;
+    let duration = t_gust + gust_len + 6.0;
+    let gust = WindParams::from_direction(5.0, 90f64.to_radians(), 0.0);
+    let (samples, sim_time) = fly(
+        "gust",
+        opts,
+        WorldParams::default(),
+        duration,
+        |t, start, _| {
+            if t < t_arm {
+                return Command::default();
+            }
+            let wind = if (t_gust..t_gust + gust_len).contains(&t) {
+                gust
+            } else {
+                WindParams::default()
+            };
+            Command {
+                setpoint: Some(takeoff(t, t_arm, start, 5.0)),
+                fuselage: None,
+                wind: Some(wind),
+            }
+        },
+    )?;
+    let err = |s: &Sample| (s.fp_position - s.reference).norm();
+    let window: Vec<&Sample> = samples.iter().filter(|s| s.t >= t_gust).collect();
+    let peak = window.iter().map(|s| err(s)).fold(0.0, f64::max);
+    // Recovery: from the gust's onset until the error stays within 0.2 m (through the gust's end
+    // and the 6 s after it).
+    let last_out = window.iter().rev().find(|s| err(s) > 0.2).map(|s| s.t);
+    let recovery = last_out.map(|t| t - t_gust).unwrap_or(0.0);
+    // The gust ending is a second disturbance; judge the onset's recovery within the gust.
+    let onset_out = window
+        .iter()
+        .filter(|s| s.t < t_gust + gust_len)
+        .rev()
+        .find(|s| err(s) > 0.2)
+        .map(|s| s.t - t_gust)
+        .unwrap_or(0.0);
+    let fp_max = window
+        .iter()
+        .map(|s| s.fp_tilt.to_degrees())
+        .fold(0.0, f64::max);
+    let checks = vec![
+        (
+            format!("recovery_time_s {onset_out:.2} < 3 (to within 0.2 m)"),
+            onset_out < 3.0,
+        ),
+        (
+            format!(
+                "recovery after the gust ends: {recovery:.2} s since onset < {:.0}",
+                gust_len + 3.0
+            ),
+            recovery < gust_len + 3.0,
+        ),
+        (format!("fp_tilt_max_deg {fp_max:.3} < 2"), fp_max < 2.0),
+    ];
+    let judged = opts.gnss == GnssGrade::Rtk;
+    let checks = if judged {
+        checks
+    } else {
+        checks.into_iter().skip(2).collect()
+    };
+    Ok(result(
+        "gust",
+        opts,
+        sim_time,
+        vec![
+            ("peak_err_m", peak),
+            ("recovery_time_s", onset_out),
+            ("recovery_after_gust_end_s", recovery),
+            ("fp_tilt_max_deg", fp_max),
+        ],
+        checks,
+        samples,
+    ))
+}
+
+/// `slope`: the FP stands on a slope; the vehicle takes off to 2 m (paper Fig. 11).
+pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, ScenarioError> {
+    let ground = t3_sim::environment::GroundPlane {
+        z: 0.0,
+        slope: slope_deg.to_radians(),
+        downhill: 0.0,
+    };
+    let world = WorldParams {
+        ground: Some(ground),
+        start: t3_sim::world::Start::OnGround {
+            north: 0.0,
+            east: 0.0,
+            yaw: 0.0,
+            tgp_level: false,
+        },
+        ..WorldParams::default()
+    };
+    let t_arm = 3.5;
+    let duration = t_arm + 10.0;
+    let follow = opts.fuselage == FuselageMode::Follow;
+    let mut ground_posture: Option<FuselageMode> = None;
+    let mut released: Option<f64> = None;
+    let (samples, sim_time) = fly("slope", opts, world, duration, |t, start, est| {
+        if t < t_arm {
+            return Command::default();
+        }
+        let sp = takeoff(t, t_arm, start, 2.0);
+        if follow {
+            return Command {
+                setpoint: Some(sp),
+                fuselage: None,
+                wind: None,
+            };
+        }
+        // On the ground the fuselage keeps the attitude the slope gives it; once 0.3 m up it
+        // levels over 2 s.
+        let (r, p, _) = est.q_fp.euler_angles();
+        let hold = *ground_posture.get_or_insert(FuselageMode::Hold { roll: r, pitch: p });
+        let climbed = start[2] - est.position[2];
+        if released.is_none() && climbed > 0.3 {
+            released = Some(t);
+        }
+        let mode = match (hold, released) {
+            (FuselageMode::Hold { roll, pitch }, Some(t0)) => {
+                let k = (1.0 - (t - t0) / 2.0).clamp(0.0, 1.0);
+                if k > 0.0 {
+                    FuselageMode::Hold {
+                        roll: roll * k,
+                        pitch: pitch * k,
+                    }
+                } else {
+                    FuselageMode::Level
+                }
+            }
+            (m, _) => m,
+        };
+        Command {
+            setpoint: Some(sp),
+            fuselage: Some(mode),
+            wind: None,
+        }
+    })?;
+    let rest = samples.iter().find(|s| s.t >= t_arm).copied();
+    let h0 = rest.map(|s| s.height_agl).unwrap_or(0.0);
+    let lift = samples
+        .iter()
+        .find(|s| s.t >= t_arm && s.height_agl - h0 >= 0.5)
+        .copied();
+    let drift = match (rest, lift) {
+        (Some(a), Some(b)) => (b.fp_position.xy() - a.fp_position.xy()).norm(),
+        _ => f64::INFINITY,
+    };
+    let slope = slope_deg.to_radians();
+    let tipped = samples
+        .iter()
+        .any(|s| s.tgp_tilt > 60f64.to_radians() || s.fp_tilt > slope + 30f64.to_radians());
+    let final_height = samples.last().map(|s| s.height_agl).unwrap_or(0.0);
+    let checks = if follow {
+        vec![]
+    } else {
+        vec![
+            (format!("liftoff_drift_m {drift:.3} < 0.15"), drift < 0.15),
+            ("tipped_over false".to_string(), !tipped),
+            (
+                format!("reached 2 m: FP {final_height:.2} m above the ground"),
+                (final_height - h0 - 2.0).abs() < 0.3,
+            ),
+        ]
+    };
+    Ok(result(
+        "slope",
+        opts,
+        sim_time,
+        vec![
+            ("liftoff_drift_m", drift),
+            ("tipped_over", f64::from(u8::from(tipped))),
+            ("height_agl_final_m", final_height),
+        ],
+        checks,
+        samples,
+    ))
 }

@@ -260,6 +260,16 @@ impl Wind {
         }
     }
 
+    /// Changes the wind's parameters (a gust, a front); the gust state carries on.
+    pub fn set_params(&mut self, params: WindParams) {
+        self.params = params;
+    }
+
+    /// The wind's parameters.
+    pub fn params(&self) -> &WindParams {
+        &self.params
+    }
+
     /// Air velocity now, NED, m/s.
     pub fn velocity(&self) -> Vec3 {
         self.params.steady_ned + self.gust

@@ -484,6 +484,10 @@ impl World {
     pub fn truth(&self) -> &Truth {
         &self.truth
     }
+    /// The wind, to change it while flying (gusts in scenarios).
+    pub fn wind_mut(&mut self) -> &mut Wind {
+        &mut self.wind
+    }
     /// Sensor samples of the last step.
     pub fn sensors(&self) -> &SensorOutputs {
         &self.outputs

@@ -37,7 +37,7 @@ enum GnssArg {
 enum Command {
     /// Fly a scenario in lockstep on the simulator and report its metrics.
     Scenario {
-        /// hover | circle
+        /// hover | circle | dash | posture | gust | slope
         name: String,
         /// Fuselage mode.
         #[arg(long, value_enum, default_value_t = Fuselage::Level)]
@@ -60,6 +60,9 @@ enum Command {
         /// Circle duration, s.
         #[arg(long, default_value_t = 30.0)]
         duration: f64,
+        /// Slope of the ground, degrees (slope scenario).
+        #[arg(long, default_value_t = 15.0)]
+        slope_deg: f64,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -78,6 +81,7 @@ fn main() -> ExitCode {
         radius,
         speed,
         duration,
+        slope_deg,
         json,
     } = cli.command;
     let opts = ScenarioOptions {
@@ -110,6 +114,10 @@ fn main() -> ExitCode {
                 duration,
             },
         ),
+        "dash" => scenario::dash(&opts),
+        "posture" => scenario::posture(&opts),
+        "gust" => scenario::gust(&opts),
+        "slope" => scenario::slope(&opts, slope_deg),
         other => Err(scenario::ScenarioError::Unknown(other.to_owned())),
     };
     let wall = start.elapsed().as_secs_f64();

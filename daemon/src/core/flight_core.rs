@@ -121,6 +121,7 @@ pub struct FlightCore {
     last: Option<Timestamp>,
     saturated: [bool; 3],
     thrust_saturated: bool,
+    thrust_limit: Option<f64>,
     status: CoreStatus,
 }
 
@@ -200,9 +201,9 @@ impl FlightCore {
             joint_measured: false,
             mag_count: 0,
             pos_ctrl: PositionController::new(PositionControlParams {
-                k_pos: [1.2, 1.5],
-                k_vel: [3.0, 4.0],
-                k_vel_i: [0.8, 1.5],
+                k_pos: [1.5, 1.5],
+                k_vel: [4.0, 4.0],
+                k_vel_i: [2.5, 1.5],
                 vel_max: [6.0, 2.5],
                 tilt_max: 40f64.to_radians(),
                 thrust_min: 0.5,
@@ -216,6 +217,7 @@ impl FlightCore {
             last: None,
             saturated: [false; 3],
             thrust_saturated: false,
+            thrust_limit: None,
             status: CoreStatus::default(),
         }
     }
@@ -228,6 +230,12 @@ impl FlightCore {
     pub fn set_fuselage_mode(&mut self, mode: FuselageMode) {
         self.fuselage = mode;
     }
+    /// Limits the collective thrust (N) — the spool-up before a take-off, while the TGP levels on
+    /// the ground — or lifts the limit (`None`). The outer loop's integrators are held meanwhile.
+    pub fn set_thrust_limit(&mut self, limit: Option<f64>) {
+        self.thrust_limit = limit;
+    }
+
     /// The local frame's origin (the first GNSS fix), once known.
     pub fn origin(&self) -> Option<GeoPoint> {
         self.frame.map(|f| f.origin())
@@ -348,8 +356,9 @@ impl FlightCore {
             &est.velocity,
             &thrust_axis,
             dt,
-            self.thrust_saturated,
+            self.thrust_saturated || self.thrust_limit.is_some(),
         );
+        let thrust = self.thrust_limit.map_or(thrust, |l| thrust.min(l));
         let tgp_sp = AttitudeSetpoint {
             q: q_tgp_sp,
             rate_ff: V3::zeros(),
@@ -401,7 +410,7 @@ impl FlightCore {
                     self.l_uf,
                     self.l_ut,
                 );
-                let servo = self.servo_output(&alloc, &est, &q_fp_sp);
+                let servo = self.servo_output(&alloc, &est, &q_tgp_sp, &q_fp_sp);
                 (
                     alloc,
                     tau_t.torque_frd,
@@ -447,6 +456,7 @@ impl FlightCore {
         &self,
         alloc: &Allocation,
         est: &Estimate,
+        q_tgp_sp: &UnitQuaternion<f64>,
         q_fp_sp: &UnitQuaternion<f64>,
     ) -> ServoOutput {
         // Generalised torques on the joint angles: the torque on the FP about each axis is −Q.
@@ -459,7 +469,14 @@ impl FlightCore {
             ServoMode::Position => {
                 // The joint angles that put the FP at its setpoint under the present TGP attitude,
                 // plus the torque law as feed-forward through the servo's own stiffness.
-                let r_rel = q_fp_sp.inverse() * est.q_tgp;
+                // During the spool-up the FP stands on the ground: the servos then set the TGP
+                // to its setpoint directly (the rotors have too little thrust to do it).
+                let q_tgp = if self.thrust_limit.is_some() {
+                    *q_tgp_sp
+                } else {
+                    est.q_tgp
+                };
+                let r_rel = q_fp_sp.inverse() * q_tgp;
                 let (roll, pitch) =
                     t3_sim::math::cardan_angles(&t3_sim::math::Mat3::from_fn(|i, j| {
                         r_rel.to_rotation_matrix()[(i, j)]
