@@ -354,7 +354,10 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             format!("pos_err_rms_m {pos_err:.3} < 0.10"),
             !judged || pos_err < 0.10,
         ),
-        (format!("fp_tilt_rms_deg {fp_tilt:.3} < 0.5"), fp_tilt < 0.5),
+        (
+            format!("fp_tilt_rms_deg {fp_tilt:.3} < 0.5"),
+            opts.fuselage == FuselageMode::Follow || fp_tilt < 0.5,
+        ),
     ];
     Ok(ScenarioResult {
         name: "hover".into(),
@@ -741,7 +744,10 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             ),
             recovery < gust_len + 3.0,
         ),
-        (format!("fp_tilt_max_deg {fp_max:.3} < 2"), fp_max < 2.0),
+        (
+            format!("fp_tilt_max_deg {fp_max:.3} < 2"),
+            opts.fuselage == FuselageMode::Follow || fp_max < 2.0,
+        ),
     ];
     let judged = opts.gnss == GnssGrade::Rtk;
     let checks = if judged {

@@ -138,7 +138,15 @@ impl Linkage {
             }
             let gamma = q.atan2(p);
             let delta = (k / r).acos();
-            let wrap = |x: f64| (x.sin()).atan2(x.cos());
+            let wrap = |x: f64| {
+                let w = (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
+                    - std::f64::consts::PI;
+                if w <= -std::f64::consts::PI {
+                    w + std::f64::consts::TAU
+                } else {
+                    w
+                }
+            };
             let (b1, b2) = (wrap(gamma + delta), wrap(gamma - delta));
             beta[servo] = if b1.abs() <= b2.abs() { b1 } else { b2 };
         }
@@ -152,8 +160,8 @@ impl Linkage {
         let mut dg_dx = Matrix2::zeros();
         let (sr, cr) = joint[0].sin_cos();
         let (sp, cp) = joint[1].sin_cos();
-        let ry = rot_y(joint[1]);
-        let rx = rot_x(joint[0]);
+        let ry = nalgebra::Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
+        let rx = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr);
         let drx = nalgebra::Matrix3::new(0.0, 0.0, 0.0, 0.0, -sr, -cr, 0.0, cr, -sr);
         let dry = nalgebra::Matrix3::new(-sp, 0.0, cp, 0.0, 0.0, 0.0, -cp, 0.0, -sp);
         for servo in 0..2 {
@@ -179,7 +187,17 @@ impl Linkage {
     /// linear estimate.
     pub fn forward(&self, beta: &Pair) -> Result<Pair, LinkageError> {
         let gain = self.h / self.a_roll_tgp[1];
-        let mut x = beta * gain;
+        self.forward_from(beta, &(beta * gain))
+    }
+
+    /// [`forward`](Self::forward) from an initial guess of the joint angles (the last solution,
+    /// when tracking a moving linkage: two or three Newton steps instead of five or six).
+    pub fn forward_from(&self, beta: &Pair, guess: &Pair) -> Result<Pair, LinkageError> {
+        let mut x = if guess.iter().all(|v| v.is_finite()) {
+            *guess
+        } else {
+            Pair::zeros()
+        };
         for _ in 0..30 {
             let (g, _, dg_dx) = self.residual(beta, &x);
             let step = dg_dx

@@ -296,9 +296,10 @@ impl FlightCore {
             }
         }
         if let Some(s) = tick.servo
-            && let Ok(x) = self
-                .linkage
-                .forward(&Vector2::new(s.shaft_angle[0], s.shaft_angle[1]))
+            && let Ok(x) = self.linkage.forward_from(
+                &Vector2::new(s.shaft_angle[0], s.shaft_angle[1]),
+                &self.joint,
+            )
         {
             self.joint = x;
             self.joint_measured = true;
