@@ -12,4 +12,5 @@
 //! links, router, streams and handlers, and logging.
 
 pub mod core;
+pub mod report;
 pub mod scenario;

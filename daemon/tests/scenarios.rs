@@ -91,3 +91,72 @@ fn the_same_seed_replays_exactly() {
     // Bit for bit (the reference is NaN before arming, so compare the printed bits).
     assert_eq!(format!("{:?}", a.samples), format!("{:?}", b.samples));
 }
+
+#[test]
+fn dash_tilts_the_tgp_hard_while_the_fuselage_stays_level() {
+    for seed in [1, 2] {
+        for mode in [ServoMode::Torque, ServoMode::Position] {
+            let r = scenario::dash(&opts(seed, mode)).unwrap();
+            assert_passed(&r);
+            assert!(metric(&r, "tgp_tilt_max_deg") >= 15.0 && metric(&r, "fp_tilt_max_deg") < 2.5);
+        }
+    }
+}
+
+#[test]
+fn posture_holds_pitch_then_roll_in_hover_and_along_a_circle() {
+    for seed in [1, 2] {
+        for mode in [ServoMode::Torque, ServoMode::Position] {
+            let r = scenario::posture(&opts(seed, mode)).unwrap();
+            assert_passed(&r);
+            for phase in [
+                "posture_err_hover_pitch_deg",
+                "posture_err_hover_roll_deg",
+                "posture_err_circle_pitch_deg",
+                "posture_err_circle_roll_deg",
+            ] {
+                assert!(metric(&r, phase) < 0.5, "{phase}");
+            }
+        }
+    }
+}
+
+#[test]
+fn a_side_gust_is_recovered_within_3_s() {
+    for seed in [1, 2, 3] {
+        for mode in [ServoMode::Torque, ServoMode::Position] {
+            let r = scenario::gust(&opts(seed, mode)).unwrap();
+            assert_passed(&r);
+            assert!(metric(&r, "recovery_time_s") < 3.0 && metric(&r, "fp_tilt_max_deg") < 2.0);
+        }
+    }
+}
+
+#[test]
+fn take_off_from_a_15_degree_slope_without_drift() {
+    for seed in [1, 2, 3] {
+        for mode in [ServoMode::Torque, ServoMode::Position] {
+            let r = scenario::slope(&opts(seed, mode), 15.0).unwrap();
+            assert_passed(&r);
+            assert!(metric(&r, "liftoff_drift_m") < 0.15);
+            assert_eq!(metric(&r, "tipped_over"), 0.0);
+        }
+    }
+}
+
+#[test]
+fn every_scenario_flies_with_standard_gnss() {
+    let o = ScenarioOptions {
+        gnss: GnssGrade::Standard,
+        ..ScenarioOptions::default()
+    };
+    let runs = [
+        scenario::dash(&o).unwrap(),
+        scenario::posture(&o).unwrap(),
+        scenario::gust(&o).unwrap(),
+        scenario::slope(&o, 15.0).unwrap(),
+    ];
+    for r in runs {
+        assert_passed(&r);
+    }
+}

@@ -63,6 +63,9 @@ enum Command {
         /// Slope of the ground, degrees (slope scenario).
         #[arg(long, default_value_t = 15.0)]
         slope_deg: f64,
+        /// Write a CSV of the key signals and SVG plots into this directory.
+        #[arg(long)]
+        report: Option<std::path::PathBuf>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -82,6 +85,7 @@ fn main() -> ExitCode {
         speed,
         duration,
         slope_deg,
+        report,
         json,
     } = cli.command;
     let opts = ScenarioOptions {
@@ -123,6 +127,19 @@ fn main() -> ExitCode {
     let wall = start.elapsed().as_secs_f64();
     match result {
         Ok(r) => {
+            if let Some(dir) = &report {
+                match t3_daemon::report::write(dir, &r) {
+                    Ok(files) => {
+                        for f in files {
+                            eprintln!("t3d: wrote {}", f.display());
+                        }
+                    }
+                    Err(e) => {
+                        eprintln!("t3d: {e}");
+                        return ExitCode::from(1);
+                    }
+                }
+            }
             if json {
                 let metrics: serde_json::Map<String, serde_json::Value> = r
                     .metrics
