@@ -231,6 +231,15 @@ impl SensorSuite {
         }
     }
 
+    /// The present (gyro, accelerometer) biases of an IMU — truth, for estimator tests.
+    pub fn imu_bias(&self, part: crate::state::Part) -> (Vec3, Vec3) {
+        let imu = match part {
+            crate::state::Part::Tgp => &self.imu_tgp,
+            crate::state::Part::Fp => &self.imu_fp,
+        };
+        (imu.gyro_bias, imu.accel_bias)
+    }
+
     /// Samples the sensors due at physics step `step` (time `truth.t`).
     pub fn sample(&mut self, step: u64, truth: &Truth) -> SensorOutputs {
         let t = truth.t;

@@ -488,6 +488,10 @@ impl World {
     pub fn wind_mut(&mut self) -> &mut Wind {
         &mut self.wind
     }
+    /// The sensor models (their hidden state, e.g. IMU biases, for estimator tests).
+    pub fn sensor_suite(&self) -> &SensorSuite {
+        &self.sensors
+    }
     /// Sensor samples of the last step.
     pub fn sensors(&self) -> &SensorOutputs {
         &self.outputs

@@ -113,6 +113,7 @@ pub struct FlightCore {
     joint: Vector2<f64>,
     joint_measured: bool,
     mag_count: u64,
+    gnss_antenna: V3,
     accel_fp: V3,
     pos_ctrl: PositionController,
     tgp_ctrl: AttitudeController,
@@ -200,6 +201,7 @@ impl FlightCore {
             accel_fp: V3::new(0.0, 0.0, -vehicle.gravity),
             joint_measured: false,
             mag_count: 0,
+            gnss_antenna: V3::from(vehicle.sensors.gps.position),
             pos_ctrl: PositionController::new(PositionControlParams {
                 k_pos: [1.5, 1.5],
                 k_vel: [4.0, 4.0],
@@ -240,6 +242,10 @@ impl FlightCore {
     pub fn origin(&self) -> Option<GeoPoint> {
         self.frame.map(|f| f.origin())
     }
+    /// The navigation filter.
+    pub fn ekf(&self) -> &Ekf {
+        &self.ekf
+    }
     /// The last tick's status.
     pub fn status(&self) -> &CoreStatus {
         &self.status
@@ -273,11 +279,16 @@ impl FlightCore {
                 .frame
                 .get_or_insert_with(|| LocalFrame::new(g.position));
             self.origin_alt = frame.origin().alt_m;
+            // The antenna sits off the FP COM: move the fix to the COM (lever arm r_a in FP frame).
+            let r_f = self.ekf.attitude();
+            let lever = r_f * self.gnss_antenna;
             let p = frame.to_ned(&g.position);
+            let p = [p[0] - lever[0], p[1] - lever[1], p[2] - lever[2]];
+            let vel = g.velocity_ned - r_f * self.ekf.rates().cross(&self.gnss_antenna);
             self.ekf.fuse_gnss(
                 g.t.as_secs_f64(),
                 &V3::new(p[0], p[1], p[2]),
-                &g.velocity_ned,
+                &vel,
                 g.h_acc,
                 g.v_acc,
                 g.s_acc,
