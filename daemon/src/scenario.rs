@@ -8,6 +8,7 @@ use t3_hal::sim::{SimHal, SimHalConfig};
 use t3_sim::environment::WindParams;
 use t3_sim::world::WorldParams;
 
+use crate::core::land_detector::{LandDetector, LandDetectorParams};
 use crate::core::position_control::PositionSetpoint;
 use crate::core::{Estimate, FlightCore, FuselageMode, ServoMode};
 
@@ -163,6 +164,24 @@ struct Command {
 
 /// Seconds of spool-up after arming: the collective is held low while the TGP levels.
 const SPOOL_UP: f64 = 1.0;
+/// Landing speed, m/s.
+const LAND_SPEED: f64 = 0.7;
+/// The longest a landing may take, s.
+const LAND_MAX: f64 = 20.0;
+
+/// The check every scenario ends with.
+fn landing_check(landed_at: Option<f64>, duration: f64) -> (String, bool) {
+    match landed_at {
+        Some(t) => (
+            format!(
+                "landed and disarmed {:.1} s after the scenario",
+                t - duration
+            ),
+            true,
+        ),
+        None => ("landed and disarmed".to_string(), false),
+    }
+}
 
 impl From<Option<PositionSetpoint>> for Command {
     fn from(setpoint: Option<PositionSetpoint>) -> Self {
@@ -180,8 +199,9 @@ fn fly<F, C>(
     opts: &ScenarioOptions,
     world: WorldParams,
     duration: f64,
+    land_fuselage: FuselageMode,
     mut script: F,
-) -> Result<(Vec<Sample>, f64), ScenarioError>
+) -> Result<(Vec<Sample>, f64, Option<f64>), ScenarioError>
 where
     F: FnMut(f64, V3, &Estimate) -> C,
     C: Into<Command>,
@@ -202,7 +222,13 @@ where
     let mut start: Option<V3> = None;
     let mut arm_time: Option<f64> = None;
     let weight = vehicle.total_mass() * vehicle.gravity;
-    let ticks = (duration * 500.0).round() as u64;
+    // After the scenario: land (0.7 m/s down), detect the touchdown, disarm, 1 s on the ground.
+    let ticks = ((duration + LAND_MAX) * 500.0).round() as u64;
+    let mut detector = LandDetector::new(LandDetectorParams::default());
+    let mut landing: Option<(f64, V3)> = None;
+    let mut landed_at: Option<f64> = None;
+    let mut last_sp: Option<PositionSetpoint> = None;
+    let mut ground_contact = false;
     let _ = name;
     let trace = std::env::var_os("T3_TRACE").is_some();
     let ground = world.ground;
@@ -210,12 +236,38 @@ where
         let tick = hal.wait_tick()?;
         let t = tick.now.as_secs_f64();
         let est = core.estimate();
-        let cmd: Command = if est.healthy || start.is_some() {
+        let cmd: Command = if t >= duration && start.is_some() {
+            if landed_at.is_some_and(|tl| t > tl + 1.0) {
+                break;
+            }
+            let (t0, from) =
+                *landing.get_or_insert((t, last_sp.map_or(est.position, |sp| sp.position)));
+            let descent = PositionSetpoint {
+                position: from + V3::new(0.0, 0.0, LAND_SPEED * (t - t0)),
+                velocity: V3::new(0.0, 0.0, LAND_SPEED),
+                acceleration: V3::zeros(),
+                yaw: 0.0,
+            };
+            if landed_at.is_none()
+                && detector.update(t, &est.velocity, core.status().thrust, weight)
+            {
+                landed_at = Some(t);
+            }
+            let fuselage = (opts.fuselage != FuselageMode::Follow).then_some(land_fuselage);
+            Command {
+                setpoint: landed_at.is_none().then_some(descent),
+                fuselage,
+                wind: None,
+            }
+        } else if est.healthy || start.is_some() {
             let s = *start.get_or_insert(est.position);
             script(t, s, &est).into()
         } else {
             Command::default()
         };
+        if cmd.setpoint.is_some() && t < duration {
+            last_sp = cmd.setpoint;
+        }
         if let Some(mode) = cmd.fuselage {
             core.set_fuselage_mode(mode);
         }
@@ -227,7 +279,16 @@ where
             arm_time = Some(t);
         }
         let spooling = arm_time.is_some_and(|t0| t < t0 + SPOOL_UP);
-        core.set_thrust_limit(spooling.then_some(0.3 * weight));
+        // Ground contact while landing (asked down, no longer descending): cut the collective
+        // as in the spool-up, so the landed detector can conclude and the TGP is not pushed over.
+        if landing.is_some()
+            && let Some(sp) = cmd.setpoint
+            && sp.position[2] - est.position[2] > 0.3
+            && est.velocity[2] < 0.15
+        {
+            ground_contact = true;
+        }
+        core.set_thrust_limit((spooling || ground_contact).then_some(0.3 * weight));
         let sp = cmd.setpoint;
         let out = core.update(&tick, sp.as_ref());
         hal.write_actuators(&out)?;
@@ -308,7 +369,7 @@ where
             });
         }
     }
-    Ok((samples, hal.world().time()))
+    Ok((samples, hal.world().time(), landed_at))
 }
 
 fn rms(xs: impl Iterator<Item = f64>) -> f64 {
@@ -340,10 +401,19 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     };
     let t_arm = 3.5;
     let (eval_start, duration) = (t_arm + 5.0 + 6.0, t_arm + 5.0 + 6.0 + 20.0);
-    let (samples, sim_time) = fly("hover", opts, world, duration, |t, start, _| {
-        (t >= t_arm).then(|| takeoff(t, t_arm, start, 5.0))
-    })?;
-    let window = || samples.iter().filter(|s| s.t >= eval_start);
+    let (samples, sim_time, landed) = fly(
+        "hover",
+        opts,
+        world,
+        duration,
+        FuselageMode::Level,
+        |t, start, _| (t >= t_arm).then(|| takeoff(t, t_arm, start, 5.0)),
+    )?;
+    let window = || {
+        samples
+            .iter()
+            .filter(|s| s.t >= eval_start && s.t < duration)
+    };
     let pos_err = rms(window().map(|s| (s.fp_position - s.reference).norm()));
     let fp_tilt = rms(window().map(|s| s.fp_tilt.to_degrees()));
     let est_err = rms(window().map(|s| s.fp_att_est_err.to_degrees()));
@@ -359,6 +429,8 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             opts.fuselage == FuselageMode::Follow || fp_tilt < 0.5,
         ),
     ];
+    let mut checks = checks;
+    checks.push(landing_check(landed, duration));
     Ok(ScenarioResult {
         name: "hover".into(),
         passed: checks.iter().all(|c| c.1),
@@ -402,11 +474,12 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
     let t_circle = t_arm + 5.0 + 3.0;
     let duration = t_circle + c.duration;
     let w = c.speed / c.radius;
-    let (samples, sim_time) = fly(
+    let (samples, sim_time, landed) = fly(
         "circle",
         opts,
         WorldParams::default(),
         duration,
+        FuselageMode::Level,
         |t, start, _| {
             (t >= t_arm).then(|| {
                 let hold = takeoff(t, t_arm, start, 5.0);
@@ -427,7 +500,11 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
         },
     )?;
     let eval_start = t_circle + 5.0;
-    let window = || samples.iter().filter(|s| s.t >= eval_start);
+    let window = || {
+        samples
+            .iter()
+            .filter(|s| s.t >= eval_start && s.t < duration)
+    };
     let fp_max = window().map(|s| s.fp_tilt.to_degrees()).fold(0.0, f64::max);
     let fp_rms = rms(window().map(|s| s.fp_tilt.to_degrees()));
     let (sum, n) = window().fold((0.0, 0), |(a, n), s| (a + s.tgp_tilt.to_degrees(), n + 1));
@@ -458,6 +535,8 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
             ),
         ]
     };
+    let mut checks = checks;
+    checks.push(landing_check(landed, duration));
     Ok(ScenarioResult {
         name: "circle".into(),
         passed: checks.iter().all(|c| c.1),
@@ -526,11 +605,12 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let t_arm = 3.5;
     let t_dash = t_arm + 5.0 + 4.0;
     let duration = t_dash + 10.0;
-    let (samples, sim_time) = fly(
+    let (samples, sim_time, landed) = fly(
         "dash",
         opts,
         WorldParams::default(),
         duration,
+        FuselageMode::Level,
         |t, start, _| {
             (t >= t_arm).then(|| {
                 let mut sp = takeoff(t, t_arm, start, 5.0);
@@ -542,7 +622,11 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             })
         },
     )?;
-    let window = || samples.iter().filter(|s| s.t >= t_dash - 0.5);
+    let window = || {
+        samples
+            .iter()
+            .filter(|s| s.t >= t_dash - 0.5 && s.t < duration)
+    };
     let tgp_max = window()
         .map(|s| s.tgp_tilt.to_degrees())
         .fold(0.0, f64::max);
@@ -565,6 +649,8 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             (format!("fp_tilt_max_deg {fp_max:.3} < 2.5"), fp_max < 2.5),
         ]
     };
+    let mut checks = checks;
+    checks.push(landing_check(landed, duration));
     Ok(result(
         "dash",
         opts,
@@ -608,11 +694,12 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
         roll: -8f64.to_radians(),
         pitch: 0.0,
     };
-    let (samples, sim_time) = fly(
+    let (samples, sim_time, landed) = fly(
         "posture",
         opts,
         WorldParams::default(),
         duration,
+        FuselageMode::Level,
         |t, start, _| {
             if t < t_arm {
                 return Command::default();
@@ -669,6 +756,8 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
         format!("posture_err_rms_deg {all:.3} < 0.5 (worst phase {worst_phase:.3})"),
         all < 0.5 && worst_phase < 0.5,
     )];
+    let mut checks = checks;
+    checks.push(landing_check(landed, duration));
     Ok(result(
         "posture",
         opts,
@@ -692,11 +781,12 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let gust_len = 4.0;
     let duration = t_gust + gust_len + 6.0;
     let gust = WindParams::from_direction(5.0, 90f64.to_radians(), 0.0);
-    let (samples, sim_time) = fly(
+    let (samples, sim_time, landed) = fly(
         "gust",
         opts,
         WorldParams::default(),
         duration,
+        FuselageMode::Level,
         |t, start, _| {
             if t < t_arm {
                 return Command::default();
@@ -714,7 +804,10 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         },
     )?;
     let err = |s: &Sample| (s.fp_position - s.reference).norm();
-    let window: Vec<&Sample> = samples.iter().filter(|s| s.t >= t_gust).collect();
+    let window: Vec<&Sample> = samples
+        .iter()
+        .filter(|s| s.t >= t_gust && s.t < duration)
+        .collect();
     let peak = window.iter().map(|s| err(s)).fold(0.0, f64::max);
     // Recovery: from the gust's onset until the error stays within 0.2 m (through the gust's end
     // and the 6 s after it).
@@ -755,6 +848,8 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     } else {
         checks.into_iter().skip(2).collect()
     };
+    let mut checks = checks;
+    checks.push(landing_check(landed, duration));
     Ok(result(
         "gust",
         opts,
@@ -792,46 +887,56 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
     let follow = opts.fuselage == FuselageMode::Follow;
     let mut ground_posture: Option<FuselageMode> = None;
     let mut released: Option<f64> = None;
-    let (samples, sim_time) = fly("slope", opts, world, duration, |t, start, est| {
-        if t < t_arm {
-            return Command::default();
-        }
-        let sp = takeoff(t, t_arm, start, 2.0);
-        if follow {
-            return Command {
-                setpoint: Some(sp),
-                fuselage: None,
-                wind: None,
-            };
-        }
-        // On the ground the fuselage keeps the attitude the slope gives it; once 0.3 m up it
-        // levels over 2 s.
-        let (r, p, _) = est.q_fp.euler_angles();
-        let hold = *ground_posture.get_or_insert(FuselageMode::Hold { roll: r, pitch: p });
-        let climbed = start[2] - est.position[2];
-        if released.is_none() && climbed > 0.3 {
-            released = Some(t);
-        }
-        let mode = match (hold, released) {
-            (FuselageMode::Hold { roll, pitch }, Some(t0)) => {
-                let k = (1.0 - (t - t0) / 2.0).clamp(0.0, 1.0);
-                if k > 0.0 {
-                    FuselageMode::Hold {
-                        roll: roll * k,
-                        pitch: pitch * k,
-                    }
-                } else {
-                    FuselageMode::Level
-                }
+    let (samples, sim_time, landed) = fly(
+        "slope",
+        opts,
+        world,
+        duration,
+        FuselageMode::Hold {
+            roll: 0.0,
+            pitch: -slope_deg.to_radians(),
+        },
+        |t, start, est| {
+            if t < t_arm {
+                return Command::default();
             }
-            (m, _) => m,
-        };
-        Command {
-            setpoint: Some(sp),
-            fuselage: Some(mode),
-            wind: None,
-        }
-    })?;
+            let sp = takeoff(t, t_arm, start, 2.0);
+            if follow {
+                return Command {
+                    setpoint: Some(sp),
+                    fuselage: None,
+                    wind: None,
+                };
+            }
+            // On the ground the fuselage keeps the attitude the slope gives it; once 0.3 m up it
+            // levels over 2 s.
+            let (r, p, _) = est.q_fp.euler_angles();
+            let hold = *ground_posture.get_or_insert(FuselageMode::Hold { roll: r, pitch: p });
+            let climbed = start[2] - est.position[2];
+            if released.is_none() && climbed > 0.3 {
+                released = Some(t);
+            }
+            let mode = match (hold, released) {
+                (FuselageMode::Hold { roll, pitch }, Some(t0)) => {
+                    let k = (1.0 - (t - t0) / 2.0).clamp(0.0, 1.0);
+                    if k > 0.0 {
+                        FuselageMode::Hold {
+                            roll: roll * k,
+                            pitch: pitch * k,
+                        }
+                    } else {
+                        FuselageMode::Level
+                    }
+                }
+                (m, _) => m,
+            };
+            Command {
+                setpoint: Some(sp),
+                fuselage: Some(mode),
+                wind: None,
+            }
+        },
+    )?;
     let rest = samples.iter().find(|s| s.t >= t_arm).copied();
     let h0 = rest.map(|s| s.height_agl).unwrap_or(0.0);
     let lift = samples
@@ -846,7 +951,12 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
     let tipped = samples
         .iter()
         .any(|s| s.tgp_tilt > 60f64.to_radians() || s.fp_tilt > slope + 30f64.to_radians());
-    let final_height = samples.last().map(|s| s.height_agl).unwrap_or(0.0);
+    let final_height = samples
+        .iter()
+        .rev()
+        .find(|s| s.t < duration)
+        .map(|s| s.height_agl)
+        .unwrap_or(0.0);
     let checks = if follow {
         vec![]
     } else {
@@ -859,6 +969,8 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
             ),
         ]
     };
+    let mut checks = checks;
+    checks.push(landing_check(landed, duration));
     Ok(result(
         "slope",
         opts,

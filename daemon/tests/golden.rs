@@ -22,7 +22,8 @@ fn circle_key_signals_match_the_committed_golden_file() {
         std::fs::write(FILE, &now).unwrap();
         return;
     }
-    let golden = std::fs::read_to_string(FILE).expect("golden file present (T3_UPDATE_GOLDEN=1 writes it)");
+    let golden =
+        std::fs::read_to_string(FILE).expect("golden file present (T3_UPDATE_GOLDEN=1 writes it)");
     let (g, n): (Vec<&str>, Vec<&str>) = (golden.lines().collect(), now.lines().collect());
     assert_eq!(g.len(), n.len(), "row count changed");
     assert_eq!(g[0], n[0], "columns changed");
@@ -34,7 +35,10 @@ fn circle_key_signals_match_the_committed_golden_file() {
                 continue;
             }
             let (x, y): (f64, f64) = (x.parse().unwrap(), y.parse().unwrap());
-            assert!((x - y).abs() <= 1.5e-4, "row {row}, column {col}: golden {x}, now {y} (behaviour changed?)");
+            assert!(
+                (x - y).abs() <= 1.5e-4,
+                "row {row}, column {col}: golden {x}, now {y} (behaviour changed?)"
+            );
         }
     }
 }

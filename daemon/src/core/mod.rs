@@ -7,6 +7,7 @@ pub mod attitude_control;
 pub mod attitude_estimator;
 pub mod ekf;
 pub mod flight_core;
+pub mod land_detector;
 pub mod position_control;
 
 pub use flight_core::{CoreStatus, Estimate, FlightCore, FuselageMode, ServoMode};
