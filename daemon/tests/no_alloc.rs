@@ -1,0 +1,72 @@
+//! The flight-core tick allocates nothing, and neither does a lockstep tick of the simulator HAL:
+//! a counting global allocator watches 3000 ticks of flight.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+#![allow(unsafe_code)] // a global allocator is unsafe by definition; it only counts and forwards
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use t3_daemon::core::position_control::PositionSetpoint;
+use t3_daemon::core::{FlightCore, FuselageMode, ServoMode};
+use t3_daemon::scenario::{GnssGrade, scenario_vehicle};
+use t3_hal::Hal;
+use t3_hal::sim::{SimHal, SimHalConfig};
+
+struct Counting;
+static ALLOCS: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call unchanged to the system allocator.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: same contract as the caller's.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCS.fetch_add(1, Ordering::Relaxed);
+        // SAFETY: same contract as the caller's.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn flying_allocates_nothing_per_tick() {
+    let v = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
+    let mut hal = SimHal::new(&v, SimHalConfig::default()).unwrap();
+    let mut core = FlightCore::new(&v, FuselageMode::Level, ServoMode::Torque);
+    let mut sp = None;
+    let mut fly =
+        |n: u32, hal: &mut SimHal, core: &mut FlightCore, sp: &mut Option<PositionSetpoint>| {
+            for _ in 0..n {
+                let tick = hal.wait_tick().unwrap();
+                if sp.is_none() && core.estimate().healthy && tick.now.as_secs_f64() > 3.5 {
+                    let p = core.estimate().position;
+                    *sp = Some(PositionSetpoint {
+                        position: p - nalgebra::Vector3::new(0.0, 0.0, 3.0),
+                        velocity: Default::default(),
+                        acceleration: Default::default(),
+                        yaw: 0.0,
+                    });
+                }
+                let cmd = core.update(&tick, sp.as_ref());
+                hal.write_actuators(&cmd).unwrap();
+            }
+        };
+    fly(2500, &mut hal, &mut core, &mut sp); // past arming, climbing
+    assert!(sp.is_some(), "armed and flying");
+    let before = ALLOCS.load(Ordering::Relaxed);
+    fly(3000, &mut hal, &mut core, &mut sp);
+    assert_eq!(
+        ALLOCS.load(Ordering::Relaxed) - before,
+        0,
+        "a tick allocated"
+    );
+}
