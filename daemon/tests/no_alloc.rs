@@ -43,7 +43,7 @@ fn flying_allocates_nothing_per_tick() {
     let mut hal = SimHal::new(&v, SimHalConfig::default()).unwrap();
     let mut core = FlightCore::new(&v, FuselageMode::Level, ServoMode::Torque);
     let mut sp = None;
-    let mut fly =
+    let fly =
         |n: u32, hal: &mut SimHal, core: &mut FlightCore, sp: &mut Option<PositionSetpoint>| {
             for _ in 0..n {
                 let tick = hal.wait_tick().unwrap();
