@@ -429,22 +429,21 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             opts.fuselage == FuselageMode::Follow || fp_tilt < 0.5,
         ),
     ];
-    let mut checks = checks;
-    checks.push(landing_check(landed, duration));
-    Ok(ScenarioResult {
-        name: "hover".into(),
-        passed: checks.iter().all(|c| c.1),
-        seed: opts.seed,
-        sim_time_s: sim_time,
-        metrics: vec![
-            ("pos_err_rms_m".into(), pos_err),
-            ("fp_tilt_rms_deg".into(), fp_tilt),
-            ("fp_tilt_est_err_rms_deg".into(), est_err),
-            ("fp_tilt_of_estimate_rms_deg".into(), est_tilt),
+    Ok(result(
+        "hover",
+        opts,
+        sim_time,
+        vec![
+            ("pos_err_rms_m", pos_err),
+            ("fp_tilt_rms_deg", fp_tilt),
+            ("fp_tilt_est_err_rms_deg", est_err),
+            ("fp_tilt_of_estimate_rms_deg", est_tilt),
         ],
         checks,
         samples,
-    })
+        landed,
+        duration,
+    ))
 }
 
 /// Parameters of the circle scenario.
@@ -468,12 +467,25 @@ impl Default for CircleParams {
     }
 }
 
+/// The setpoint `t` s along a circle, clockwise seen from above, that starts at `start`,
+/// its centre `radius` m south of it, flown at constant speed with its centripetal feed-forward.
+fn on_circle(start: &PositionSetpoint, t: f64, c: &CircleParams) -> PositionSetpoint {
+    let w = c.speed / c.radius;
+    let centre = start.position - V3::new(c.radius, 0.0, 0.0);
+    let (s, co) = (w * t).sin_cos();
+    PositionSetpoint {
+        position: centre + V3::new(c.radius * co, c.radius * s, 0.0),
+        velocity: V3::new(-c.speed * s, c.speed * co, 0.0),
+        acceleration: V3::new(-c.speed * w * co, -c.speed * w * s, 0.0),
+        yaw: start.yaw,
+    }
+}
+
 /// `circle`: the paper's Fig. 7–8 — a circle at 5 m, the TGP tilts, the FP stays level.
 pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult, ScenarioError> {
     let t_arm = 3.5;
     let t_circle = t_arm + 5.0 + 3.0;
     let duration = t_circle + c.duration;
-    let w = c.speed / c.radius;
     let (samples, sim_time, landed) = fly(
         "circle",
         opts,
@@ -487,15 +499,7 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
                     // Move to the circle's start (radius east of the centre) during the climb.
                     return hold;
                 }
-                let a = w * (t - t_circle);
-                let centre = hold.position - V3::new(c.radius, 0.0, 0.0);
-                let (s, co) = a.sin_cos();
-                PositionSetpoint {
-                    position: centre + V3::new(c.radius * co, c.radius * s, 0.0),
-                    velocity: V3::new(-c.speed * s, c.speed * co, 0.0),
-                    acceleration: V3::new(-c.speed * w * co, -c.speed * w * s, 0.0),
-                    yaw: 0.0,
-                }
+                on_circle(&hold, t - t_circle, c)
             })
         },
     )?;
@@ -535,36 +539,40 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
             ),
         ]
     };
-    let mut checks = checks;
-    checks.push(landing_check(landed, duration));
-    Ok(ScenarioResult {
-        name: "circle".into(),
-        passed: checks.iter().all(|c| c.1),
-        seed: opts.seed,
-        sim_time_s: sim_time,
-        metrics: vec![
-            ("fp_tilt_max_deg".into(), fp_max),
-            ("fp_tilt_rms_deg".into(), fp_rms),
-            ("tgp_tilt_mean_deg".into(), tgp_mean),
-            ("tgp_tilt_expected_deg".into(), expected),
-            ("track_err_rms_m".into(), track),
-            ("torque_equalisation_rms_nm".into(), eq),
-            ("fp_tilt_est_err_rms_deg".into(), est_err),
-            ("fp_tilt_of_estimate_rms_deg".into(), est_tilt),
+    Ok(result(
+        "circle",
+        opts,
+        sim_time,
+        vec![
+            ("fp_tilt_max_deg", fp_max),
+            ("fp_tilt_rms_deg", fp_rms),
+            ("tgp_tilt_mean_deg", tgp_mean),
+            ("tgp_tilt_expected_deg", expected),
+            ("track_err_rms_m", track),
+            ("torque_equalisation_rms_nm", eq),
+            ("fp_tilt_est_err_rms_deg", est_err),
+            ("fp_tilt_of_estimate_rms_deg", est_tilt),
         ],
         checks,
         samples,
-    })
+        landed,
+        duration,
+    ))
 }
 
+/// A scenario's result; the landing check is added to `checks`.
+#[allow(clippy::too_many_arguments)]
 fn result(
     name: &str,
     opts: &ScenarioOptions,
     sim_time: f64,
     metrics: Vec<(&str, f64)>,
-    checks: Vec<(String, bool)>,
+    mut checks: Vec<(String, bool)>,
     samples: Vec<Sample>,
+    landed: Option<f64>,
+    duration: f64,
 ) -> ScenarioResult {
+    checks.push(landing_check(landed, duration));
     ScenarioResult {
         name: name.into(),
         passed: checks.iter().all(|c| c.1),
@@ -649,8 +657,6 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             (format!("fp_tilt_max_deg {fp_max:.3} < 2.5"), fp_max < 2.5),
         ]
     };
-    let mut checks = checks;
-    checks.push(landing_check(landed, duration));
     Ok(result(
         "dash",
         opts,
@@ -662,6 +668,8 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         ],
         checks,
         samples,
+        landed,
+        duration,
     ))
 }
 
@@ -683,7 +691,6 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
     let t0 = t_arm + 5.0 + 3.0;
     let phase = 6.0;
     let c = CircleParams::default();
-    let w = c.speed / c.radius;
     let t_circle = t0 + 2.0 * phase;
     let duration = t_circle + 2.0 * phase + 4.0; // 4 s to join the circle before the postures
     let pitch10 = FuselageMode::Hold {
@@ -706,12 +713,7 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
             }
             let mut sp = takeoff(t, t_arm, start, 5.0);
             if t >= t_circle {
-                let a = w * (t - t_circle);
-                let centre = sp.position - V3::new(c.radius, 0.0, 0.0);
-                let (s, co) = a.sin_cos();
-                sp.position = centre + V3::new(c.radius * co, c.radius * s, 0.0);
-                sp.velocity = V3::new(-c.speed * s, c.speed * co, 0.0);
-                sp.acceleration = V3::new(-c.speed * w * co, -c.speed * w * s, 0.0);
+                sp = on_circle(&sp, t - t_circle, &c);
             }
             let circle_posture = t_circle + 4.0;
             let fuselage = if t < t0 {
@@ -756,8 +758,6 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
         format!("posture_err_rms_deg {all:.3} < 0.5 (worst phase {worst_phase:.3})"),
         all < 0.5 && worst_phase < 0.5,
     )];
-    let mut checks = checks;
-    checks.push(landing_check(landed, duration));
     Ok(result(
         "posture",
         opts,
@@ -771,6 +771,8 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
         ],
         checks,
         samples,
+        landed,
+        duration,
     ))
 }
 
@@ -848,8 +850,6 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     } else {
         checks.into_iter().skip(2).collect()
     };
-    let mut checks = checks;
-    checks.push(landing_check(landed, duration));
     Ok(result(
         "gust",
         opts,
@@ -862,6 +862,8 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         ],
         checks,
         samples,
+        landed,
+        duration,
     ))
 }
 
@@ -969,8 +971,6 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
             ),
         ]
     };
-    let mut checks = checks;
-    checks.push(landing_check(landed, duration));
     Ok(result(
         "slope",
         opts,
@@ -982,5 +982,7 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
         ],
         checks,
         samples,
+        landed,
+        duration,
     ))
 }
