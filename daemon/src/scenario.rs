@@ -640,7 +640,9 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         .fold(0.0, f64::max);
     let fp_max = window().map(|s| s.fp_tilt.to_degrees()).fold(0.0, f64::max);
     let end_err = samples
-        .last()
+        .iter()
+        .rev()
+        .find(|s| s.t < duration)
         .map(|s| (s.fp_position - s.reference).norm())
         .unwrap_or(f64::NAN);
     let checks = if opts.fuselage == FuselageMode::Follow {
