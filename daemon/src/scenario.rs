@@ -169,17 +169,27 @@ const LAND_SPEED: f64 = 0.7;
 /// The longest a landing may take, s.
 const LAND_MAX: f64 = 20.0;
 
+/// How a flight ended.
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Ending {
+    /// When the landed detector concluded, s.
+    landed_at: Option<f64>,
+    /// The simulation left the model's domain (the vehicle flipped over), with the reason.
+    diverged: Option<String>,
+}
+
 /// The check every scenario ends with.
-fn landing_check(landed_at: Option<f64>, duration: f64) -> (String, bool) {
-    match landed_at {
-        Some(t) => (
+fn landing_check(end: &Ending, duration: f64) -> (String, bool) {
+    match (&end.diverged, end.landed_at) {
+        (Some(why), _) => (format!("flipped over: {why}"), false),
+        (None, Some(t)) => (
             format!(
                 "landed and disarmed {:.1} s after the scenario",
                 t - duration
             ),
             true,
         ),
-        None => ("landed and disarmed".to_string(), false),
+        (None, None) => ("landed and disarmed".to_string(), false),
     }
 }
 
@@ -201,7 +211,7 @@ fn fly<F, C>(
     duration: f64,
     land_fuselage: FuselageMode,
     mut script: F,
-) -> Result<(Vec<Sample>, f64, Option<f64>), ScenarioError>
+) -> Result<(Vec<Sample>, f64, Ending), ScenarioError>
 where
     F: FnMut(f64, V3, &Estimate) -> C,
     C: Into<Command>,
@@ -229,11 +239,20 @@ where
     let mut landed_at: Option<f64> = None;
     let mut last_sp: Option<PositionSetpoint> = None;
     let mut ground_contact = false;
+    let mut diverged: Option<String> = None;
     let _ = name;
     let trace = std::env::var_os("T3_TRACE").is_some();
     let ground = world.ground;
     for k in 0..ticks {
-        let tick = hal.wait_tick()?;
+        let tick = match hal.wait_tick() {
+            Ok(t) => t,
+            // The vehicle left the model's domain (it flipped over): a failed flight, not an error.
+            Err(t3_hal::HalError::Sim(e)) => {
+                diverged = Some(e.to_string());
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        };
         let t = tick.now.as_secs_f64();
         let est = core.estimate();
         let cmd: Command = if t >= duration && start.is_some() {
@@ -369,7 +388,14 @@ where
             });
         }
     }
-    Ok((samples, hal.world().time(), landed_at))
+    Ok((
+        samples,
+        hal.world().time(),
+        Ending {
+            landed_at,
+            diverged,
+        },
+    ))
 }
 
 fn rms(xs: impl Iterator<Item = f64>) -> f64 {
@@ -569,10 +595,10 @@ fn result(
     metrics: Vec<(&str, f64)>,
     mut checks: Vec<(String, bool)>,
     samples: Vec<Sample>,
-    landed: Option<f64>,
+    landed: Ending,
     duration: f64,
 ) -> ScenarioResult {
-    checks.push(landing_check(landed, duration));
+    checks.push(landing_check(&landed, duration));
     ScenarioResult {
         name: name.into(),
         passed: checks.iter().all(|c| c.1),
@@ -954,7 +980,8 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
     let slope = slope_deg.to_radians();
     let tipped = samples
         .iter()
-        .any(|s| s.tgp_tilt > 60f64.to_radians() || s.fp_tilt > slope + 30f64.to_radians());
+        .any(|s| s.tgp_tilt > 60f64.to_radians() || s.fp_tilt > slope + 30f64.to_radians())
+        || landed.diverged.is_some();
     let final_height = samples
         .iter()
         .rev()
