@@ -30,9 +30,12 @@ fn ticks_step_the_physics_at_the_core_rate() {
         baro += usize::from(t.baro.is_some());
     }
     assert_eq!(h.world().steps(), 1000);
+    let g = &t3_config::Vehicle::default().sensors.gps;
+    let want = ((1.0 - g.latency) * g.rate_hz).floor() as usize;
     assert!(
-        (9..=10).contains(&gnss),
-        "10 Hz GNSS over 1 s (first after its latency): {gnss}"
+        (want..=want + 1).contains(&gnss),
+        "{} Hz GNSS over 1 s (first after its latency): {gnss}",
+        g.rate_hz
     );
     assert_eq!(baro, 50);
 }

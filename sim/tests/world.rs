@@ -243,7 +243,14 @@ fn imus_measure_gravity_at_rest_and_gps_arrives_after_its_latency() {
         (mean - Vec3::new(0.0, 0.0, -v.gravity)).amax() < 0.2,
         "{mean:?}"
     );
-    assert!((28..=30).contains(&gps.len()), "10 Hz GPS: {}", gps.len());
+    // 3 s of fixes at the configured rate, the first delivered after the latency.
+    let want = ((3.0 - v.sensors.gps.latency) * v.sensors.gps.rate_hz).floor() as usize;
+    assert!(
+        (want..=want + 1).contains(&gps.len()),
+        "{} Hz GPS: {}",
+        v.sensors.gps.rate_hz,
+        gps.len()
+    );
     for (delivered, g) in &gps {
         assert!(
             (delivered - g.t - v.sensors.gps.latency).abs() < 1.5e-3,
