@@ -11,6 +11,10 @@
 //! Still to come (later issues): the commander (arming, checks, modes, failsafes), the MAVLink
 //! links, router, streams and handlers, and logging.
 
+pub mod commander;
 pub mod core;
+pub mod daemon;
+pub mod link;
 pub mod report;
+pub mod runtime;
 pub mod scenario;

@@ -1,5 +1,6 @@
-//! `t3d`: the T³ flight-stack daemon. Today: `t3d scenario NAME` flies a closed-loop scenario
-//! on the simulator and reports its metrics.
+//! `t3d`: the T³ flight-stack daemon. With no subcommand it runs the vehicle on the in-process
+//! simulator and speaks MAVLink over UDP as PX4 SITL does (to 127.0.0.1:14550 and :14540);
+//! `t3d scenario NAME` flies a closed-loop scenario in lockstep and reports its metrics.
 
 use std::process::ExitCode;
 
@@ -11,7 +12,13 @@ use t3_daemon::scenario::{self, CircleParams, GnssGrade, ScenarioOptions};
 #[command(name = "t3d", version, about = "T³-multirotor flight-stack daemon")]
 struct Cli {
     #[command(subcommand)]
-    command: Command,
+    command: Option<Command>,
+    /// Simulator speed factor (simulated seconds per wall-clock second).
+    #[arg(long, default_value_t = 1.0, global = true)]
+    speed: f64,
+    /// Log filter (tracing's syntax, e.g. `info`, `t3_daemon=debug`).
+    #[arg(long, default_value = "info", global = true)]
+    log_level: String,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -72,9 +79,59 @@ enum Command {
     },
 }
 
+/// `t3d` with no subcommand: the daemon on the in-process simulator until SIGINT/SIGTERM.
+fn run_daemon(speed: f64) -> ExitCode {
+    let rt = match tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+    {
+        Ok(rt) => rt,
+        Err(e) => {
+            eprintln!("t3d: cannot start the runtime: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    rt.block_on(async move {
+        let cancel = tokio_util::sync::CancellationToken::new();
+        let cfg = t3_daemon::daemon::DaemonConfig { speed, ..Default::default() };
+        let running = match t3_daemon::daemon::start(cfg, cancel.clone()).await {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("t3d: {e:#}");
+                return ExitCode::from(2);
+            }
+        };
+        tracing::info!("t3d: simulator at {speed}× real time; MAVLink UDP on {:?} (to 127.0.0.1:14550 and :14540)", running.links);
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => {}
+            _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending::<()>().await } } => {}
+        }
+        tracing::info!("t3d: shutting down");
+        cancel.cancel();
+        match running.stop() {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(e) => {
+                eprintln!("t3d: {e}");
+                ExitCode::from(1)
+            }
+        }
+    })
+}
+
 #[allow(clippy::disallowed_methods)] // the binary measures its own wall time
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    let filter = tracing_subscriber::EnvFilter::try_new(&cli.log_level)
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
+    tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(std::io::stderr)
+        .init();
+    let Some(command) = cli.command else {
+        return run_daemon(cli.speed);
+    };
     let Command::Scenario {
         name,
         fuselage,
@@ -87,7 +144,7 @@ fn main() -> ExitCode {
         slope_deg,
         report,
         json,
-    } = cli.command;
+    } = command;
     let opts = ScenarioOptions {
         fuselage: match fuselage {
             Fuselage::Level => FuselageMode::Level,

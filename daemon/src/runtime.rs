@@ -1,0 +1,158 @@
+//! The flight thread: the HAL, the flight core and the commander, once per tick, on a thread of
+//! its own. Requests arrive through a bounded queue drained at the start of each tick (a full
+//! queue refuses, it never blocks the async side or the tick); the latest state leaves through a
+//! `watch` channel (the flight thread only ever replaces the value — it never waits on a reader).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+
+use t3_hal::Hal;
+use t3_hal::geo::{GeoPoint, LocalFrame};
+
+use crate::commander::{Commander, FlightMode, Outcome, Request};
+use crate::core::{Estimate, FlightCore, FuselageMode, ServoMode};
+
+/// A request with the channel its answer goes back on.
+#[derive(Debug)]
+pub struct Envelope {
+    /// The request.
+    pub request: Request,
+    /// Where the outcome goes (a send never blocks).
+    pub reply: tokio::sync::oneshot::Sender<Outcome>,
+}
+
+/// The vehicle's state after a tick, for telemetry.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Snapshot {
+    /// Time since start, s.
+    pub t: f64,
+    /// Armed.
+    pub armed: bool,
+    /// Flight mode.
+    pub mode: FlightMode,
+    /// On the ground.
+    pub landed: bool,
+    /// The estimate.
+    pub estimate: Estimate,
+    /// The local frame's origin (the first GNSS fix), once known.
+    pub origin: Option<GeoPoint>,
+    /// The arming position, geodetic.
+    pub home: Option<GeoPoint>,
+    /// Battery voltage, V (NaN when unknown).
+    pub battery_v: f64,
+}
+
+impl Snapshot {
+    /// The estimated position, geodetic.
+    pub fn position(&self) -> Option<GeoPoint> {
+        let p = self.estimate.position;
+        self.origin
+            .map(|o| LocalFrame::new(o).to_geo(&[p[0], p[1], p[2]]))
+    }
+}
+
+/// A handle to send requests into the flight thread.
+#[derive(Debug, Clone)]
+pub struct Requests(SyncSender<Envelope>);
+
+impl Requests {
+    /// Queues a request; `None` when the queue is full (answer TEMPORARILY_REJECTED).
+    pub fn send(&self, request: Request) -> Option<tokio::sync::oneshot::Receiver<Outcome>> {
+        let (reply, rx) = tokio::sync::oneshot::channel();
+        match self.0.try_send(Envelope { request, reply }) {
+            Ok(()) => Some(rx),
+            Err(TrySendError::Full(_) | TrySendError::Disconnected(_)) => None,
+        }
+    }
+}
+
+/// The flight thread's ends of the channels.
+pub struct FlightChannels {
+    requests: Receiver<Envelope>,
+    snapshot: tokio::sync::watch::Sender<Snapshot>,
+}
+
+/// Creates the channels: the request handle, the snapshot receiver, and the flight side.
+pub fn channels(
+    initial: Snapshot,
+) -> (
+    Requests,
+    tokio::sync::watch::Receiver<Snapshot>,
+    FlightChannels,
+) {
+    // Bounded: 64 requests are far more than any ground station sends within one tick.
+    let (tx, rx) = std::sync::mpsc::sync_channel(64);
+    let (stx, srx) = tokio::sync::watch::channel(initial);
+    (
+        Requests(tx),
+        srx,
+        FlightChannels {
+            requests: rx,
+            snapshot: stx,
+        },
+    )
+}
+
+/// An initial snapshot (before the first tick).
+pub fn initial_snapshot() -> Snapshot {
+    Snapshot {
+        t: 0.0,
+        armed: false,
+        mode: FlightMode::Hold,
+        landed: true,
+        estimate: FlightCore::new(
+            &t3_config::Vehicle::default(),
+            FuselageMode::Level,
+            ServoMode::Torque,
+        )
+        .estimate(),
+        origin: None,
+        home: None,
+        battery_v: f64::NAN,
+    }
+}
+
+/// Runs the flight loop on `hal` until `stop` is set or the HAL fails.
+pub fn run_flight<H: Hal>(
+    vehicle: &t3_config::Vehicle,
+    mut hal: H,
+    ch: FlightChannels,
+    stop: Arc<AtomicBool>,
+) -> Result<(), t3_hal::HalError> {
+    let mut core = FlightCore::new(vehicle, FuselageMode::Level, ServoMode::Torque);
+    let mut commander = Commander::new(vehicle.total_mass() * vehicle.gravity);
+    let mut battery_v = f64::NAN;
+    while !stop.load(Ordering::Relaxed) {
+        let tick = hal.wait_tick()?;
+        let now = tick.now.as_secs_f64();
+        if let Some(b) = tick.battery {
+            battery_v = b.voltage;
+        }
+        let est = core.estimate();
+        while let Ok(env) = ch.requests.try_recv() {
+            let outcome = commander.handle(env.request, &est);
+            // The requester may have given up waiting: nothing to do then.
+            let _ = env.reply.send(outcome);
+        }
+        let guidance = commander.update(now, &est, core.status().thrust);
+        core.set_thrust_limit(guidance.thrust_limit);
+        let cmd = core.update(&tick, guidance.setpoint.as_ref());
+        hal.write_actuators(&cmd)?;
+        let origin = core.origin();
+        let home = commander
+            .home()
+            .and_then(|h| origin.map(|o| LocalFrame::new(o).to_geo(&[h[0], h[1], h[2]])));
+        ch.snapshot.send_replace(Snapshot {
+            t: now,
+            armed: commander.armed(),
+            mode: commander.mode(),
+            landed: commander.landed(),
+            estimate: core.estimate(),
+            origin,
+            home,
+            battery_v,
+        });
+    }
+    Ok(())
+}

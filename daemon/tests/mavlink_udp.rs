@@ -1,0 +1,232 @@
+//! `t3d` over UDP with a MAVLink client (the `mavlink` crate): heartbeat identity, arming with
+//! pre-arm refusal and ACKs, take-off, land with auto-disarm, unsupported commands, garbage.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use std::net::SocketAddr;
+use std::time::Duration;
+
+use mavlink::MavHeader;
+use mavlink::dialects::common::{self as mav, MavMessage};
+use t3_daemon::daemon::{DaemonConfig, start};
+use t3_daemon::link::UdpLinkConfig;
+use tokio::net::UdpSocket;
+use tokio_util::sync::CancellationToken;
+
+struct Gcs {
+    socket: UdpSocket,
+    to: SocketAddr,
+    seq: u8,
+}
+
+impl Gcs {
+    async fn send(&mut self, msg: &MavMessage) {
+        let mut buf = Vec::new();
+        mavlink::write_v2_msg(
+            &mut buf,
+            MavHeader {
+                system_id: 255,
+                component_id: 190,
+                sequence: self.seq,
+            },
+            msg,
+        )
+        .unwrap();
+        self.seq = self.seq.wrapping_add(1);
+        self.socket.send_to(&buf, self.to).await.unwrap();
+    }
+
+    async fn recv(&self) -> Vec<MavMessage> {
+        let mut buf = vec![0u8; 4096];
+        let n = match tokio::time::timeout(Duration::from_millis(200), self.socket.recv(&mut buf))
+            .await
+        {
+            Ok(Ok(n)) => n,
+            _ => return vec![],
+        };
+        let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+        let mut out = vec![];
+        while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
+            out.push(m);
+        }
+        out
+    }
+
+    /// Waits up to `secs` for a message `f` accepts.
+    async fn wait_for<T>(
+        &self,
+        secs: f64,
+        mut f: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+        while tokio::time::Instant::now() < deadline {
+            for m in self.recv().await {
+                if let Some(x) = f(&m) {
+                    return Some(x);
+                }
+            }
+        }
+        None
+    }
+
+    async fn command(&mut self, command: mav::MavCmd, p1: f32, p7: f32) -> Option<mav::MavResult> {
+        let msg = MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
+            param1: p1,
+            param2: f32::NAN,
+            param3: f32::NAN,
+            param4: f32::NAN,
+            param5: f32::NAN,
+            param6: f32::NAN,
+            param7: p7,
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        });
+        self.send(&msg).await;
+        self.wait_for(1.0, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .await
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn arm_take_off_land_and_auto_disarm_over_udp() {
+    let socket = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let me = socket.local_addr().unwrap();
+    let cancel = CancellationToken::new();
+    let cfg = DaemonConfig {
+        speed: 5.0,
+        seed: 2,
+        links: vec![UdpLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: Some(me),
+        }],
+    };
+    let running = start(cfg, cancel.clone()).await.unwrap();
+    let mut gcs = Gcs {
+        socket,
+        to: running.links[0],
+        seq: 0,
+    };
+
+    // The daemon speaks first (to its configured peer): a PX4 quadrotor, compid 1.
+    let hb = gcs
+        .wait_for(3.0, |m| match m {
+            MavMessage::HEARTBEAT(h) => Some(h.clone()),
+            _ => None,
+        })
+        .await
+        .expect("heartbeat");
+    assert_eq!(hb.autopilot, mav::MavAutopilot::MAV_AUTOPILOT_PX4);
+    assert_eq!(hb.mavtype, mav::MavType::MAV_TYPE_QUADROTOR);
+
+    // Garbage and an unknown command do not upset it.
+    gcs.socket
+        .send_to(&[0xfd, 9, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8], gcs.to)
+        .await
+        .unwrap();
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_DO_FLIGHTTERMINATION, 0.0, 0.0)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_UNSUPPORTED)
+    );
+
+    // Arming is refused until the estimator has converged, then accepted.
+    let mut results = vec![];
+    for _ in 0..60 {
+        let r = gcs
+            .command(mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, f32::NAN)
+            .await
+            .expect("an ACK for every arm request");
+        results.push(r);
+        if r == mav::MavResult::MAV_RESULT_ACCEPTED {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    assert_eq!(
+        results.first(),
+        Some(&mav::MavResult::MAV_RESULT_DENIED),
+        "refused before convergence: {results:?}"
+    );
+    assert_eq!(
+        results.last(),
+        Some(&mav::MavResult::MAV_RESULT_ACCEPTED),
+        "{results:?}"
+    );
+    let armed = gcs
+        .wait_for(2.0, |m| match m {
+            MavMessage::HEARTBEAT(h)
+                if h.base_mode
+                    .contains(mav::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED) =>
+            {
+                Some(())
+            }
+            _ => None,
+        })
+        .await;
+    assert!(armed.is_some(), "the heartbeat shows armed");
+
+    // Take off to 3 m.
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_NAV_TAKEOFF, f32::NAN, 3.0)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let alt = gcs
+        .wait_for(8.0, |m| match m {
+            MavMessage::GLOBAL_POSITION_INT(p) if p.relative_alt > 2700 => Some(p.relative_alt),
+            _ => None,
+        })
+        .await;
+    assert!(alt.is_some(), "climbed to 3 m");
+    // Disarming in the air is refused.
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 0.0, f32::NAN)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_DENIED)
+    );
+
+    // Land: the heartbeat shows PX4's Land mode, then disarmed on the ground.
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_NAV_LAND, f32::NAN, f32::NAN)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let land_mode = gcs
+        .wait_for(2.0, |m| match m {
+            MavMessage::HEARTBEAT(h) if h.custom_mode == (4 << 16) | (6 << 24) => Some(()),
+            _ => None,
+        })
+        .await;
+    assert!(land_mode.is_some(), "Land mode in the heartbeat");
+    let disarmed = gcs
+        .wait_for(12.0, |m| match m {
+            MavMessage::HEARTBEAT(h)
+                if !h
+                    .base_mode
+                    .contains(mav::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED) =>
+            {
+                Some(())
+            }
+            _ => None,
+        })
+        .await;
+    assert!(disarmed.is_some(), "landed and disarmed");
+    let on_ground = gcs
+        .wait_for(2.0, |m| match m {
+            MavMessage::EXTENDED_SYS_STATE(e) => Some(e.landed_state),
+            _ => None,
+        })
+        .await;
+    assert_eq!(
+        on_ground,
+        Some(mav::MavLandedState::MAV_LANDED_STATE_ON_GROUND)
+    );
+
+    cancel.cancel();
+    running.stop().unwrap();
+}
