@@ -187,9 +187,7 @@ async fn handle(
             };
             ack(link, &header, c.command, result, from).await;
             if result == mav::MavResult::MAV_RESULT_ACCEPTED {
-                // A heartbeat on every arm and mode change.
-                let hb = heartbeat(&snapshot.borrow());
-                link.broadcast(&hb).await;
+                announce(link, snapshot).await;
             }
         }
         // SET_MODE is deprecated in favour of DO_SET_MODE, but QGroundControl and pymavlink send it.
@@ -197,12 +195,25 @@ async fn handle(
         MavMessage::SET_MODE(m) if m.target_system == SYSTEM_ID => {
             let main = ((m.custom_mode >> 16) & 0xff) as u8;
             let sub = ((m.custom_mode >> 24) & 0xff) as u8;
-            if let Some(mode) = FlightMode::from_px4(main, sub) {
-                let _ = run_request(requests, Request::SetMode(mode)).await;
+            if let Some(mode) = FlightMode::from_px4(main, sub)
+                && run_request(requests, Request::SetMode(mode)).await
+                    == mav::MavResult::MAV_RESULT_ACCEPTED
+            {
+                announce(link, snapshot).await;
             }
         }
         _ => {}
     }
+}
+
+/// A heartbeat on every arm and mode change: sent once the flight thread has published the state
+/// that includes the change (its next snapshot, within a tick or two).
+async fn announce(link: &Link, snapshot: &tokio::sync::watch::Receiver<Snapshot>) {
+    let mut rx = snapshot.clone();
+    rx.mark_unchanged();
+    let _ = tokio::time::timeout(Duration::from_millis(100), rx.changed()).await;
+    let hb = heartbeat(&rx.borrow());
+    link.broadcast(&hb).await;
 }
 
 async fn run_request(requests: &Requests, r: Request) -> mav::MavResult {

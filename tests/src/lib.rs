@@ -1,4 +1,5 @@
-//! `t3-tests`: end-to-end tests of the T³ flight stack (not filled yet).
+//! `t3-tests`: end-to-end tests of the T³ flight stack with the real ground-station clients.
 //!
-//! It will hold lockstep flights, scripted missions and ground-station interoperability tests
-//! driven by the real MAVSDK-Python and pymavlink clients from a pinned venv.
+//! The tests in `tests/` build a Python venv in `target/py-venv` from `python/requirements.txt`
+//! (pinned pymavlink; MAVSDK-Python comes with its issue) and drive `t3d`, started in-process on
+//! free loopback ports, with the scripts in `python/`.

@@ -1,0 +1,102 @@
+"""pymavlink against t3d: a ground station's view (run by tests/tests/pymavlink.rs).
+
+argv: the UDP port this ground station listens on (t3d's configured peer), and t3d's own
+port (where a second ground station sends first). Exits non-zero with a message on failure.
+"""
+import sys
+import time
+
+from pymavlink import mavutil
+
+listen_port, daemon_port = int(sys.argv[1]), int(sys.argv[2])
+PX4_HOLD = (4 << 16) | (3 << 24)
+PX4_POSCTL = 3 << 16
+
+
+def fail(msg):
+    print("FAIL:", msg, flush=True)
+    sys.exit(1)
+
+
+def command(m, cmd, p1=0.0, p7=0.0, timeout=1.5):
+    m.mav.command_long_send(1, 1, cmd, 0, p1, float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), p7)
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+        if ack is not None and ack.command == cmd:
+            return ack.result
+    return None
+
+
+gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{listen_port}", source_system=255, source_component=190)
+hb = gcs.wait_heartbeat(timeout=5)
+if hb is None:
+    fail("no heartbeat")
+if hb.autopilot != mavutil.mavlink.MAV_AUTOPILOT_PX4 or hb.type != mavutil.mavlink.MAV_TYPE_QUADROTOR:
+    fail(f"identity: autopilot {hb.autopilot}, type {hb.type}")
+if hb.get_srcSystem() != 1 or hb.get_srcComponent() != 1:
+    fail(f"ids {hb.get_srcSystem()}/{hb.get_srcComponent()}")
+print("heartbeat: PX4 quadrotor, sysid 1 compid 1", flush=True)
+
+# QGroundControl's first request: AUTOPILOT_VERSION through REQUEST_MESSAGE.
+r = command(gcs, mavutil.mavlink.MAV_CMD_REQUEST_MESSAGE, p1=148)
+if r != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+    fail(f"REQUEST_MESSAGE(AUTOPILOT_VERSION) ack {r}")
+av = gcs.recv_match(type="AUTOPILOT_VERSION", blocking=True, timeout=2)
+if av is None or not av.capabilities & mavutil.mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2:
+    fail("AUTOPILOT_VERSION missing or without MAVLINK2")
+print("AUTOPILOT_VERSION received", flush=True)
+
+# A second ground station, which speaks first to t3d's port, receives telemetry too.
+gcs2 = mavutil.mavlink_connection(f"udpout:127.0.0.1:{daemon_port}", source_system=254, source_component=190)
+gcs2.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+if gcs2.recv_match(type="ATTITUDE", blocking=True, timeout=3) is None:
+    fail("second ground station gets no telemetry")
+print("second ground station receives telemetry", flush=True)
+
+# Arm (refused while the estimator converges), take off.
+deadline = time.time() + 20
+while True:
+    r = command(gcs, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, p1=1)
+    if r == mavutil.mavlink.MAV_RESULT_ACCEPTED:
+        break
+    if time.time() > deadline:
+        fail(f"could not arm (last ack {r})")
+    time.sleep(0.2)
+print("armed", flush=True)
+if command(gcs, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, p7=3.0) != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+    fail("takeoff refused")
+deadline = time.time() + 10
+while True:
+    p = gcs.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=1)
+    if p is not None and p.relative_alt > 2700:
+        break
+    if time.time() > deadline:
+        fail("did not climb to 3 m")
+print("climbed to", p.relative_alt / 1000.0, "m", flush=True)
+
+# SET_MODE (the message, as QGroundControl sends it) from the second station: the heartbeat shows
+# the new mode within 1.3 s on both.
+for station, mode in ((gcs2, PX4_POSCTL), (gcs, PX4_HOLD)):
+    station.mav.set_mode_send(1, mavutil.mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, mode)
+    t0 = time.time()
+    while True:
+        hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=0.2)
+        if hb is not None and hb.custom_mode == mode:
+            break
+        if time.time() - t0 > 1.3:
+            fail(f"mode {mode:#x} not in the heartbeat within 1.3 s")
+    print(f"mode {mode:#x} in the heartbeat after {time.time() - t0:.2f} s", flush=True)
+
+# Land: auto-disarm on the ground.
+if command(gcs, mavutil.mavlink.MAV_CMD_NAV_LAND) != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+    fail("land refused")
+deadline = time.time() + 15
+while True:
+    hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=1)
+    if hb is not None and not hb.base_mode & mavutil.mavlink.MAV_MODE_FLAG_SAFETY_ARMED:
+        break
+    if time.time() > deadline:
+        fail("not disarmed after landing")
+print("landed and disarmed", flush=True)
+print("1 passed, 0 failed", flush=True)

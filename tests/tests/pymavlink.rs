@@ -1,0 +1,92 @@
+//! pymavlink (PyPI, pinned) against `t3d`: identity, AUTOPILOT_VERSION, two ground stations,
+//! arming, take-off, SET_MODE reflected in the heartbeat within 1.3 s, land and auto-disarm.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use t3_daemon::daemon::{DaemonConfig, start};
+use t3_daemon::link::UdpLinkConfig;
+use tokio_util::sync::CancellationToken;
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).to_owned()
+}
+
+/// Builds (once) the venv of `python/requirements.txt` under the workspace's target directory.
+fn venv_python() -> PathBuf {
+    let venv = root().join("../target/py-venv");
+    let python = venv.join("bin/python");
+    let stamp = venv.join(".requirements");
+    let req = std::fs::read_to_string(root().join("python/requirements.txt")).unwrap();
+    if std::fs::read_to_string(&stamp).ok().as_deref() == Some(req.as_str()) && python.exists() {
+        return python;
+    }
+    let st = Command::new("python3")
+        .args(["-m", "venv"])
+        .arg(&venv)
+        .status()
+        .expect("python3 on PATH");
+    assert!(st.success(), "python3 -m venv failed");
+    let st = Command::new(&python)
+        .args([
+            "-m",
+            "pip",
+            "install",
+            "-q",
+            "--disable-pip-version-check",
+            "-r",
+        ])
+        .arg(root().join("python/requirements.txt"))
+        .status()
+        .unwrap();
+    assert!(
+        st.success(),
+        "pip install -r python/requirements.txt failed"
+    );
+    std::fs::write(&stamp, req).unwrap();
+    python
+}
+
+fn free_udp_port() -> u16 {
+    std::net::UdpSocket::bind("127.0.0.1:0")
+        .unwrap()
+        .local_addr()
+        .unwrap()
+        .port()
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn pymavlink_ground_stations_fly_t3d() {
+    let python = tokio::task::spawn_blocking(venv_python).await.unwrap();
+    let gcs_port = free_udp_port();
+    let cancel = CancellationToken::new();
+    let cfg = DaemonConfig {
+        speed: 4.0,
+        seed: 3,
+        links: vec![UdpLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: Some(format!("127.0.0.1:{gcs_port}").parse().unwrap()),
+        }],
+    };
+    let running = start(cfg, cancel.clone()).await.unwrap();
+    let daemon_port = running.links[0].port();
+    let script = root().join("python/pymavlink_gcs.py");
+    let out = tokio::task::spawn_blocking(move || {
+        Command::new(python)
+            .arg(script)
+            .arg(gcs_port.to_string())
+            .arg(daemon_port.to_string())
+            .output()
+            .unwrap()
+    })
+    .await
+    .unwrap();
+    cancel.cancel();
+    running.stop().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    println!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "pymavlink script failed:\n{stdout}");
+    assert!(stdout.contains("landed and disarmed"));
+}
