@@ -77,6 +77,13 @@ pub enum Request {
     Land,
     /// Change the flight mode.
     SetMode(FlightMode),
+    /// A parameter changed (already validated): index into [`crate::params::PARAMS`] and value.
+    Param {
+        /// Index in the table.
+        index: usize,
+        /// New value.
+        value: f64,
+    },
 }
 
 /// The answer to a request.
@@ -137,6 +144,11 @@ impl Commander {
             landed: true,
             now: 0.0,
         }
+    }
+
+    /// The take-off altitude used when a command gives none, m.
+    pub fn set_default_takeoff_altitude(&mut self, alt: f64) {
+        self.default_takeoff_altitude = alt;
     }
 
     /// Armed.
@@ -227,6 +239,8 @@ impl Commander {
                 }
                 Outcome::Accepted
             }
+            // Parameters are applied by the flight thread, which owns the core.
+            Request::Param { .. } => Outcome::Accepted,
         }
     }
 

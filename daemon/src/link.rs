@@ -13,6 +13,7 @@ use tokio::net::UdpSocket;
 use tokio_util::sync::CancellationToken;
 
 use crate::commander::{FlightMode, Outcome, Request};
+use crate::params::{ParamRefusal, ParamStore, ParamValue};
 use crate::runtime::{Requests, Snapshot};
 
 /// Our system and component ids.
@@ -50,6 +51,22 @@ struct Link {
     socket: UdpSocket,
     peers: Peers,
     seq: std::sync::atomic::AtomicU8,
+    /// The last command per sender, for answering retries without running them twice.
+    last_command: Mutex<Option<(RetryKey, tokio::time::Instant, mav::MavResult)>>,
+}
+
+/// A command as a retry repeats it: sender, command id and the bits of its parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct RetryKey {
+    sender: (u32, u8),
+    command: u32,
+    params: [u32; 7],
+}
+
+/// State shared by every link: the parameter table (a plain mutex, held only to read or write a
+/// value; the flight thread has its own copy of what it needs).
+struct Shared {
+    params: Mutex<ParamStore>,
 }
 
 impl Link {
@@ -88,6 +105,9 @@ pub async fn serve(
 ) -> std::io::Result<Vec<SocketAddr>> {
     let mut bound = Vec::new();
     let mut tasks = tokio::task::JoinSet::new();
+    let shared = Arc::new(Shared {
+        params: Mutex::new(ParamStore::default()),
+    });
     for cfg in links {
         let socket = UdpSocket::bind(cfg.bind).await?;
         bound.push(socket.local_addr()?);
@@ -95,12 +115,14 @@ pub async fn serve(
             socket,
             peers: Peers::default(),
             seq: Default::default(),
+            last_command: Mutex::new(None),
         });
         if let Some(p) = cfg.peer {
             link.peers.add(p);
         }
         tasks.spawn(receive(
             link.clone(),
+            shared.clone(),
             requests.clone(),
             snapshot.clone(),
             cancel.clone(),
@@ -114,6 +136,7 @@ pub async fn serve(
 
 async fn receive(
     link: Arc<Link>,
+    shared: Arc<Shared>,
     requests: Requests,
     snapshot: tokio::sync::watch::Receiver<Snapshot>,
     cancel: CancellationToken,
@@ -131,7 +154,7 @@ async fn receive(
         let mut reader = mavlink::MavlinkReader::new(&buf[..n]);
         // Every CRC-valid frame of the datagram; garbage and unknown ids are skipped by the reader.
         while let Ok((header, msg)) = reader.read_any_message::<MavMessage>() {
-            handle(&link, &requests, &snapshot, header, msg, from).await;
+            handle(&link, &shared, &requests, &snapshot, header, msg, from).await;
         }
     }
 }
@@ -140,8 +163,101 @@ fn targets_us(system: u8, component: u8) -> bool {
     (system == 0 || system == SYSTEM_ID) && (component == 0 || component == COMPONENT_ID)
 }
 
+/// The request a command asks for: `Err` with the immediate answer when it is not one.
+fn command_request(command: mav::MavCmd, p: &[f32; 7]) -> Result<Request, mav::MavResult> {
+    Ok(match command {
+        mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
+            if p[0] > 0.5 {
+                Request::Arm {
+                    force: (p[1] - 2989.0).abs() < 0.5,
+                }
+            } else {
+                Request::Disarm {
+                    force: (p[1] - 21196.0).abs() < 0.5,
+                }
+            }
+        }
+        mav::MavCmd::MAV_CMD_NAV_TAKEOFF => Request::Takeoff {
+            altitude: f64::from(p[6]),
+        },
+        mav::MavCmd::MAV_CMD_NAV_LAND => Request::Land,
+        mav::MavCmd::MAV_CMD_DO_SET_MODE => {
+            let (main, sub) = (p[1], p[2]);
+            if !(main.is_finite() && sub.is_finite()) {
+                return Err(mav::MavResult::MAV_RESULT_DENIED);
+            }
+            FlightMode::from_px4(main as u8, sub as u8)
+                .map(Request::SetMode)
+                .ok_or(mav::MavResult::MAV_RESULT_DENIED)?
+        }
+        _ => return Err(mav::MavResult::MAV_RESULT_UNSUPPORTED),
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+async fn handle_command(
+    link: &Link,
+    requests: &Requests,
+    snapshot: &tokio::sync::watch::Receiver<Snapshot>,
+    header: &MavHeader,
+    command: mav::MavCmd,
+    p: [f32; 7],
+    from: SocketAddr,
+) {
+    // A retry (same sender, command and parameters within a second) is answered, not run again.
+    let key = RetryKey {
+        sender: (header.system_id, header.component_id),
+        command: command as u32,
+        params: p.map(f32::to_bits),
+    };
+    let now = tokio::time::Instant::now();
+    let previous = *link.last_command.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((k, at, result)) = previous
+        && k == key
+        && now - at < Duration::from_secs(1)
+    {
+        ack(link, header, command, result, from).await;
+        return;
+    }
+    if command == mav::MavCmd::MAV_CMD_REQUEST_MESSAGE {
+        let id = p[0];
+        let reply = if (id - 148.0).abs() < 0.5 {
+            Some(autopilot_version())
+        } else if (id - 242.0).abs() < 0.5 {
+            home_position(&snapshot.borrow())
+        } else {
+            None
+        };
+        let result = if reply.is_some() {
+            mav::MavResult::MAV_RESULT_ACCEPTED
+        } else {
+            mav::MavResult::MAV_RESULT_UNSUPPORTED
+        };
+        ack(link, header, command, result, from).await;
+        if let Some(m) = reply {
+            link.send_to(&m, from).await;
+        }
+        return;
+    }
+    let (result, reason) = match command_request(command, &p) {
+        Err(r) => (r, None),
+        Ok(r) => run_request(requests, r).await,
+    };
+    *link.last_command.lock().unwrap_or_else(|e| e.into_inner()) = Some((key, now, result));
+    ack(link, header, command, result, from).await;
+    if let Some(why) = reason {
+        link.broadcast(&statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why))
+            .await;
+    }
+    if result == mav::MavResult::MAV_RESULT_ACCEPTED {
+        announce(link, snapshot).await;
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
 async fn handle(
     link: &Link,
+    shared: &Shared,
     requests: &Requests,
     snapshot: &tokio::sync::watch::Receiver<Snapshot>,
     header: MavHeader,
@@ -150,45 +266,16 @@ async fn handle(
 ) {
     match msg {
         MavMessage::COMMAND_LONG(c) if targets_us(c.target_system, c.target_component) => {
-            let request = match c.command {
-                mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => Some(if c.param1 > 0.5 {
-                    Request::Arm {
-                        force: (c.param2 - 2989.0).abs() < 0.5,
-                    }
-                } else {
-                    Request::Disarm {
-                        force: (c.param2 - 21196.0).abs() < 0.5,
-                    }
-                }),
-                mav::MavCmd::MAV_CMD_NAV_TAKEOFF => Some(Request::Takeoff {
-                    altitude: f64::from(c.param7),
-                }),
-                mav::MavCmd::MAV_CMD_NAV_LAND => Some(Request::Land),
-                mav::MavCmd::MAV_CMD_DO_SET_MODE => {
-                    FlightMode::from_px4(c.param2 as u8, c.param3 as u8).map(Request::SetMode)
-                }
-                mav::MavCmd::MAV_CMD_REQUEST_MESSAGE if (c.param1 - 148.0).abs() < 0.5 => {
-                    ack(
-                        link,
-                        &header,
-                        c.command,
-                        mav::MavResult::MAV_RESULT_ACCEPTED,
-                        from,
-                    )
-                    .await;
-                    link.send_to(&autopilot_version(), from).await;
-                    return;
-                }
-                _ => None,
-            };
-            let result = match request {
-                None => mav::MavResult::MAV_RESULT_UNSUPPORTED,
-                Some(r) => run_request(requests, r).await,
-            };
-            ack(link, &header, c.command, result, from).await;
-            if result == mav::MavResult::MAV_RESULT_ACCEPTED {
-                announce(link, snapshot).await;
-            }
+            let p = [
+                c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+            ];
+            handle_command(link, requests, snapshot, &header, c.command, p, from).await;
+        }
+        MavMessage::COMMAND_INT(c) if targets_us(c.target_system, c.target_component) => {
+            let p = [
+                c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+            ];
+            handle_command(link, requests, snapshot, &header, c.command, p, from).await;
         }
         // SET_MODE is deprecated in favour of DO_SET_MODE, but QGroundControl and pymavlink send it.
         #[allow(deprecated)]
@@ -196,14 +283,172 @@ async fn handle(
             let main = ((m.custom_mode >> 16) & 0xff) as u8;
             let sub = ((m.custom_mode >> 24) & 0xff) as u8;
             if let Some(mode) = FlightMode::from_px4(main, sub)
-                && run_request(requests, Request::SetMode(mode)).await
+                && run_request(requests, Request::SetMode(mode)).await.0
                     == mav::MavResult::MAV_RESULT_ACCEPTED
             {
                 announce(link, snapshot).await;
             }
         }
+        MavMessage::PARAM_REQUEST_LIST(r) if targets_us(r.target_system, r.target_component) => {
+            let all: Vec<MavMessage> = {
+                let store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
+                (0..store.len())
+                    .filter_map(|i| param_value(&store, i))
+                    .collect()
+            };
+            for m in all {
+                link.send_to(&m, from).await;
+            }
+        }
+        MavMessage::PARAM_REQUEST_READ(r) if targets_us(r.target_system, r.target_component) => {
+            let name = r
+                .param_id
+                .to_str()
+                .unwrap_or("")
+                .trim_end_matches('\0')
+                .to_owned();
+            let reply = {
+                let store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
+                let index = if r.param_index >= 0 {
+                    Some(r.param_index as usize)
+                } else {
+                    store.index_of(&name)
+                };
+                index.and_then(|i| param_value(&store, i))
+            };
+            match reply {
+                Some(m) => link.send_to(&m, from).await,
+                None => {
+                    link.send_to(
+                        &param_error(
+                            &header,
+                            &name,
+                            r.param_index,
+                            mav::MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST,
+                        ),
+                        from,
+                    )
+                    .await
+                }
+            }
+        }
+        MavMessage::PARAM_SET(r) if targets_us(r.target_system, r.target_component) => {
+            let name = r
+                .param_id
+                .to_str()
+                .unwrap_or("")
+                .trim_end_matches('\0')
+                .to_owned();
+            let is_int = r.param_type == mav::MavParamType::MAV_PARAM_TYPE_INT32;
+            let set = shared.params.lock().unwrap_or_else(|e| e.into_inner()).set(
+                &name,
+                r.param_value,
+                is_int,
+            );
+            match set {
+                Ok((index, value)) => {
+                    let _ = run_request(
+                        requests,
+                        Request::Param {
+                            index,
+                            value: value.as_f64(),
+                        },
+                    )
+                    .await;
+                    let m = param_value(
+                        &shared.params.lock().unwrap_or_else(|e| e.into_inner()),
+                        index,
+                    );
+                    if let Some(m) = m {
+                        link.broadcast(&m).await;
+                    }
+                }
+                Err(why) => {
+                    let error = match why {
+                        ParamRefusal::DoesNotExist => {
+                            mav::MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST
+                        }
+                        ParamRefusal::OutOfRange => {
+                            mav::MavParamError::MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE
+                        }
+                        ParamRefusal::TypeMismatch => {
+                            mav::MavParamError::MAV_PARAM_ERROR_TYPE_MISMATCH
+                        }
+                    };
+                    link.send_to(&param_error(&header, &name, -1, error), from)
+                        .await;
+                    // And the value that stands, as PX4 answers a refused set.
+                    let m = {
+                        let store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
+                        store.index_of(&name).and_then(|i| param_value(&store, i))
+                    };
+                    if let Some(m) = m {
+                        link.send_to(&m, from).await;
+                    }
+                }
+            }
+        }
+        // PING is deprecated for TIMESYNC, but ground stations still send it.
+        #[allow(deprecated)]
+        MavMessage::PING(p) if p.target_system == 0 && p.target_component == 0 => {
+            let reply = MavMessage::PING(mav::PING_DATA {
+                time_usec: p.time_usec,
+                seq: p.seq,
+                target_system: header.system_id as u8,
+                target_component: header.component_id,
+            });
+            link.send_to(&reply, from).await;
+        }
         _ => {}
     }
+}
+
+fn param_value(store: &ParamStore, index: usize) -> Option<MavMessage> {
+    let (name, value) = store.get(index)?;
+    Some(MavMessage::PARAM_VALUE(mav::PARAM_VALUE_DATA {
+        param_value: value.encode(),
+        param_count: store.len() as u16,
+        param_index: index as u16,
+        param_id: name.into(),
+        param_type: match value {
+            ParamValue::Int(_) => mav::MavParamType::MAV_PARAM_TYPE_INT32,
+            ParamValue::Real(_) => mav::MavParamType::MAV_PARAM_TYPE_REAL32,
+        },
+    }))
+}
+
+fn param_error(to: &MavHeader, name: &str, index: i16, error: mav::MavParamError) -> MavMessage {
+    MavMessage::PARAM_ERROR(mav::PARAM_ERROR_DATA {
+        param_index: index,
+        target_system: to.system_id as u8,
+        target_component: to.component_id,
+        param_id: name.into(),
+        error,
+    })
+}
+
+fn statustext(severity: mav::MavSeverity, text: &str) -> MavMessage {
+    let mut t: String = text.chars().take(50).collect();
+    while t.len() > 50 {
+        t.pop();
+    }
+    MavMessage::STATUSTEXT(mav::STATUSTEXT_DATA {
+        severity,
+        text: t.as_str().into(),
+        id: 0,
+        chunk_seq: 0,
+    })
+}
+
+fn home_position(s: &Snapshot) -> Option<MavMessage> {
+    let h = s.home?;
+    Some(MavMessage::HOME_POSITION(mav::HOME_POSITION_DATA {
+        latitude: (h.lat_deg * 1e7).round() as i32,
+        longitude: (h.lon_deg * 1e7).round() as i32,
+        altitude: (h.alt_m * 1000.0).round() as i32,
+        q: [1.0, 0.0, 0.0, 0.0],
+        ..mav::HOME_POSITION_DATA::DEFAULT
+    }))
 }
 
 /// A heartbeat on every arm and mode change: sent once the flight thread has published the state
@@ -216,17 +461,17 @@ async fn announce(link: &Link, snapshot: &tokio::sync::watch::Receiver<Snapshot>
     link.broadcast(&hb).await;
 }
 
-async fn run_request(requests: &Requests, r: Request) -> mav::MavResult {
+async fn run_request(requests: &Requests, r: Request) -> (mav::MavResult, Option<String>) {
     let Some(rx) = requests.send(r) else {
-        return mav::MavResult::MAV_RESULT_TEMPORARILY_REJECTED;
+        return (mav::MavResult::MAV_RESULT_TEMPORARILY_REJECTED, None);
     };
     match tokio::time::timeout(Duration::from_millis(400), rx).await {
-        Ok(Ok(Outcome::Accepted)) => mav::MavResult::MAV_RESULT_ACCEPTED,
+        Ok(Ok(Outcome::Accepted)) => (mav::MavResult::MAV_RESULT_ACCEPTED, None),
         Ok(Ok(Outcome::Denied(why))) => {
             tracing::info!("{why}");
-            mav::MavResult::MAV_RESULT_DENIED
+            (mav::MavResult::MAV_RESULT_DENIED, Some(why))
         }
-        _ => mav::MavResult::MAV_RESULT_TEMPORARILY_REJECTED,
+        _ => (mav::MavResult::MAV_RESULT_TEMPORARILY_REJECTED, None),
     }
 }
 
@@ -311,8 +556,106 @@ fn telemetry(s: &Snapshot, k: u64) -> Vec<MavMessage> {
             },
         ));
     }
+    if k.is_multiple_of(4) {
+        let (w, x, y, z) = (e.q_fp.w, e.q_fp.i, e.q_fp.j, e.q_fp.k);
+        out.push(MavMessage::ATTITUDE_QUATERNION(
+            mav::ATTITUDE_QUATERNION_DATA {
+                time_boot_ms: ms,
+                q1: w as f32,
+                q2: x as f32,
+                q3: y as f32,
+                q4: z as f32,
+                rollspeed: e.rates_fp[0] as f32,
+                pitchspeed: e.rates_fp[1] as f32,
+                yawspeed: e.rates_fp[2] as f32,
+                repr_offset_q: [0.0; 4],
+            },
+        ));
+        out.push(MavMessage::LOCAL_POSITION_NED(
+            mav::LOCAL_POSITION_NED_DATA {
+                time_boot_ms: ms,
+                x: e.position[0] as f32,
+                y: e.position[1] as f32,
+                z: e.position[2] as f32,
+                vx: e.velocity[0] as f32,
+                vy: e.velocity[1] as f32,
+                vz: e.velocity[2] as f32,
+            },
+        ));
+        out.push(MavMessage::VFR_HUD(mav::VFR_HUD_DATA {
+            airspeed: e.velocity.xy().norm() as f32,
+            groundspeed: e.velocity.xy().norm() as f32,
+            alt: s.position().map_or(0.0, |p| p.alt_m) as f32,
+            climb: -e.velocity[2] as f32,
+            heading: yaw.to_degrees().rem_euclid(360.0) as i16,
+            throttle: (s.throttle * 100.0).clamp(0.0, 100.0) as u16,
+        }));
+        // The TGP has no place in the standard messages: its attitude and the joint angles go
+        // out as NAMED_VALUE_FLOAT (degrees), which QGroundControl's and pymavlink's tools plot.
+        let (tr, tp, _) = e.q_tgp.euler_angles();
+        for (name, v) in [
+            ("tgp_roll", tr),
+            ("tgp_pitch", tp),
+            ("jnt_roll", e.joint[0]),
+            ("jnt_pitch", e.joint[1]),
+        ] {
+            out.push(MavMessage::NAMED_VALUE_FLOAT(mav::NAMED_VALUE_FLOAT_DATA {
+                time_boot_ms: ms,
+                value: v.to_degrees() as f32,
+                name: name.into(),
+            }));
+        }
+    }
+    if k.is_multiple_of(4)
+        && let Some(g) = s.gnss
+    {
+        out.push(MavMessage::GPS_RAW_INT(mav::GPS_RAW_INT_DATA {
+            time_usec: g.t.as_micros(),
+            lat: (g.position.lat_deg * 1e7).round() as i32,
+            lon: (g.position.lon_deg * 1e7).round() as i32,
+            alt: (g.position.alt_m * 1000.0).round() as i32,
+            eph: (g.h_acc * 100.0).clamp(0.0, 65534.0) as u16,
+            epv: (g.v_acc * 100.0).clamp(0.0, 65534.0) as u16,
+            vel: (g.velocity_ned.xy().norm() * 100.0) as u16,
+            cog: (g.velocity_ned[1]
+                .atan2(g.velocity_ned[0])
+                .to_degrees()
+                .rem_euclid(360.0)
+                * 100.0) as u16,
+            fix_type: mav::GpsFixType::GPS_FIX_TYPE_3D_FIX,
+            satellites_visible: g.satellites,
+            h_acc: (g.h_acc * 1000.0) as u32,
+            v_acc: (g.v_acc * 1000.0) as u32,
+            vel_acc: (g.s_acc * 1000.0) as u32,
+            ..mav::GPS_RAW_INT_DATA::DEFAULT
+        }));
+    }
     if k.is_multiple_of(20) {
         out.push(heartbeat(s));
+        if let Some(h) = home_position(s) {
+            out.push(h);
+        }
+        let mut voltages = [u16::MAX; 10];
+        voltages[0] = if s.battery_v.is_finite() {
+            (s.battery_v * 1000.0) as u16
+        } else {
+            u16::MAX
+        };
+        out.push(MavMessage::BATTERY_STATUS(mav::BATTERY_STATUS_DATA {
+            voltages,
+            current_battery: if s.battery_a.is_finite() {
+                (s.battery_a * 100.0) as i16
+            } else {
+                -1
+            },
+            current_consumed: -1,
+            energy_consumed: -1,
+            battery_remaining: -1,
+            temperature: i16::MAX,
+            battery_function: mav::MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+            mavtype: mav::MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+            ..mav::BATTERY_STATUS_DATA::DEFAULT
+        }));
         out.push(MavMessage::EXTENDED_SYS_STATE(
             mav::EXTENDED_SYS_STATE_DATA {
                 vtol_state: mav::MavVtolState::MAV_VTOL_STATE_UNDEFINED,

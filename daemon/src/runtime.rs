@@ -41,6 +41,12 @@ pub struct Snapshot {
     pub home: Option<GeoPoint>,
     /// Battery voltage, V (NaN when unknown).
     pub battery_v: f64,
+    /// Battery current, A (NaN when unknown).
+    pub battery_a: f64,
+    /// The last GNSS fix.
+    pub gnss: Option<t3_hal::types::GnssSample>,
+    /// Collective thrust asked for, as a fraction of the maximum.
+    pub throttle: f64,
 }
 
 impl Snapshot {
@@ -110,6 +116,36 @@ pub fn initial_snapshot() -> Snapshot {
         origin: None,
         home: None,
         battery_v: f64::NAN,
+        battery_a: f64::NAN,
+        gnss: None,
+        throttle: 0.0,
+    }
+}
+
+/// Applies a validated parameter to the core or the commander.
+fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usize, value: f64) {
+    let Some(def) = crate::params::PARAMS.get(index) else {
+        return;
+    };
+    let p = core.position_params_mut();
+    match def.name {
+        "MPC_XY_P" => p.k_pos[0] = value,
+        "MPC_Z_P" => p.k_pos[1] = value,
+        "MPC_XY_VEL_P_ACC" => p.k_vel[0] = value,
+        "MPC_Z_VEL_P_ACC" => p.k_vel[1] = value,
+        "MPC_TILTMAX_AIR" => p.tilt_max = value.to_radians(),
+        "MIS_TAKEOFF_ALT" => commander.set_default_takeoff_altitude(value),
+        "T3_FUSE_MODE" => core.set_fuselage_mode(if value >= 0.5 {
+            FuselageMode::Follow
+        } else {
+            FuselageMode::Level
+        }),
+        "T3_SERVO_MODE" => core.set_servo_mode(if value >= 0.5 {
+            ServoMode::Position
+        } else {
+            ServoMode::Torque
+        }),
+        _ => {}
     }
 }
 
@@ -123,14 +159,24 @@ pub fn run_flight<H: Hal>(
     let mut core = FlightCore::new(vehicle, FuselageMode::Level, ServoMode::Torque);
     let mut commander = Commander::new(vehicle.total_mass() * vehicle.gravity);
     let mut battery_v = f64::NAN;
+    let mut battery_a = f64::NAN;
+    let mut gnss = None;
+    let max_collective = 4.0 * vehicle.rotors.max_thrust;
     while !stop.load(Ordering::Relaxed) {
         let tick = hal.wait_tick()?;
         let now = tick.now.as_secs_f64();
         if let Some(b) = tick.battery {
             battery_v = b.voltage;
+            battery_a = b.current;
+        }
+        if tick.gnss.is_some() {
+            gnss = tick.gnss;
         }
         let est = core.estimate();
         while let Ok(env) = ch.requests.try_recv() {
+            if let Request::Param { index, value } = env.request {
+                apply_param(&mut core, &mut commander, index, value);
+            }
             let outcome = commander.handle(env.request, &est);
             // The requester may have given up waiting: nothing to do then.
             let _ = env.reply.send(outcome);
@@ -152,6 +198,13 @@ pub fn run_flight<H: Hal>(
             origin,
             home,
             battery_v,
+            battery_a,
+            gnss,
+            throttle: if commander.armed() {
+                core.status().thrust / max_collective
+            } else {
+                0.0
+            },
         });
     }
     Ok(())

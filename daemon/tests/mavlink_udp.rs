@@ -123,6 +123,58 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
     assert_eq!(hb.autopilot, mav::MavAutopilot::MAV_AUTOPILOT_PX4);
     assert_eq!(hb.mavtype, mav::MavType::MAV_TYPE_QUADROTOR);
 
+    // A refused arm says why; an out-of-range parameter is refused with PARAM_ERROR.
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 1.0, f32::NAN)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_DENIED)
+    );
+    let why = gcs
+        .wait_for(1.0, |m| match m {
+            MavMessage::STATUSTEXT(t) => Some(
+                t.text
+                    .to_str()
+                    .unwrap_or("")
+                    .trim_end_matches('\0')
+                    .to_owned(),
+            ),
+            _ => None,
+        })
+        .await
+        .expect("a STATUSTEXT with the reason");
+    assert!(why.contains("Arming denied"), "{why}");
+    let set = |name: &str, value: f32| {
+        MavMessage::PARAM_SET(mav::PARAM_SET_DATA {
+            param_value: value,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+            param_type: mav::MavParamType::MAV_PARAM_TYPE_REAL32,
+        })
+    };
+    gcs.send(&set("MPC_XY_P", 99.0)).await;
+    let err = gcs
+        .wait_for(1.0, |m| match m {
+            MavMessage::PARAM_ERROR(e) => Some(e.error),
+            _ => None,
+        })
+        .await;
+    assert_eq!(
+        err,
+        Some(mav::MavParamError::MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
+    );
+    gcs.send(&set("NO_SUCH_PARAM", 1.0)).await;
+    let err = gcs
+        .wait_for(1.0, |m| match m {
+            MavMessage::PARAM_ERROR(e) => Some(e.error),
+            _ => None,
+        })
+        .await;
+    assert_eq!(
+        err,
+        Some(mav::MavParamError::MAV_PARAM_ERROR_DOES_NOT_EXIST)
+    );
+
     // Garbage and an unknown command do not upset it.
     gcs.socket
         .send_to(&[0xfd, 9, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8], gcs.to)

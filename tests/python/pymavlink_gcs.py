@@ -47,6 +47,51 @@ if av is None or not av.capabilities & mavutil.mavlink.MAV_PROTOCOL_CAPABILITY_M
     fail("AUTOPILOT_VERSION missing or without MAVLINK2")
 print("AUTOPILOT_VERSION received", flush=True)
 
+# Parameters: the full list, a float and an int read, set and refused out of range.
+gcs.mav.param_request_list_send(1, 1)
+params = {}
+deadline = time.time() + 3
+count = None
+while time.time() < deadline and (count is None or len(params) < count):
+    p = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.3)
+    if p is not None:
+        params[p.param_id] = p
+        count = p.param_count
+if count is None or len(params) != count:
+    fail(f"parameter list incomplete: {len(params)} of {count}")
+print(f"parameter list: {count} parameters", flush=True)
+gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 1.8, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+p = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+if p is None or p.param_id != "MPC_XY_P" or abs(p.param_value - 1.8) > 1e-6:
+    fail(f"float set not echoed: {p}")
+import struct
+as_float = struct.unpack("<f", struct.pack("<i", 1))[0]
+gcs.mav.param_set_send(1, 1, b"T3_SERVO_MODE", as_float, mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+p = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+if p is None or struct.unpack("<i", struct.pack("<f", p.param_value))[0] != 1 or p.param_type != mavutil.mavlink.MAV_PARAM_TYPE_INT32:
+    fail(f"int set not echoed bytewise: {p}")
+gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 99.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
+# pymavlink 2.4.49's dialect predates PARAM_ERROR (id 345): it drops that frame, and what it can
+# check is the standing value t3d re-sends, unchanged.
+if hasattr(mavutil.mavlink, "MAVLINK_MSG_ID_PARAM_ERROR"):
+    e = gcs.recv_match(type="PARAM_ERROR", blocking=True, timeout=1)
+    if e is None:
+        fail("out-of-range set without PARAM_ERROR")
+p = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+if p is None or abs(p.param_value - 1.8) > 1e-6:
+    fail("the standing value was not re-sent after a refused set")
+gcs.mav.param_set_send(1, 1, b"T3_SERVO_MODE", struct.unpack("<f", struct.pack("<i", 0))[0], mavutil.mavlink.MAV_PARAM_TYPE_INT32)
+gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+print("parameters: list, set float, set int (bytewise), out of range refused", flush=True)
+
+# Arming too early is refused with a STATUSTEXT saying why.
+r = command(gcs, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, p1=1)
+if r == mavutil.mavlink.MAV_RESULT_DENIED:
+    st = gcs.recv_match(type="STATUSTEXT", blocking=True, timeout=1)
+    if st is None or "denied" not in st.text.lower():
+        fail(f"a refused arm without a STATUSTEXT reason: {st}")
+    print("refused arm reason:", st.text, flush=True)
+
 # A second ground station, which speaks first to t3d's port, receives telemetry too.
 gcs2 = mavutil.mavlink_connection(f"udpout:127.0.0.1:{daemon_port}", source_system=254, source_component=190)
 gcs2.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
@@ -74,6 +119,15 @@ while True:
     if time.time() > deadline:
         fail("did not climb to 3 m")
 print("climbed to", p.relative_alt / 1000.0, "m", flush=True)
+for t in ("GPS_RAW_INT", "HOME_POSITION", "LOCAL_POSITION_NED", "ATTITUDE_QUATERNION", "VFR_HUD", "BATTERY_STATUS", "NAMED_VALUE_FLOAT"):
+    if gcs.recv_match(type=t, blocking=True, timeout=2) is None:
+        fail(f"no {t} stream")
+print("streams: GPS_RAW_INT, HOME_POSITION, LOCAL_POSITION_NED, ATTITUDE_QUATERNION, VFR_HUD, BATTERY_STATUS, NAMED_VALUE_FLOAT", flush=True)
+# A retried command (identical, as MAVSDK retries) is acknowledged each time and run once.
+for _ in range(2):
+    if command(gcs, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, p7=3.0) != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+        fail("retried takeoff not acknowledged")
+print("retried command acknowledged twice", flush=True)
 
 # SET_MODE (the message, as QGroundControl sends it) from the second station: the heartbeat shows
 # the new mode within 1.3 s on both.

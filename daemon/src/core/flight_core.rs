@@ -232,6 +232,16 @@ impl FlightCore {
     pub fn set_fuselage_mode(&mut self, mode: FuselageMode) {
         self.fuselage = mode;
     }
+    /// The outer loop's gains and limits (parameters change them between ticks).
+    pub fn position_params_mut(&mut self) -> &mut super::position_control::PositionControlParams {
+        self.pos_ctrl.params_mut()
+    }
+
+    /// Changes the servo mode (between ticks).
+    pub fn set_servo_mode(&mut self, mode: ServoMode) {
+        self.servo_mode = mode;
+    }
+
     /// Limits the collective thrust (N) — the spool-up before a take-off, while the TGP levels on
     /// the ground — or lifts the limit (`None`). The outer loop's integrators are held meanwhile.
     pub fn set_thrust_limit(&mut self, limit: Option<f64>) {

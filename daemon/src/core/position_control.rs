@@ -69,6 +69,11 @@ impl PositionController {
         }
     }
 
+    /// The gains and limits, to change between ticks.
+    pub fn params_mut(&mut self) -> &mut PositionControlParams {
+        &mut self.params
+    }
+
     /// Clears the integrators.
     pub fn reset(&mut self) {
         self.integral = V3::zeros();
