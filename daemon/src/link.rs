@@ -666,13 +666,47 @@ fn telemetry(s: &Snapshot, k: u64) -> Vec<MavMessage> {
                 },
             },
         ));
+        use mav::MavSysStatusSensor as S;
+        let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+            | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+            | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+            | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+            | S::MAV_SYS_STATUS_SENSOR_GPS
+            | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+            | S::MAV_SYS_STATUS_AHRS
+            | S::MAV_SYS_STATUS_PREARM_CHECK;
+        let h = &s.sensors;
+        let mut health = S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+        for (ok, bits) in [
+            (
+                h.imu,
+                S::MAV_SYS_STATUS_SENSOR_3D_GYRO | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+            ),
+            (h.mag, S::MAV_SYS_STATUS_SENSOR_3D_MAG),
+            (h.baro, S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
+            (h.gnss, S::MAV_SYS_STATUS_SENSOR_GPS),
+            (e.healthy, S::MAV_SYS_STATUS_AHRS),
+            // Armable (the pre-arm checks pass), and always healthy when armed.
+            (e.healthy || s.armed, S::MAV_SYS_STATUS_PREARM_CHECK),
+        ] {
+            if ok {
+                health |= bits;
+            }
+        }
         out.push(MavMessage::SYS_STATUS(mav::SYS_STATUS_DATA {
+            onboard_control_sensors_present: present,
+            onboard_control_sensors_enabled: present,
+            onboard_control_sensors_health: health,
             voltage_battery: if s.battery_v.is_finite() {
                 (s.battery_v * 1000.0) as u16
             } else {
                 u16::MAX
             },
-            current_battery: -1,
+            current_battery: if s.battery_a.is_finite() {
+                (s.battery_a * 100.0) as i16
+            } else {
+                -1
+            },
             battery_remaining: -1,
             ..mav::SYS_STATUS_DATA::DEFAULT
         }));

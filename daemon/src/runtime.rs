@@ -47,6 +47,21 @@ pub struct Snapshot {
     pub gnss: Option<t3_hal::types::GnssSample>,
     /// Collective thrust asked for, as a fraction of the maximum.
     pub throttle: f64,
+    /// Sensor health: a sample arrived recently (IMUs, magnetometer, barometer, GNSS).
+    pub sensors: SensorHealth,
+}
+
+/// Which sensors deliver (a sample within their timeout: 50 ms IMUs, 0.5 s mag and baro, 1 s GNSS).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SensorHealth {
+    /// Both IMUs.
+    pub imu: bool,
+    /// Magnetometer.
+    pub mag: bool,
+    /// Barometer.
+    pub baro: bool,
+    /// GNSS.
+    pub gnss: bool,
 }
 
 impl Snapshot {
@@ -119,6 +134,7 @@ pub fn initial_snapshot() -> Snapshot {
         battery_a: f64::NAN,
         gnss: None,
         throttle: 0.0,
+        sensors: SensorHealth::default(),
     }
 }
 
@@ -162,6 +178,10 @@ pub fn run_flight<H: Hal>(
     let mut battery_a = f64::NAN;
     let mut gnss = None;
     let max_collective = 4.0 * vehicle.rotors.max_thrust;
+    // Time of each sensor's last sample: IMU (both), mag, baro, GNSS.
+    let mut last = [f64::NEG_INFINITY; 4];
+    // Home is set once the estimate is good (as PX4 does), and again at each arming.
+    let mut home_pre_arm: Option<nalgebra::Vector3<f64>> = None;
     while !stop.load(Ordering::Relaxed) {
         let tick = hal.wait_tick()?;
         let now = tick.now.as_secs_f64();
@@ -171,6 +191,16 @@ pub fn run_flight<H: Hal>(
         }
         if tick.gnss.is_some() {
             gnss = tick.gnss;
+            last[3] = now;
+        }
+        if tick.imu_tgp.is_some() && tick.imu_fp.is_some() {
+            last[0] = now;
+        }
+        if tick.mag.is_some() {
+            last[1] = now;
+        }
+        if tick.baro.is_some() {
+            last[2] = now;
         }
         let est = core.estimate();
         while let Ok(env) = ch.requests.try_recv() {
@@ -186,8 +216,13 @@ pub fn run_flight<H: Hal>(
         let cmd = core.update(&tick, guidance.setpoint.as_ref());
         hal.write_actuators(&cmd)?;
         let origin = core.origin();
+        let est_now = core.estimate();
+        if home_pre_arm.is_none() && est_now.healthy {
+            home_pre_arm = Some(est_now.position);
+        }
         let home = commander
             .home()
+            .or(home_pre_arm)
             .and_then(|h| origin.map(|o| LocalFrame::new(o).to_geo(&[h[0], h[1], h[2]])));
         ch.snapshot.send_replace(Snapshot {
             t: now,
@@ -204,6 +239,12 @@ pub fn run_flight<H: Hal>(
                 core.status().thrust / max_collective
             } else {
                 0.0
+            },
+            sensors: SensorHealth {
+                imu: now - last[0] < 0.05,
+                mag: now - last[1] < 0.5,
+                baro: now - last[2] < 0.5,
+                gnss: now - last[3] < 1.0,
             },
         });
     }

@@ -84,6 +84,21 @@ gcs.mav.param_set_send(1, 1, b"T3_SERVO_MODE", struct.unpack("<f", struct.pack("
 gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
 print("parameters: list, set float, set int (bytewise), out of range refused", flush=True)
 
+# MAVSDK's health_all_ok: gyro, accel, mag and GPS present and healthy in SYS_STATUS, and a home.
+need = (mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO | mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+        | mavutil.mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG | mavutil.mavlink.MAV_SYS_STATUS_SENSOR_GPS)
+deadline = time.time() + 15
+while True:
+    st = gcs.recv_match(type="SYS_STATUS", blocking=True, timeout=1.5)
+    if st is not None and st.onboard_control_sensors_present & need == need and st.onboard_control_sensors_health & need == need \
+            and st.onboard_control_sensors_health & mavutil.mavlink.MAV_SYS_STATUS_PREARM_CHECK:
+        break
+    if time.time() > deadline:
+        fail(f"SYS_STATUS never healthy and armable: {st}")
+if gcs.recv_match(type="HOME_POSITION", blocking=True, timeout=2) is None:
+    fail("no HOME_POSITION before arming")
+print("SYS_STATUS: sensors present and healthy, pre-arm checks pass; home known", flush=True)
+
 # Arming too early is refused with a STATUSTEXT saying why.
 r = command(gcs, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, p1=1)
 if r == mavutil.mavlink.MAV_RESULT_DENIED:
