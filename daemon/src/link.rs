@@ -164,7 +164,13 @@ fn targets_us(system: u8, component: u8) -> bool {
 }
 
 /// The request a command asks for: `Err` with the immediate answer when it is not one.
-fn command_request(command: mav::MavCmd, p: &[f32; 7]) -> Result<Request, mav::MavResult> {
+/// `home_alt`: the home's altitude above mean sea level, m (NAV_TAKEOFF's param 7 is AMSL, as in
+/// PX4; NaN asks for MIS_TAKEOFF_ALT above home).
+fn command_request(
+    command: mav::MavCmd,
+    p: &[f32; 7],
+    home_alt: Option<f64>,
+) -> Result<Request, mav::MavResult> {
     Ok(match command {
         mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM => {
             if p[0] > 0.5 {
@@ -177,9 +183,15 @@ fn command_request(command: mav::MavCmd, p: &[f32; 7]) -> Result<Request, mav::M
                 }
             }
         }
-        mav::MavCmd::MAV_CMD_NAV_TAKEOFF => Request::Takeoff {
-            altitude: f64::from(p[6]),
-        },
+        mav::MavCmd::MAV_CMD_NAV_TAKEOFF => {
+            let amsl = f64::from(p[6]);
+            let altitude = match (amsl.is_finite(), home_alt) {
+                (false, _) => f64::NAN,
+                (true, Some(h)) if amsl > h => amsl - h,
+                (true, _) => return Err(mav::MavResult::MAV_RESULT_DENIED),
+            };
+            Request::Takeoff { altitude }
+        }
         mav::MavCmd::MAV_CMD_NAV_LAND => Request::Land,
         mav::MavCmd::MAV_CMD_DO_SET_MODE => {
             let (main, sub) = (p[1], p[2]);
@@ -239,7 +251,8 @@ async fn handle_command(
         }
         return;
     }
-    let (result, reason) = match command_request(command, &p) {
+    let home_alt = snapshot.borrow().home.map(|h| h.alt_m);
+    let (result, reason) = match command_request(command, &p, home_alt) {
         Err(r) => (r, None),
         Ok(r) => run_request(requests, r).await,
     };

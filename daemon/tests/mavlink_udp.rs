@@ -222,19 +222,19 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
         .await;
     assert!(armed.is_some(), "the heartbeat shows armed");
 
-    // Take off to 3 m.
+    // Take off: param 7 NaN → MIS_TAKEOFF_ALT (2.5 m) above home, as PX4.
     assert_eq!(
-        gcs.command(mav::MavCmd::MAV_CMD_NAV_TAKEOFF, f32::NAN, 3.0)
+        gcs.command(mav::MavCmd::MAV_CMD_NAV_TAKEOFF, f32::NAN, f32::NAN)
             .await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     let alt = gcs
         .wait_for(8.0, |m| match m {
-            MavMessage::GLOBAL_POSITION_INT(p) if p.relative_alt > 2700 => Some(p.relative_alt),
+            MavMessage::GLOBAL_POSITION_INT(p) if p.relative_alt > 2200 => Some(p.relative_alt),
             _ => None,
         })
         .await;
-    assert!(alt.is_some(), "climbed to 3 m");
+    assert!(alt.is_some(), "climbed to 2.5 m");
     // Disarming in the air is refused.
     assert_eq!(
         gcs.command(mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, 0.0, f32::NAN)

@@ -95,8 +95,10 @@ while True:
         break
     if time.time() > deadline:
         fail(f"SYS_STATUS never healthy and armable: {st}")
-if gcs.recv_match(type="HOME_POSITION", blocking=True, timeout=2) is None:
+home = gcs.recv_match(type="HOME_POSITION", blocking=True, timeout=2)
+if home is None:
     fail("no HOME_POSITION before arming")
+TAKEOFF_AMSL = home.altitude / 1000.0 + 3.0  # NAV_TAKEOFF's param 7 is AMSL, as in PX4
 print("SYS_STATUS: sensors present and healthy, pre-arm checks pass; home known", flush=True)
 
 # Arming too early is refused with a STATUSTEXT saying why.
@@ -124,7 +126,7 @@ while True:
         fail(f"could not arm (last ack {r})")
     time.sleep(0.2)
 print("armed", flush=True)
-if command(gcs, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, p7=3.0) != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+if command(gcs, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, p7=TAKEOFF_AMSL) != mavutil.mavlink.MAV_RESULT_ACCEPTED:
     fail("takeoff refused")
 deadline = time.time() + 10
 while True:
@@ -140,7 +142,7 @@ for t in ("GPS_RAW_INT", "HOME_POSITION", "LOCAL_POSITION_NED", "ATTITUDE_QUATER
 print("streams: GPS_RAW_INT, HOME_POSITION, LOCAL_POSITION_NED, ATTITUDE_QUATERNION, VFR_HUD, BATTERY_STATUS, NAMED_VALUE_FLOAT", flush=True)
 # A retried command (identical, as MAVSDK retries) is acknowledged each time and run once.
 for _ in range(2):
-    if command(gcs, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, p7=3.0) != mavutil.mavlink.MAV_RESULT_ACCEPTED:
+    if command(gcs, mavutil.mavlink.MAV_CMD_NAV_TAKEOFF, p7=TAKEOFF_AMSL) != mavutil.mavlink.MAV_RESULT_ACCEPTED:
         fail("retried takeoff not acknowledged")
 print("retried command acknowledged twice", flush=True)
 
