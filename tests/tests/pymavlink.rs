@@ -3,59 +3,15 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
-use std::path::{Path, PathBuf};
+mod support;
+
 use std::process::Command;
+
+use support::{free_udp_port, root, venv_python};
 
 use t3_daemon::daemon::{DaemonConfig, start};
 use t3_daemon::link::UdpLinkConfig;
 use tokio_util::sync::CancellationToken;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).to_owned()
-}
-
-/// Builds (once) the venv of `python/requirements.txt` under the workspace's target directory.
-fn venv_python() -> PathBuf {
-    let venv = root().join("../target/py-venv");
-    let python = venv.join("bin/python");
-    let stamp = venv.join(".requirements");
-    let req = std::fs::read_to_string(root().join("python/requirements.txt")).unwrap();
-    if std::fs::read_to_string(&stamp).ok().as_deref() == Some(req.as_str()) && python.exists() {
-        return python;
-    }
-    let st = Command::new("python3")
-        .args(["-m", "venv"])
-        .arg(&venv)
-        .status()
-        .expect("python3 on PATH");
-    assert!(st.success(), "python3 -m venv failed");
-    let st = Command::new(&python)
-        .args([
-            "-m",
-            "pip",
-            "install",
-            "-q",
-            "--disable-pip-version-check",
-            "-r",
-        ])
-        .arg(root().join("python/requirements.txt"))
-        .status()
-        .unwrap();
-    assert!(
-        st.success(),
-        "pip install -r python/requirements.txt failed"
-    );
-    std::fs::write(&stamp, req).unwrap();
-    python
-}
-
-fn free_udp_port() -> u16 {
-    std::net::UdpSocket::bind("127.0.0.1:0")
-        .unwrap()
-        .local_addr()
-        .unwrap()
-        .port()
-}
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn pymavlink_ground_stations_fly_t3d() {
