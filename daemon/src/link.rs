@@ -51,9 +51,29 @@ struct Link {
     socket: UdpSocket,
     peers: Peers,
     seq: std::sync::atomic::AtomicU8,
+    /// Stream intervals of this link (SET_MESSAGE_INTERVAL changes them; `None`: off).
+    intervals: Mutex<Vec<(u32, Option<Duration>)>>,
     /// The last command per sender, for answering retries without running them twice.
     last_command: Mutex<Option<(RetryKey, tokio::time::Instant, mav::MavResult)>>,
 }
+
+/// The streams and their default intervals (ms), as PX4's defaults for a ground-station link:
+/// HEARTBEAT, SYS_STATUS, GPS_RAW_INT, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
+/// GLOBAL_POSITION_INT, VFR_HUD, BATTERY_STATUS, HOME_POSITION, EXTENDED_SYS_STATE, NAMED_VALUE_FLOAT.
+pub const DEFAULT_INTERVALS: [(u32, u64); 12] = [
+    (0, 1000),
+    (1, 1000),
+    (24, 200),
+    (30, 50),
+    (31, 200),
+    (32, 200),
+    (33, 100),
+    (74, 200),
+    (147, 1000),
+    (242, 1000),
+    (245, 1000),
+    (251, 200),
+];
 
 /// A command as a retry repeats it: sender, command id and the bits of its parameters.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -116,6 +136,12 @@ pub async fn serve(
             peers: Peers::default(),
             seq: Default::default(),
             last_command: Mutex::new(None),
+            intervals: Mutex::new(
+                DEFAULT_INTERVALS
+                    .iter()
+                    .map(|&(id, ms)| (id, Some(Duration::from_millis(ms))))
+                    .collect(),
+            ),
         });
         if let Some(p) = cfg.peer {
             link.peers.add(p);
@@ -206,7 +232,8 @@ fn command_request(
     })
 }
 
-#[allow(clippy::too_many_arguments)]
+// GET_MESSAGE_INTERVAL is superseded by REQUEST_MESSAGE(MESSAGE_INTERVAL) but still sent.
+#[allow(clippy::too_many_arguments, deprecated)]
 async fn handle_command(
     link: &Link,
     requests: &Requests,
@@ -229,6 +256,53 @@ async fn handle_command(
         && now - at < Duration::from_secs(1)
     {
         ack(link, header, command, result, from).await;
+        return;
+    }
+    if command == mav::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+        || command == mav::MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL
+    {
+        let id = if p[0].is_finite() && p[0] >= 0.0 {
+            p[0] as u32
+        } else {
+            u32::MAX
+        };
+        let default = DEFAULT_INTERVALS
+            .iter()
+            .find(|d| d.0 == id)
+            .map(|d| Duration::from_millis(d.1));
+        let (result, reply) = {
+            let mut table = link.intervals.lock().unwrap_or_else(|e| e.into_inner());
+            match table.iter_mut().find(|(i, _)| *i == id) {
+                None => (mav::MavResult::MAV_RESULT_UNSUPPORTED, None),
+                Some(entry) if command == mav::MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL => {
+                    (mav::MavResult::MAV_RESULT_ACCEPTED, Some(entry.1))
+                }
+                Some(entry) => {
+                    let us = p[1];
+                    if !us.is_finite() || (us < 0.0 && (us + 1.0).abs() > 0.5) {
+                        (mav::MavResult::MAV_RESULT_DENIED, None)
+                    } else {
+                        // -1: off; 0: the default; otherwise the interval, at most 100 Hz.
+                        entry.1 = if us < 0.0 {
+                            None
+                        } else if us == 0.0 {
+                            default
+                        } else {
+                            Some(Duration::from_micros(us as u64).max(Duration::from_millis(10)))
+                        };
+                        (mav::MavResult::MAV_RESULT_ACCEPTED, Some(entry.1))
+                    }
+                }
+            }
+        };
+        ack(link, header, command, result, from).await;
+        if let Some(interval) = reply {
+            let m = MavMessage::MESSAGE_INTERVAL(mav::MESSAGE_INTERVAL_DATA {
+                interval_us: interval.map_or(-1, |d| d.as_micros().min(i32::MAX as u128) as i32),
+                message_id: id as u16,
+            });
+            link.send_to(&m, from).await;
+        }
         return;
     }
     if command == mav::MavCmd::MAV_CMD_REQUEST_MESSAGE {
@@ -412,6 +486,17 @@ async fn handle(
             });
             link.send_to(&reply, from).await;
         }
+        MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+            // Our clock is the daemon's uptime (monotonic), in ns.
+            let now = snapshot.borrow().t;
+            let reply = MavMessage::TIMESYNC(mav::TIMESYNC_DATA {
+                tc1: (now * 1e9) as i64,
+                ts1: t.ts1,
+                target_system: header.system_id as u8,
+                target_component: header.component_id,
+            });
+            link.send_to(&reply, from).await;
+        }
         _ => {}
     }
 }
@@ -536,22 +621,25 @@ fn autopilot_version() -> MavMessage {
     })
 }
 
-fn telemetry(s: &Snapshot, k: u64) -> Vec<MavMessage> {
+/// The streamed messages that are due (`due(id)` says so, per message id), from one snapshot.
+fn telemetry(s: &Snapshot, mut due: impl FnMut(u32) -> bool) -> Vec<MavMessage> {
     let mut out = Vec::with_capacity(4);
     let ms = (s.t * 1000.0) as u32;
     let e = &s.estimate;
     // The fuselage is the vehicle's attitude (the camera and payload ride on it).
     let (roll, pitch, yaw) = e.q_fp.euler_angles();
-    out.push(MavMessage::ATTITUDE(mav::ATTITUDE_DATA {
-        time_boot_ms: ms,
-        roll: roll as f32,
-        pitch: pitch as f32,
-        yaw: yaw as f32,
-        rollspeed: e.rates_fp[0] as f32,
-        pitchspeed: e.rates_fp[1] as f32,
-        yawspeed: e.rates_fp[2] as f32,
-    }));
-    if k.is_multiple_of(2)
+    if due(30) {
+        out.push(MavMessage::ATTITUDE(mav::ATTITUDE_DATA {
+            time_boot_ms: ms,
+            roll: roll as f32,
+            pitch: pitch as f32,
+            yaw: yaw as f32,
+            rollspeed: e.rates_fp[0] as f32,
+            pitchspeed: e.rates_fp[1] as f32,
+            yawspeed: e.rates_fp[2] as f32,
+        }));
+    }
+    if due(33)
         && let Some(p) = s.position()
     {
         let home_alt = s.home.map_or(p.alt_m, |h| h.alt_m);
@@ -569,57 +657,65 @@ fn telemetry(s: &Snapshot, k: u64) -> Vec<MavMessage> {
             },
         ));
     }
-    if k.is_multiple_of(4) {
+    {
         let (w, x, y, z) = (e.q_fp.w, e.q_fp.i, e.q_fp.j, e.q_fp.k);
-        out.push(MavMessage::ATTITUDE_QUATERNION(
-            mav::ATTITUDE_QUATERNION_DATA {
-                time_boot_ms: ms,
-                q1: w as f32,
-                q2: x as f32,
-                q3: y as f32,
-                q4: z as f32,
-                rollspeed: e.rates_fp[0] as f32,
-                pitchspeed: e.rates_fp[1] as f32,
-                yawspeed: e.rates_fp[2] as f32,
-                repr_offset_q: [0.0; 4],
-            },
-        ));
-        out.push(MavMessage::LOCAL_POSITION_NED(
-            mav::LOCAL_POSITION_NED_DATA {
-                time_boot_ms: ms,
-                x: e.position[0] as f32,
-                y: e.position[1] as f32,
-                z: e.position[2] as f32,
-                vx: e.velocity[0] as f32,
-                vy: e.velocity[1] as f32,
-                vz: e.velocity[2] as f32,
-            },
-        ));
-        out.push(MavMessage::VFR_HUD(mav::VFR_HUD_DATA {
-            airspeed: e.velocity.xy().norm() as f32,
-            groundspeed: e.velocity.xy().norm() as f32,
-            alt: s.position().map_or(0.0, |p| p.alt_m) as f32,
-            climb: -e.velocity[2] as f32,
-            heading: yaw.to_degrees().rem_euclid(360.0) as i16,
-            throttle: (s.throttle * 100.0).clamp(0.0, 100.0) as u16,
-        }));
+        if due(31) {
+            out.push(MavMessage::ATTITUDE_QUATERNION(
+                mav::ATTITUDE_QUATERNION_DATA {
+                    time_boot_ms: ms,
+                    q1: w as f32,
+                    q2: x as f32,
+                    q3: y as f32,
+                    q4: z as f32,
+                    rollspeed: e.rates_fp[0] as f32,
+                    pitchspeed: e.rates_fp[1] as f32,
+                    yawspeed: e.rates_fp[2] as f32,
+                    repr_offset_q: [0.0; 4],
+                },
+            ));
+            if due(32) {
+                out.push(MavMessage::LOCAL_POSITION_NED(
+                    mav::LOCAL_POSITION_NED_DATA {
+                        time_boot_ms: ms,
+                        x: e.position[0] as f32,
+                        y: e.position[1] as f32,
+                        z: e.position[2] as f32,
+                        vx: e.velocity[0] as f32,
+                        vy: e.velocity[1] as f32,
+                        vz: e.velocity[2] as f32,
+                    },
+                ));
+                if due(74) {
+                    out.push(MavMessage::VFR_HUD(mav::VFR_HUD_DATA {
+                        airspeed: e.velocity.xy().norm() as f32,
+                        groundspeed: e.velocity.xy().norm() as f32,
+                        alt: s.position().map_or(0.0, |p| p.alt_m) as f32,
+                        climb: -e.velocity[2] as f32,
+                        heading: yaw.to_degrees().rem_euclid(360.0) as i16,
+                        throttle: (s.throttle * 100.0).clamp(0.0, 100.0) as u16,
+                    }));
+                }
+            }
+        }
         // The TGP has no place in the standard messages: its attitude and the joint angles go
         // out as NAMED_VALUE_FLOAT (degrees), which QGroundControl's and pymavlink's tools plot.
         let (tr, tp, _) = e.q_tgp.euler_angles();
-        for (name, v) in [
-            ("tgp_roll", tr),
-            ("tgp_pitch", tp),
-            ("jnt_roll", e.joint[0]),
-            ("jnt_pitch", e.joint[1]),
-        ] {
-            out.push(MavMessage::NAMED_VALUE_FLOAT(mav::NAMED_VALUE_FLOAT_DATA {
-                time_boot_ms: ms,
-                value: v.to_degrees() as f32,
-                name: name.into(),
-            }));
+        if due(251) {
+            for (name, v) in [
+                ("tgp_roll", tr),
+                ("tgp_pitch", tp),
+                ("jnt_roll", e.joint[0]),
+                ("jnt_pitch", e.joint[1]),
+            ] {
+                out.push(MavMessage::NAMED_VALUE_FLOAT(mav::NAMED_VALUE_FLOAT_DATA {
+                    time_boot_ms: ms,
+                    value: v.to_degrees() as f32,
+                    name: name.into(),
+                }));
+            }
         }
     }
-    if k.is_multiple_of(4)
+    if due(24)
         && let Some(g) = s.gnss
     {
         out.push(MavMessage::GPS_RAW_INT(mav::GPS_RAW_INT_DATA {
@@ -643,9 +739,13 @@ fn telemetry(s: &Snapshot, k: u64) -> Vec<MavMessage> {
             ..mav::GPS_RAW_INT_DATA::DEFAULT
         }));
     }
-    if k.is_multiple_of(20) {
-        out.push(heartbeat(s));
-        if let Some(h) = home_position(s) {
+    {
+        if due(0) {
+            out.push(heartbeat(s));
+        }
+        if due(242)
+            && let Some(h) = home_position(s)
+        {
             out.push(h);
         }
         let mut voltages = [u16::MAX; 10];
@@ -654,75 +754,81 @@ fn telemetry(s: &Snapshot, k: u64) -> Vec<MavMessage> {
         } else {
             u16::MAX
         };
-        out.push(MavMessage::BATTERY_STATUS(mav::BATTERY_STATUS_DATA {
-            voltages,
-            current_battery: if s.battery_a.is_finite() {
-                (s.battery_a * 100.0) as i16
-            } else {
-                -1
-            },
-            current_consumed: -1,
-            energy_consumed: -1,
-            battery_remaining: -1,
-            temperature: i16::MAX,
-            battery_function: mav::MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
-            mavtype: mav::MavBatteryType::MAV_BATTERY_TYPE_LIPO,
-            ..mav::BATTERY_STATUS_DATA::DEFAULT
-        }));
-        out.push(MavMessage::EXTENDED_SYS_STATE(
-            mav::EXTENDED_SYS_STATE_DATA {
-                vtol_state: mav::MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-                landed_state: if !s.armed || s.landed {
-                    mav::MavLandedState::MAV_LANDED_STATE_ON_GROUND
+        if due(147) {
+            out.push(MavMessage::BATTERY_STATUS(mav::BATTERY_STATUS_DATA {
+                voltages,
+                current_battery: if s.battery_a.is_finite() {
+                    (s.battery_a * 100.0) as i16
                 } else {
-                    mav::MavLandedState::MAV_LANDED_STATE_IN_AIR
+                    -1
                 },
-            },
-        ));
-        use mav::MavSysStatusSensor as S;
-        let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
-            | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
-            | S::MAV_SYS_STATUS_SENSOR_3D_MAG
-            | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-            | S::MAV_SYS_STATUS_SENSOR_GPS
-            | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
-            | S::MAV_SYS_STATUS_AHRS
-            | S::MAV_SYS_STATUS_PREARM_CHECK;
-        let h = &s.sensors;
-        let mut health = S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
-        for (ok, bits) in [
-            (
-                h.imu,
-                S::MAV_SYS_STATUS_SENSOR_3D_GYRO | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL,
-            ),
-            (h.mag, S::MAV_SYS_STATUS_SENSOR_3D_MAG),
-            (h.baro, S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
-            (h.gnss, S::MAV_SYS_STATUS_SENSOR_GPS),
-            (e.healthy, S::MAV_SYS_STATUS_AHRS),
-            // Armable (the pre-arm checks pass), and always healthy when armed.
-            (e.healthy || s.armed, S::MAV_SYS_STATUS_PREARM_CHECK),
-        ] {
-            if ok {
-                health |= bits;
+                current_consumed: -1,
+                energy_consumed: -1,
+                battery_remaining: -1,
+                temperature: i16::MAX,
+                battery_function: mav::MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
+                mavtype: mav::MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+                ..mav::BATTERY_STATUS_DATA::DEFAULT
+            }));
+        }
+        if due(245) {
+            out.push(MavMessage::EXTENDED_SYS_STATE(
+                mav::EXTENDED_SYS_STATE_DATA {
+                    vtol_state: mav::MavVtolState::MAV_VTOL_STATE_UNDEFINED,
+                    landed_state: if !s.armed || s.landed {
+                        mav::MavLandedState::MAV_LANDED_STATE_ON_GROUND
+                    } else {
+                        mav::MavLandedState::MAV_LANDED_STATE_IN_AIR
+                    },
+                },
+            ));
+            use mav::MavSysStatusSensor as S;
+            let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+                | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                | S::MAV_SYS_STATUS_SENSOR_3D_MAG
+                | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+                | S::MAV_SYS_STATUS_SENSOR_GPS
+                | S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+                | S::MAV_SYS_STATUS_AHRS
+                | S::MAV_SYS_STATUS_PREARM_CHECK;
+            let h = &s.sensors;
+            let mut health = S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+            for (ok, bits) in [
+                (
+                    h.imu,
+                    S::MAV_SYS_STATUS_SENSOR_3D_GYRO | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL,
+                ),
+                (h.mag, S::MAV_SYS_STATUS_SENSOR_3D_MAG),
+                (h.baro, S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE),
+                (h.gnss, S::MAV_SYS_STATUS_SENSOR_GPS),
+                (e.healthy, S::MAV_SYS_STATUS_AHRS),
+                // Armable (the pre-arm checks pass), and always healthy when armed.
+                (e.healthy || s.armed, S::MAV_SYS_STATUS_PREARM_CHECK),
+            ] {
+                if ok {
+                    health |= bits;
+                }
+            }
+            if due(1) {
+                out.push(MavMessage::SYS_STATUS(mav::SYS_STATUS_DATA {
+                    onboard_control_sensors_present: present,
+                    onboard_control_sensors_enabled: present,
+                    onboard_control_sensors_health: health,
+                    voltage_battery: if s.battery_v.is_finite() {
+                        (s.battery_v * 1000.0) as u16
+                    } else {
+                        u16::MAX
+                    },
+                    current_battery: if s.battery_a.is_finite() {
+                        (s.battery_a * 100.0) as i16
+                    } else {
+                        -1
+                    },
+                    battery_remaining: -1,
+                    ..mav::SYS_STATUS_DATA::DEFAULT
+                }));
             }
         }
-        out.push(MavMessage::SYS_STATUS(mav::SYS_STATUS_DATA {
-            onboard_control_sensors_present: present,
-            onboard_control_sensors_enabled: present,
-            onboard_control_sensors_health: health,
-            voltage_battery: if s.battery_v.is_finite() {
-                (s.battery_v * 1000.0) as u16
-            } else {
-                u16::MAX
-            },
-            current_battery: if s.battery_a.is_finite() {
-                (s.battery_a * 100.0) as i16
-            } else {
-                -1
-            },
-            battery_remaining: -1,
-            ..mav::SYS_STATUS_DATA::DEFAULT
-        }));
     }
     out
 }
@@ -732,19 +838,45 @@ async fn stream(
     snapshot: tokio::sync::watch::Receiver<Snapshot>,
     cancel: CancellationToken,
 ) {
-    // 20 Hz base: ATTITUDE 20 Hz, GLOBAL_POSITION_INT 10 Hz, HEARTBEAT / SYS_STATUS /
-    // EXTENDED_SYS_STATE 1 Hz (wall clock: telemetry is for people).
-    let mut every = tokio::time::interval(Duration::from_millis(50));
-    let mut k = 0u64;
+    // A 100 Hz base tick; each message goes out when its interval has passed (wall clock:
+    // telemetry is for people, whatever the simulator's speed).
+    let mut every = tokio::time::interval(Duration::from_millis(10));
+    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut next: Vec<(u32, tokio::time::Instant)> = DEFAULT_INTERVALS
+        .iter()
+        .map(|&(id, _)| (id, tokio::time::Instant::now()))
+        .collect();
     loop {
         tokio::select! {
             _ = cancel.cancelled() => return,
             _ = every.tick() => {}
         }
+        let now = tokio::time::Instant::now();
+        let intervals = link
+            .intervals
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .clone();
         let s = *snapshot.borrow();
-        for m in telemetry(&s, k) {
+        let due = |id: u32| {
+            let Some(Some(d)) = intervals.iter().find(|e| e.0 == id).map(|e| e.1) else {
+                return false;
+            };
+            match next.iter_mut().find(|e| e.0 == id) {
+                Some(slot) if now >= slot.1 => {
+                    // Keep the phase; after a long pause start again from now.
+                    slot.1 = if now - slot.1 > d {
+                        now + d
+                    } else {
+                        slot.1 + d
+                    };
+                    true
+                }
+                _ => false,
+            }
+        };
+        for m in telemetry(&s, due) {
             link.broadcast(&m).await;
         }
-        k += 1;
     }
 }

@@ -92,6 +92,26 @@ impl Gcs {
     }
 }
 
+/// ATTITUDE messages received in `secs` seconds.
+async fn count_attitude(gcs: &Gcs, secs: f64) -> usize {
+    // What was queued before the window does not count.
+    let mut buf = vec![0u8; 4096];
+    while let Ok(Ok(_)) =
+        tokio::time::timeout(Duration::from_millis(1), gcs.socket.recv(&mut buf)).await
+    {}
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    let mut n = 0;
+    while tokio::time::Instant::now() < deadline {
+        n += gcs
+            .recv()
+            .await
+            .iter()
+            .filter(|m| matches!(m, MavMessage::ATTITUDE(_)))
+            .count();
+    }
+    n
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn arm_take_off_land_and_auto_disarm_over_udp() {
     let socket = UdpSocket::bind("127.0.0.1:0").await.unwrap();
@@ -278,6 +298,32 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
         on_ground,
         Some(mav::MavLandedState::MAV_LANDED_STATE_ON_GROUND)
     );
+
+    // SET_MESSAGE_INTERVAL: ATTITUDE at 10 Hz, measured over 2 s; then off; GET reports it.
+    let set_interval = |id: f32, us: f32| {
+        MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
+            param1: id,
+            param2: us,
+            param3: f32::NAN,
+            param4: f32::NAN,
+            param5: f32::NAN,
+            param6: f32::NAN,
+            param7: f32::NAN,
+            command: mav::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        })
+    };
+    gcs.send(&set_interval(30.0, 100_000.0)).await;
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    let n = count_attitude(&gcs, 2.0).await;
+    println!("ATTITUDE at 10 Hz requested: {n} in 2 s");
+    assert!((18..=22).contains(&n), "10 Hz ±10 %: {n} in 2 s");
+    gcs.send(&set_interval(30.0, -1.0)).await;
+    tokio::time::sleep(Duration::from_millis(200)).await;
+    assert_eq!(count_attitude(&gcs, 1.0).await, 0, "ATTITUDE off");
+    gcs.send(&set_interval(30.0, 0.0)).await; // back to the default (20 Hz)
 
     cancel.cancel();
     running.stop().unwrap();
