@@ -21,6 +21,8 @@ pub struct DaemonConfig {
     pub seed: u64,
     /// UDP links.
     pub links: Vec<UdpLinkConfig>,
+    /// TCP servers (each accepted connection is a peer).
+    pub tcp_servers: Vec<SocketAddr>,
 }
 
 impl Default for DaemonConfig {
@@ -41,13 +43,14 @@ impl Default for DaemonConfig {
                     peer: Some(local(14540)),
                 },
             ],
+            tcp_servers: vec![any(5760)],
         }
     }
 }
 
 /// A running daemon.
 pub struct Running {
-    /// The bound addresses of the links, in configuration order.
+    /// The bound addresses of the links, in configuration order: UDP links, then TCP servers.
     pub links: Vec<SocketAddr>,
     flight: std::thread::JoinHandle<Result<(), t3_hal::HalError>>,
     stop: Arc<AtomicBool>,
@@ -88,7 +91,14 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     let flight = std::thread::Builder::new()
         .name("flight".into())
         .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight))?;
-    let links = serve(cfg.links, requests, snapshot, cancel.clone()).await?;
+    let links = serve(
+        cfg.links,
+        cfg.tcp_servers,
+        requests,
+        snapshot,
+        cancel.clone(),
+    )
+    .await?;
     let stop_on_cancel = stop.clone();
     tokio::spawn(async move {
         cancel.cancelled().await;

@@ -42,13 +42,28 @@ impl Peers {
             v.push(a);
         }
     }
+    fn remove(&self, a: SocketAddr) {
+        self.0
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .retain(|p| *p != a);
+    }
     fn all(&self) -> Vec<SocketAddr> {
         self.0.lock().unwrap_or_else(|e| e.into_inner()).clone()
     }
 }
 
+/// How a link reaches its peers.
+enum Transport {
+    /// One UDP socket; a peer is an address.
+    Udp(UdpSocket),
+    /// A TCP server; a peer is a connection, written by its own task through a bounded queue (a
+    /// slow client loses messages, it never stalls the others).
+    Tcp(Mutex<Vec<(SocketAddr, tokio::sync::mpsc::Sender<Vec<u8>>)>>),
+}
+
 struct Link {
-    socket: UdpSocket,
+    socket: Transport,
     peers: Peers,
     seq: std::sync::atomic::AtomicU8,
     /// Stream intervals of this link (SET_MESSAGE_INTERVAL changes them; `None`: off).
@@ -104,8 +119,23 @@ impl Link {
 
     async fn send_to(&self, msg: &MavMessage, to: SocketAddr) {
         let bytes = self.encode(msg);
-        if let Err(e) = self.socket.send_to(&bytes, to).await {
-            tracing::debug!("send to {to}: {e}");
+        match &self.socket {
+            Transport::Udp(socket) => {
+                if let Err(e) = socket.send_to(&bytes, to).await {
+                    tracing::debug!("send to {to}: {e}");
+                }
+            }
+            Transport::Tcp(clients) => {
+                let tx = clients
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .iter()
+                    .find(|c| c.0 == to)
+                    .map(|c| c.1.clone());
+                if let Some(tx) = tx {
+                    let _ = tx.try_send(bytes);
+                }
+            }
         }
     }
 
@@ -119,6 +149,7 @@ impl Link {
 /// Serves the links until `cancel` fires.
 pub async fn serve(
     links: Vec<UdpLinkConfig>,
+    tcp_servers: Vec<SocketAddr>,
     requests: Requests,
     snapshot: tokio::sync::watch::Receiver<Snapshot>,
     cancel: CancellationToken,
@@ -132,7 +163,7 @@ pub async fn serve(
         let socket = UdpSocket::bind(cfg.bind).await?;
         bound.push(socket.local_addr()?);
         let link = Arc::new(Link {
-            socket,
+            socket: Transport::Udp(socket),
             peers: Peers::default(),
             seq: Default::default(),
             last_command: Mutex::new(None),
@@ -155,9 +186,140 @@ pub async fn serve(
         ));
         tasks.spawn(stream(link, snapshot.clone(), cancel.clone()));
     }
+    for bind in tcp_servers {
+        let listener = tokio::net::TcpListener::bind(bind).await?;
+        bound.push(listener.local_addr()?);
+        let link = Arc::new(Link {
+            socket: Transport::Tcp(Mutex::new(Vec::new())),
+            peers: Peers::default(),
+            seq: Default::default(),
+            last_command: Mutex::new(None),
+            intervals: Mutex::new(
+                DEFAULT_INTERVALS
+                    .iter()
+                    .map(|&(id, ms)| (id, Some(Duration::from_millis(ms))))
+                    .collect(),
+            ),
+        });
+        tasks.spawn(tcp_accept(
+            listener,
+            link.clone(),
+            shared.clone(),
+            requests.clone(),
+            snapshot.clone(),
+            cancel.clone(),
+        ));
+        tasks.spawn(stream(link, snapshot.clone(), cancel.clone()));
+    }
     let addrs = bound.clone();
     tokio::spawn(async move { while tasks.join_next().await.is_some() {} });
     Ok(addrs)
+}
+
+async fn tcp_accept(
+    listener: tokio::net::TcpListener,
+    link: Arc<Link>,
+    shared: Arc<Shared>,
+    requests: Requests,
+    snapshot: tokio::sync::watch::Receiver<Snapshot>,
+    cancel: CancellationToken,
+) {
+    loop {
+        let (stream, peer) = tokio::select! {
+            _ = cancel.cancelled() => return,
+            r = listener.accept() => match r {
+                Ok(x) => x,
+                Err(e) => { tracing::debug!("accept: {e}"); continue; }
+            },
+        };
+        let _ = stream.set_nodelay(true);
+        let (mut rd, mut wr) = stream.into_split();
+        let (tx, mut rx) = tokio::sync::mpsc::channel::<Vec<u8>>(256);
+        if let Transport::Tcp(clients) = &link.socket {
+            clients
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push((peer, tx));
+        }
+        link.peers.add(peer);
+        let writer_cancel = cancel.clone();
+        tokio::spawn(async move {
+            use tokio::io::AsyncWriteExt;
+            loop {
+                let bytes = tokio::select! {
+                    _ = writer_cancel.cancelled() => return,
+                    b = rx.recv() => match b { Some(b) => b, None => return },
+                };
+                if wr.write_all(&bytes).await.is_err() {
+                    return;
+                }
+            }
+        });
+        let (link, shared, requests, snapshot, cancel) = (
+            link.clone(),
+            shared.clone(),
+            requests.clone(),
+            snapshot.clone(),
+            cancel.clone(),
+        );
+        tokio::spawn(async move {
+            use tokio::io::AsyncReadExt;
+            let mut buf: Vec<u8> = Vec::with_capacity(4096);
+            let mut chunk = vec![0u8; 2048];
+            loop {
+                let n = tokio::select! {
+                    _ = cancel.cancelled() => break,
+                    r = rd.read(&mut chunk) => match r { Ok(0) | Err(_) => break, Ok(n) => n },
+                };
+                buf.extend_from_slice(&chunk[..n]);
+                while let Some((header, msg)) = next_frame(&mut buf) {
+                    handle(&link, &shared, &requests, &snapshot, header, msg, peer).await;
+                }
+                if buf.len() > 64 * 1024 {
+                    buf.clear(); // a peer that sends only garbage
+                }
+            }
+            link.peers.remove(peer);
+            if let Transport::Tcp(clients) = &link.socket {
+                clients
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .retain(|c| c.0 != peer);
+            }
+        });
+    }
+}
+
+/// Takes the next CRC-valid frame off the front of a TCP byte stream, skipping garbage; `None`
+/// when no complete frame is there yet.
+fn next_frame(buf: &mut Vec<u8>) -> Option<(MavHeader, MavMessage)> {
+    loop {
+        let start = buf.iter().position(|&b| b == 0xFD || b == 0xFE)?;
+        buf.drain(..start);
+        if buf.len() < 3 {
+            return None;
+        }
+        let len = usize::from(buf[1]);
+        let total = if buf[0] == 0xFD {
+            12 + len + if buf[2] & 1 != 0 { 13 } else { 0 }
+        } else {
+            8 + len
+        };
+        if buf.len() < total {
+            return None;
+        }
+        let parsed = mavlink::MavlinkReader::new(&buf[..total]).read_any_message::<MavMessage>();
+        match parsed {
+            Ok(m) => {
+                buf.drain(..total);
+                return Some(m);
+            }
+            // Not a frame after all (or a bad CRC, or an unknown id): resynchronise one byte on.
+            Err(_) => {
+                buf.drain(..1);
+            }
+        }
+    }
 }
 
 async fn receive(
@@ -167,11 +329,14 @@ async fn receive(
     snapshot: tokio::sync::watch::Receiver<Snapshot>,
     cancel: CancellationToken,
 ) {
+    let Transport::Udp(socket) = &link.socket else {
+        return;
+    };
     let mut buf = vec![0u8; 2048];
     loop {
         let (n, from) = tokio::select! {
             _ = cancel.cancelled() => return,
-            r = link.socket.recv_from(&mut buf) => match r {
+            r = socket.recv_from(&mut buf) => match r {
                 Ok(x) => x,
                 Err(e) => { tracing::debug!("recv: {e}"); continue; }
             },

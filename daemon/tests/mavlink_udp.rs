@@ -120,6 +120,7 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
     let cfg = DaemonConfig {
         speed: 5.0,
         seed: 2,
+        tcp_servers: vec!["127.0.0.1:0".parse().unwrap()],
         links: vec![UdpLinkConfig {
             bind: "127.0.0.1:0".parse().unwrap(),
             peer: Some(me),
@@ -324,6 +325,55 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
     tokio::time::sleep(Duration::from_millis(200)).await;
     assert_eq!(count_attitude(&gcs, 1.0).await, 0, "ATTITUDE off");
     gcs.send(&set_interval(30.0, 0.0)).await; // back to the default (20 Hz)
+
+    // The TCP server: a client gets the heartbeat, and its requests are answered on its stream,
+    // garbage before a frame notwithstanding.
+    {
+        use tokio::io::{AsyncReadExt, AsyncWriteExt};
+        let mut tcp = tokio::net::TcpStream::connect(running.links[1])
+            .await
+            .unwrap();
+        let mut req = vec![0x55, 0xfd, 0x02, 0x00];
+        mavlink::write_v2_msg(
+            &mut req,
+            MavHeader {
+                system_id: 255,
+                component_id: 190,
+                sequence: 0,
+            },
+            &MavMessage::PARAM_REQUEST_LIST(mav::PARAM_REQUEST_LIST_DATA {
+                target_system: 1,
+                target_component: 1,
+            }),
+        )
+        .unwrap();
+        tcp.write_all(&req).await.unwrap();
+        let mut bytes = Vec::new();
+        let mut chunk = vec![0u8; 4096];
+        let deadline = tokio::time::Instant::now() + Duration::from_millis(1500);
+        while tokio::time::Instant::now() < deadline {
+            if let Ok(Ok(n)) =
+                tokio::time::timeout(Duration::from_millis(100), tcp.read(&mut chunk)).await
+            {
+                bytes.extend_from_slice(&chunk[..n]);
+            }
+        }
+        let mut r = mavlink::MavlinkReader::new(&bytes[..]);
+        let (mut hb, mut params) = (0, 0);
+        while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
+            match m {
+                MavMessage::HEARTBEAT(_) => hb += 1,
+                MavMessage::PARAM_VALUE(_) => params += 1,
+                _ => {}
+            }
+        }
+        assert!(hb >= 1, "heartbeat over TCP");
+        assert_eq!(
+            params,
+            t3_daemon::params::PARAMS.len(),
+            "the parameter list over TCP"
+        );
+    }
 
     cancel.cancel();
     running.stop().unwrap();

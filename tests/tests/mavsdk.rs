@@ -20,6 +20,7 @@ async fn mavsdk_flies_t3d() {
     let cfg = DaemonConfig {
         speed: 3.0,
         seed: 4,
+        tcp_servers: vec![],
         links: vec![UdpLinkConfig {
             bind: "127.0.0.1:0".parse().unwrap(),
             peer: Some(format!("127.0.0.1:{port}").parse().unwrap()),

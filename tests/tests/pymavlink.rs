@@ -21,6 +21,7 @@ async fn pymavlink_ground_stations_fly_t3d() {
     let cfg = DaemonConfig {
         speed: 4.0,
         seed: 3,
+        tcp_servers: vec![],
         links: vec![UdpLinkConfig {
             bind: "127.0.0.1:0".parse().unwrap(),
             peer: Some(format!("127.0.0.1:{gcs_port}").parse().unwrap()),
