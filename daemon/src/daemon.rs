@@ -54,9 +54,15 @@ pub struct Running {
     pub links: Vec<SocketAddr>,
     flight: std::thread::JoinHandle<Result<(), t3_hal::HalError>>,
     stop: Arc<AtomicBool>,
+    snapshot: tokio::sync::watch::Receiver<crate::runtime::Snapshot>,
 }
 
 impl Running {
+    /// The vehicle's latest state.
+    pub fn snapshot(&self) -> crate::runtime::Snapshot {
+        *self.snapshot.borrow()
+    }
+
     /// Stops the flight thread and waits for it.
     pub fn stop(self) -> Result<(), t3_hal::HalError> {
         self.stop.store(true, Ordering::Relaxed);
@@ -95,7 +101,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         cfg.links,
         cfg.tcp_servers,
         requests,
-        snapshot,
+        snapshot.clone(),
         cancel.clone(),
     )
     .await?;
@@ -108,5 +114,6 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         links,
         flight,
         stop,
+        snapshot,
     })
 }

@@ -49,6 +49,8 @@ pub struct Snapshot {
     pub throttle: f64,
     /// Sensor health: a sample arrived recently (IMUs, magnetometer, barometer, GNSS).
     pub sensors: SensorHealth,
+    /// Ticks that missed their deadline so far.
+    pub late_ticks: u64,
 }
 
 /// Which sensors deliver (a sample within their timeout: 50 ms IMUs, 0.5 s mag and baro, 1 s GNSS).
@@ -135,6 +137,7 @@ pub fn initial_snapshot() -> Snapshot {
         gnss: None,
         throttle: 0.0,
         sensors: SensorHealth::default(),
+        late_ticks: 0,
     }
 }
 
@@ -240,6 +243,7 @@ pub fn run_flight<H: Hal>(
             } else {
                 0.0
             },
+            late_ticks: hal.late_ticks(),
             sensors: SensorHealth {
                 imu: now - last[0] < 0.05,
                 mag: now - last[1] < 0.5,

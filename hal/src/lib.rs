@@ -67,4 +67,9 @@ pub trait Hal {
 
     /// The time of the last tick.
     fn now(&self) -> Timestamp;
+
+    /// Ticks that missed their deadline so far (0 where the backend cannot tell).
+    fn late_ticks(&self) -> u64 {
+        0
+    }
 }

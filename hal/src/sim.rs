@@ -66,6 +66,7 @@ pub struct SimHal {
     wall_start: Option<std::time::Instant>,
     min_thrust: f64,
     max_thrust: f64,
+    late_ticks: u64,
 }
 
 impl SimHal {
@@ -98,7 +99,12 @@ impl SimHal {
             wall_start: None,
             min_thrust: vehicle.rotors.min_thrust,
             max_thrust: vehicle.rotors.max_thrust,
+            late_ticks: 0,
         })
+    }
+
+    fn tick_period(&self) -> f64 {
+        self.steps_per_tick as f64 * self.world.params().dt
     }
 
     /// The simulated world (truth, for scenarios and tests; the flight core never sees it).
@@ -146,6 +152,10 @@ impl SimHal {
             let elapsed = start.elapsed();
             if due > elapsed {
                 std::thread::sleep(due - elapsed);
+            } else if elapsed - due > std::time::Duration::from_secs_f64(self.tick_period() / speed)
+            {
+                // More than a whole tick behind the wall clock: a missed deadline.
+                self.late_ticks += 1;
             }
         }
     }
@@ -238,5 +248,9 @@ impl Hal for SimHal {
 
     fn now(&self) -> Timestamp {
         self.now
+    }
+
+    fn late_ticks(&self) -> u64 {
+        self.late_ticks
     }
 }
