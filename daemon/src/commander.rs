@@ -42,6 +42,24 @@ impl FlightMode {
         (u32::from(main) << 16) | (u32::from(sub) << 24)
     }
 
+    /// Every mode, in the order AVAILABLE_MODES lists them.
+    pub const ALL: [FlightMode; 4] = [
+        FlightMode::Position,
+        FlightMode::Hold,
+        FlightMode::Takeoff,
+        FlightMode::Land,
+    ];
+
+    /// The name a ground station shows.
+    pub fn name(self) -> &'static str {
+        match self {
+            FlightMode::Position => "Position",
+            FlightMode::Hold => "Hold",
+            FlightMode::Takeoff => "Takeoff",
+            FlightMode::Land => "Land",
+        }
+    }
+
     /// The mode of PX4 main/sub numbers, if it is one of ours.
     pub fn from_px4(main: u8, sub: u8) -> Option<Self> {
         [

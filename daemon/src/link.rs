@@ -74,8 +74,9 @@ struct Link {
 
 /// The streams and their default intervals (ms), as PX4's defaults for a ground-station link:
 /// HEARTBEAT, SYS_STATUS, GPS_RAW_INT, ATTITUDE, ATTITUDE_QUATERNION, LOCAL_POSITION_NED,
-/// GLOBAL_POSITION_INT, VFR_HUD, BATTERY_STATUS, HOME_POSITION, EXTENDED_SYS_STATE, NAMED_VALUE_FLOAT.
-pub const DEFAULT_INTERVALS: [(u32, u64); 12] = [
+/// GLOBAL_POSITION_INT, VFR_HUD, BATTERY_STATUS, HOME_POSITION, EXTENDED_SYS_STATE, NAMED_VALUE_FLOAT,
+/// CURRENT_MODE.
+pub const DEFAULT_INTERVALS: [(u32, u64); 13] = [
     (0, 1000),
     (1, 1000),
     (24, 200),
@@ -88,6 +89,7 @@ pub const DEFAULT_INTERVALS: [(u32, u64); 12] = [
     (242, 1000),
     (245, 1000),
     (251, 200),
+    (436, 1000),
 ];
 
 /// A command as a retry repeats it: sender, command id and the bits of its parameters.
@@ -384,6 +386,18 @@ fn command_request(
             Request::Takeoff { altitude }
         }
         mav::MavCmd::MAV_CMD_NAV_LAND => Request::Land,
+        mav::MavCmd::MAV_CMD_DO_SET_STANDARD_MODE => {
+            let want = p[0];
+            FlightMode::ALL
+                .into_iter()
+                .find(|m| {
+                    want.is_finite()
+                        && standard_mode(*m) as u32 as f32 == want
+                        && standard_mode(*m) != mav::MavStandardMode::MAV_STANDARD_MODE_NON_STANDARD
+                })
+                .map(Request::SetMode)
+                .ok_or(mav::MavResult::MAV_RESULT_DENIED)?
+        }
         mav::MavCmd::MAV_CMD_DO_SET_MODE => {
             let (main, sub) = (p[1], p[2]);
             if !(main.is_finite() && sub.is_finite()) {
@@ -472,8 +486,31 @@ async fn handle_command(
     }
     if command == mav::MavCmd::MAV_CMD_REQUEST_MESSAGE {
         let id = p[0];
+        if (id - 435.0).abs() < 0.5 {
+            // AVAILABLE_MODES: param 2 is the 1-based index, 0 for all.
+            let which = p[1];
+            let msgs: Vec<MavMessage> = if !which.is_finite() || which < 0.5 {
+                (0..FlightMode::ALL.len())
+                    .filter_map(available_mode)
+                    .collect()
+            } else {
+                available_mode(which as usize - 1).into_iter().collect()
+            };
+            let result = if msgs.is_empty() {
+                mav::MavResult::MAV_RESULT_DENIED
+            } else {
+                mav::MavResult::MAV_RESULT_ACCEPTED
+            };
+            ack(link, header, command, result, from).await;
+            for m in msgs {
+                link.send_to(&m, from).await;
+            }
+            return;
+        }
         let reply = if (id - 148.0).abs() < 0.5 {
             Some(autopilot_version())
+        } else if (id - 436.0).abs() < 0.5 {
+            Some(current_mode(&snapshot.borrow()))
         } else if (id - 242.0).abs() < 0.5 {
             home_position(&snapshot.borrow())
         } else {
@@ -720,8 +757,12 @@ async fn announce(link: &Link, snapshot: &tokio::sync::watch::Receiver<Snapshot>
     let mut rx = snapshot.clone();
     rx.mark_unchanged();
     let _ = tokio::time::timeout(Duration::from_millis(100), rx.changed()).await;
-    let hb = heartbeat(&rx.borrow());
+    let (hb, cm) = {
+        let s = rx.borrow();
+        (heartbeat(&s), current_mode(&s))
+    };
     link.broadcast(&hb).await;
+    link.broadcast(&cm).await;
 }
 
 async fn run_request(requests: &Requests, r: Request) -> (mav::MavResult, Option<String>) {
@@ -754,6 +795,36 @@ async fn ack(
         target_component: to.component_id,
     });
     link.send_to(&msg, from).await;
+}
+
+/// The standard mode of ours (the standard-modes protocol), where there is one.
+fn standard_mode(m: FlightMode) -> mav::MavStandardMode {
+    match m {
+        FlightMode::Position => mav::MavStandardMode::MAV_STANDARD_MODE_POSITION_HOLD,
+        FlightMode::Hold => mav::MavStandardMode::MAV_STANDARD_MODE_NON_STANDARD,
+        FlightMode::Takeoff => mav::MavStandardMode::MAV_STANDARD_MODE_TAKEOFF,
+        FlightMode::Land => mav::MavStandardMode::MAV_STANDARD_MODE_LAND,
+    }
+}
+
+fn available_mode(index: usize) -> Option<MavMessage> {
+    let m = *FlightMode::ALL.get(index)?;
+    Some(MavMessage::AVAILABLE_MODES(mav::AVAILABLE_MODES_DATA {
+        custom_mode: m.custom_mode(),
+        properties: mav::MavModeProperty::empty(),
+        number_modes: FlightMode::ALL.len() as u8,
+        mode_index: index as u8 + 1,
+        standard_mode: standard_mode(m),
+        mode_name: m.name().into(),
+    }))
+}
+
+fn current_mode(s: &Snapshot) -> MavMessage {
+    MavMessage::CURRENT_MODE(mav::CURRENT_MODE_DATA {
+        custom_mode: s.mode.custom_mode(),
+        intended_custom_mode: s.mode.custom_mode(),
+        standard_mode: standard_mode(s.mode),
+    })
 }
 
 fn heartbeat(s: &Snapshot) -> MavMessage {
@@ -907,6 +978,9 @@ fn telemetry(s: &Snapshot, mut due: impl FnMut(u32) -> bool) -> Vec<MavMessage> 
     {
         if due(0) {
             out.push(heartbeat(s));
+        }
+        if due(436) {
+            out.push(current_mode(s));
         }
         if due(242)
             && let Some(h) = home_position(s)

@@ -326,6 +326,52 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
     assert_eq!(count_attitude(&gcs, 1.0).await, 0, "ATTITUDE off");
     gcs.send(&set_interval(30.0, 0.0)).await; // back to the default (20 Hz)
 
+    // The standard-modes protocol: AVAILABLE_MODES lists ours, DO_SET_STANDARD_MODE switches,
+    // CURRENT_MODE reports it.
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_REQUEST_MESSAGE, 435.0, f32::NAN)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let mut names = Vec::new();
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(1);
+    while names.len() < 4 && tokio::time::Instant::now() < deadline {
+        for m in gcs.recv().await {
+            if let MavMessage::AVAILABLE_MODES(a) = m {
+                assert_eq!(a.number_modes, 4);
+                names.push(
+                    a.mode_name
+                        .to_str()
+                        .unwrap_or("")
+                        .trim_end_matches('\0')
+                        .to_owned(),
+                );
+            }
+        }
+    }
+    assert_eq!(names, ["Position", "Hold", "Takeoff", "Land"]);
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_DO_SET_STANDARD_MODE, 1.0, f32::NAN)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let current = gcs
+        .wait_for(1.5, |m| match m {
+            MavMessage::CURRENT_MODE(c) if c.custom_mode == 3 << 16 => Some(c.standard_mode),
+            _ => None,
+        })
+        .await;
+    assert_eq!(
+        current,
+        Some(mav::MavStandardMode::MAV_STANDARD_MODE_POSITION_HOLD)
+    );
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_DO_SET_STANDARD_MODE, 2.0, f32::NAN)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_DENIED),
+        "no orbit mode"
+    );
+
     // The TCP server: a client gets the heartbeat, and its requests are answered on its stream,
     // garbage before a frame notwithstanding.
     {
