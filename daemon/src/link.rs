@@ -107,6 +107,22 @@ struct Shared {
 }
 
 impl Link {
+    /// A link with no peers yet and the default stream intervals.
+    fn new(socket: Transport) -> Self {
+        Self {
+            socket,
+            peers: Peers::default(),
+            seq: Default::default(),
+            last_command: Mutex::new(None),
+            intervals: Mutex::new(
+                DEFAULT_INTERVALS
+                    .iter()
+                    .map(|&(id, ms)| (id, Some(Duration::from_millis(ms))))
+                    .collect(),
+            ),
+        }
+    }
+
     fn encode(&self, msg: &MavMessage) -> Vec<u8> {
         let header = MavHeader {
             system_id: u32::from(SYSTEM_ID),
@@ -164,18 +180,7 @@ pub async fn serve(
     for cfg in links {
         let socket = UdpSocket::bind(cfg.bind).await?;
         bound.push(socket.local_addr()?);
-        let link = Arc::new(Link {
-            socket: Transport::Udp(socket),
-            peers: Peers::default(),
-            seq: Default::default(),
-            last_command: Mutex::new(None),
-            intervals: Mutex::new(
-                DEFAULT_INTERVALS
-                    .iter()
-                    .map(|&(id, ms)| (id, Some(Duration::from_millis(ms))))
-                    .collect(),
-            ),
-        });
+        let link = Arc::new(Link::new(Transport::Udp(socket)));
         if let Some(p) = cfg.peer {
             link.peers.add(p);
         }
@@ -191,18 +196,7 @@ pub async fn serve(
     for bind in tcp_servers {
         let listener = tokio::net::TcpListener::bind(bind).await?;
         bound.push(listener.local_addr()?);
-        let link = Arc::new(Link {
-            socket: Transport::Tcp(Mutex::new(Vec::new())),
-            peers: Peers::default(),
-            seq: Default::default(),
-            last_command: Mutex::new(None),
-            intervals: Mutex::new(
-                DEFAULT_INTERVALS
-                    .iter()
-                    .map(|&(id, ms)| (id, Some(Duration::from_millis(ms))))
-                    .collect(),
-            ),
-        });
+        let link = Arc::new(Link::new(Transport::Tcp(Mutex::new(Vec::new()))));
         tasks.spawn(tcp_accept(
             listener,
             link.clone(),

@@ -1,6 +1,7 @@
 """MAVSDK-Python 4.1 against t3d (run by tests/tests/mavsdk.rs): connect, health_all_ok,
 take-off altitude through MIS_TAKEOFF_ALT, param get/set of a float and an int, arm, take off,
-land, auto-disarm. argv: the UDP port MAVSDK listens on (t3d's configured peer)."""
+land, auto-disarm. argv: the UDP port MAVSDK listens on (t3d's configured peer); a second
+argument (t3d's own port) is not needed here."""
 import asyncio
 import sys
 import time

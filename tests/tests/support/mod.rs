@@ -50,3 +50,42 @@ pub fn free_udp_port() -> u16 {
         .unwrap()
         .port()
 }
+
+/// Starts `t3d` in-process (simulator at `speed`, one UDP link whose peer is a free port), runs
+/// `python/SCRIPT PEER_PORT T3D_PORT` in the venv, stops the daemon and returns the script's
+/// output; panics (fails the test) when the script fails.
+pub async fn fly_client(script: &str, speed: f64, seed: u64) -> String {
+    use t3_daemon::daemon::{DaemonConfig, start};
+    use t3_daemon::link::UdpLinkConfig;
+    let python = tokio::task::spawn_blocking(venv_python).await.unwrap();
+    let peer_port = free_udp_port();
+    let cancel = tokio_util::sync::CancellationToken::new();
+    let cfg = DaemonConfig {
+        speed,
+        seed,
+        tcp_servers: vec![],
+        links: vec![UdpLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: Some(format!("127.0.0.1:{peer_port}").parse().unwrap()),
+        }],
+    };
+    let running = start(cfg, cancel.clone()).await.unwrap();
+    let daemon_port = running.links[0].port();
+    let script = root().join("python").join(script);
+    let out = tokio::task::spawn_blocking(move || {
+        Command::new(python)
+            .arg(script)
+            .arg(peer_port.to_string())
+            .arg(daemon_port.to_string())
+            .output()
+            .unwrap()
+    })
+    .await
+    .unwrap();
+    cancel.cancel();
+    running.stop().unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
+    println!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(out.status.success(), "the client script failed:\n{stdout}");
+    stdout
+}
