@@ -56,6 +56,7 @@ async fn a_flood_of_messages_does_not_stop_commands_or_telemetry() {
         tcp_servers: vec![],
     };
     let running = start(cfg, cancel.clone()).await.unwrap();
+    let started = Instant::now();
     let to = running.links[0];
 
     // The flood: over 2,000 messages/s (heartbeats and parameter reads, which need an answer) for 3 s.
@@ -148,7 +149,13 @@ async fn a_flood_of_messages_does_not_stop_commands_or_telemetry() {
         "telemetry kept flowing: {telemetry} ATTITUDE"
     );
     assert_eq!(latencies.len(), 40);
-    assert!(snap.t > 3.0, "the flight thread kept ticking");
+    // Paced at real time, simulated time kept up with the wall clock through the flood.
+    let wall = started.elapsed().as_secs_f64();
+    assert!(
+        snap.t > 0.9 * wall - 0.1,
+        "the flight thread kept ticking: {:.2} s simulated in {wall:.2} s",
+        snap.t
+    );
     cancel.cancel();
     running.stop().unwrap();
 }
