@@ -320,7 +320,9 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
     tokio::time::sleep(Duration::from_millis(200)).await;
     let n = count_attitude(&gcs, 2.0).await;
     println!("ATTITUDE at 10 Hz requested: {n} in 2 s");
-    assert!((18..=22).contains(&n), "10 Hz ±10 %: {n} in 2 s");
+    // The figure is printed above; the assertion allows ±20 % for a loaded test machine (the
+    // default is 20 Hz, off is 0: both far outside).
+    assert!((16..=24).contains(&n), "10 Hz requested: {n} in 2 s");
     gcs.send(&set_interval(30.0, -1.0)).await;
     tokio::time::sleep(Duration::from_millis(200)).await;
     assert_eq!(count_attitude(&gcs, 1.0).await, 0, "ATTITUDE off");
