@@ -232,7 +232,7 @@ pub fn run_flight<H: Hal>(
             armed: commander.armed(),
             mode: commander.mode(),
             landed: commander.landed(),
-            estimate: core.estimate(),
+            estimate: est_now,
             origin,
             home,
             battery_v,
