@@ -1,5 +1,17 @@
-//! `t3-mission`: missions of the T³ flight stack (not filled yet).
+//! `t3-mission`: missions of the T³ flight stack.
 //!
-//! It will hold mission items with MISSION_ITEM_INT semantics and their validation, QGroundControl
-//! `.plan` and `QGC WPL 110` files, the sans-IO mission transfer protocol (mission, fence, rally),
-//! the executor (start/verify per item, injected `now`) and the geofence.
+//! - [`item`]: mission items with MISSION_ITEM_INT semantics (commands and frames as their MAVLink
+//!   numbers) and their validation, one clear error per item;
+//! - [`transfer`]: the vehicle side of the MAVLink mission protocol for the mission, fence and
+//!   rally lists, sans-IO;
+//! - [`executor`]: steps through a mission (start, verify, advance) with time injected.
+//!
+//! Plan files and the geofence come with the missions issue.
+
+pub mod executor;
+pub mod item;
+pub mod transfer;
+
+pub use executor::{Context, Executor, Nav, Progress, VehicleState};
+pub use item::{ItemError, MissionItem, MissionType, cmd, frame, validate, validate_item};
+pub use transfer::{MissionServer, Outgoing, Partner, TransferResult};

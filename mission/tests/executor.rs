@@ -1,0 +1,129 @@
+//! The executor flying a point-mass vehicle that moves straight to where it is told.
+
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+use t3_hal::geo::{GeoPoint, LocalFrame};
+use t3_mission::{Context, Executor, MissionItem, Nav, Progress, VehicleState, cmd, frame};
+
+type V3 = Vector3<f64>;
+
+const HOME: GeoPoint = GeoPoint {
+    lat_deg: 47.397742,
+    lon_deg: 8.545594,
+    alt_m: 488.0,
+};
+
+fn ctx() -> Context {
+    Context {
+        frame: LocalFrame::new(HOME),
+        home: V3::zeros(),
+    }
+}
+
+fn wp_at(north: f64, east: f64, alt: f32) -> MissionItem {
+    let g = LocalFrame::new(HOME).to_geo(&[north, east, 0.0]);
+    MissionItem::waypoint(g.lat_deg, g.lon_deg, alt)
+}
+
+fn do_item(command: u16, params: [f32; 4]) -> MissionItem {
+    MissionItem {
+        frame: frame::MISSION,
+        command,
+        current: false,
+        autocontinue: true,
+        params,
+        x: 0,
+        y: 0,
+        z: 0.0,
+    }
+}
+
+/// Flies until complete (or `t_max`): the vehicle moves at 5 m/s towards the target.
+fn fly(ex: &mut Executor, t_max: f64) -> (f64, Vec<u16>, V3) {
+    let c = ctx();
+    let mut v = VehicleState {
+        position: V3::new(0.0, 0.0, -5.0),
+        landed: false,
+    };
+    let mut seen = 0u64;
+    let mut order = Vec::new();
+    let dt = 0.05;
+    let mut t = 0.0;
+    while t < t_max && ex.progress() != Progress::Complete {
+        let nav = ex.update(t, &c, &v);
+        let (count, ring) = ex.reached();
+        for k in seen..count {
+            order.push(ring[16 - (count - k) as usize]);
+        }
+        seen = count;
+        let target = match nav {
+            Nav::Goto { position, .. } | Nav::Takeoff { position } => Some(position),
+            Nav::Land { position } => Some(V3::new(position[0], position[1], 0.0)),
+            _ => None,
+        };
+        if let Some(p) = target {
+            let d = p - v.position;
+            let step = (5.0_f64 * dt).min(d.norm());
+            if d.norm() > 1e-9 {
+                v.position += d.normalize() * step;
+            }
+            v.landed = matches!(nav, Nav::Land { .. }) && v.position[2] > -0.01;
+        }
+        t += dt;
+    }
+    (t, order, v.position)
+}
+
+#[test]
+fn waypoints_and_speed_items_are_reached_in_order_and_complete() {
+    let items: Arc<[MissionItem]> = Arc::from(vec![
+        wp_at(30.0, 0.0, 5.0),
+        do_item(cmd::DO_CHANGE_SPEED, [1.0, 3.0, -1.0, 0.0]),
+        wp_at(30.0, 30.0, 5.0),
+        do_item(cmd::DO_CHANGE_SPEED, [1.0, 4.0, -1.0, 0.0]),
+        wp_at(0.0, 30.0, 8.0),
+    ]);
+    let mut ex = Executor::new(items);
+    assert_eq!(ex.progress(), Progress::NotStarted);
+    let (t, order, end) = fly(&mut ex, 100.0);
+    assert_eq!(ex.progress(), Progress::Complete);
+    assert_eq!(order, vec![0, 1, 2, 3, 4]);
+    assert_eq!(ex.speed(), Some(4.0));
+    // 30 + 30 + ~30 m at 5 m/s, less the acceptance radius.
+    assert!((17.0..20.0).contains(&t), "{t}");
+    assert!((end - V3::new(0.0, 30.0, -8.0)).norm() < 1.01, "{end}");
+}
+
+#[test]
+fn jump_repeats_loiter_time_waits_and_land_ends_it() {
+    let mut loiter = wp_at(10.0, 0.0, 5.0);
+    loiter.command = cmd::NAV_LOITER_TIME;
+    loiter.params = [3.0, 0.0, 0.0, 0.0];
+    let mut land = wp_at(0.0, 0.0, 0.0);
+    land.command = cmd::NAV_LAND;
+    let items: Arc<[MissionItem]> = Arc::from(vec![
+        wp_at(0.0, 10.0, 5.0),
+        loiter,
+        do_item(cmd::DO_JUMP, [0.0, 2.0, 0.0, 0.0]),
+        land,
+    ]);
+    let mut ex = Executor::new(items);
+    let (t, order, end) = fly(&mut ex, 200.0);
+    assert_eq!(ex.progress(), Progress::Complete);
+    // Three rounds (the first and two repeats), then the landing.
+    assert_eq!(order, vec![0, 1, 2, 0, 1, 2, 0, 1, 2, 3]);
+    // Each round: 3 s of loitering.
+    assert!(t > 9.0 + 3.0 * 2.0 * 10.0 / 5.0, "{t}");
+    assert!(end[2].abs() < 0.01 && end.xy().norm() < 1.0, "{end}");
+}
+
+#[test]
+fn set_current_skips_ahead() {
+    let items: Arc<[MissionItem]> = Arc::from(vec![wp_at(50.0, 0.0, 5.0), wp_at(0.0, 5.0, 5.0)]);
+    let mut ex = Executor::new(items);
+    assert!(ex.set_current(1));
+    assert!(!ex.set_current(2));
+    let (_, order, _) = fly(&mut ex, 30.0);
+    assert_eq!(order, vec![1]);
+}
