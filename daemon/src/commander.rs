@@ -1,10 +1,21 @@
 //! The commander: arming, flight modes (PX4's encoding, as ground stations expect) and the
-//! built-in navigation modes — take-off (spool-up, climb), hold, land (ground contact, landed
-//! detection, auto-disarm). Pure and synchronous: [`Commander::handle`] takes a request,
-//! [`Commander::update`] runs once per tick after the estimator and gives the flight core its
-//! setpoint and collective limit.
+//! navigation of each mode — take-off (spool-up, climb), hold and guided go-to, land (ground
+//! contact, landed detection, auto-disarm), return (climb, cruise home, land), mission (the
+//! [`t3_mission::Executor`]), offboard setpoints with their loss timeout, and the stick modes
+//! (position, altitude, stabilized, manual) from MANUAL_CONTROL. Pure and synchronous:
+//! [`Commander::handle`] takes a request, [`Commander::update`] runs once per tick after the
+//! estimator and gives the flight core its setpoint and collective limit.
+//!
+//! Every mode ends in a position setpoint with feed-forward: a stick or attitude mode holds the
+//! present position and velocity (so their errors are zero) and puts what the pilot asks for
+//! into the acceleration feed-forward, which the outer loop turns into the TGP's tilt and the
+//! collective. So the flight core has one interface, whatever the mode.
 
-use nalgebra::Vector3;
+use std::sync::Arc;
+
+use nalgebra::{UnitQuaternion, Vector3};
+use t3_hal::geo::LocalFrame;
+use t3_mission::{Context, Executor, MissionItem, Nav, Progress, VehicleState};
 
 use crate::core::Estimate;
 use crate::core::land_detector::{LandDetector, LandDetectorParams};
@@ -15,24 +26,42 @@ type V3 = Vector3<f64>;
 /// A flight mode, with PX4's main/sub mode numbers.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum FlightMode {
-    /// Position control (PX4 Posctl): hold where it is.
+    /// Manual (PX4 Manual): sticks set the tilt, throttle the collective.
+    Manual,
+    /// Stabilized (PX4 Stabilized): as Manual here (the attitude is always stabilised).
+    Stabilized,
+    /// Altitude (PX4 Altctl): sticks set the tilt, throttle the climb rate; altitude held.
+    Altitude,
+    /// Position control (PX4 Posctl): sticks set the velocity; position held when centred.
     Position,
-    /// Hold (PX4 Auto.Loiter).
+    /// Hold (PX4 Auto.Loiter), also the guided go-to (DO_REPOSITION).
     Hold,
     /// Take-off (PX4 Auto.Takeoff).
     Takeoff,
     /// Land (PX4 Auto.Land).
     Land,
+    /// Return to launch (PX4 Auto.RTL).
+    Return,
+    /// Mission (PX4 Auto.Mission).
+    Mission,
+    /// Offboard: setpoints from a companion computer or a ground station.
+    Offboard,
 }
 
 impl FlightMode {
     /// PX4 `(main_mode, sub_mode)`.
     pub fn px4(self) -> (u8, u8) {
         match self {
+            FlightMode::Manual => (1, 0),
+            FlightMode::Altitude => (2, 0),
             FlightMode::Position => (3, 0),
-            FlightMode::Hold => (4, 3),
             FlightMode::Takeoff => (4, 2),
+            FlightMode::Hold => (4, 3),
+            FlightMode::Mission => (4, 4),
+            FlightMode::Return => (4, 5),
             FlightMode::Land => (4, 6),
+            FlightMode::Offboard => (6, 0),
+            FlightMode::Stabilized => (7, 0),
         }
     }
 
@@ -43,38 +72,89 @@ impl FlightMode {
     }
 
     /// Every mode, in the order AVAILABLE_MODES lists them.
-    pub const ALL: [FlightMode; 4] = [
+    pub const ALL: [FlightMode; 10] = [
+        FlightMode::Manual,
+        FlightMode::Stabilized,
+        FlightMode::Altitude,
         FlightMode::Position,
         FlightMode::Hold,
         FlightMode::Takeoff,
         FlightMode::Land,
+        FlightMode::Return,
+        FlightMode::Mission,
+        FlightMode::Offboard,
     ];
 
-    /// The name a ground station shows.
+    /// The name a ground station shows (PX4's, so QGroundControl keeps its own labels).
     pub fn name(self) -> &'static str {
         match self {
+            FlightMode::Manual => "Manual",
+            FlightMode::Stabilized => "Stabilized",
+            FlightMode::Altitude => "Altitude",
             FlightMode::Position => "Position",
             FlightMode::Hold => "Hold",
             FlightMode::Takeoff => "Takeoff",
             FlightMode::Land => "Land",
+            FlightMode::Return => "Return",
+            FlightMode::Mission => "Mission",
+            FlightMode::Offboard => "Offboard",
         }
     }
 
-    /// The mode of PX4 main/sub numbers, if it is one of ours.
+    /// The mode of PX4 main/sub numbers, if it is one of ours. PX4's Auto.Ready (4/1) is read
+    /// as Hold.
     pub fn from_px4(main: u8, sub: u8) -> Option<Self> {
-        [
-            FlightMode::Position,
-            FlightMode::Hold,
-            FlightMode::Takeoff,
-            FlightMode::Land,
-        ]
-        .into_iter()
-        .find(|m| m.px4() == (main, sub))
+        if (main, sub) == (4, 1) {
+            return Some(FlightMode::Hold);
+        }
+        Self::ALL.into_iter().find(|m| m.px4() == (main, sub))
+    }
+
+    /// Modes flown from sticks (they need MANUAL_CONTROL).
+    pub fn is_manual(self) -> bool {
+        matches!(
+            self,
+            FlightMode::Manual
+                | FlightMode::Stabilized
+                | FlightMode::Altitude
+                | FlightMode::Position
+        )
     }
 }
 
+/// An offboard setpoint (SET_POSITION_TARGET_* or SET_ATTITUDE_TARGET), local NED. Each part is
+/// optional, as the type masks make them.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct OffboardSetpoint {
+    /// Position, m.
+    pub position: Option<V3>,
+    /// Velocity, m/s.
+    pub velocity: Option<V3>,
+    /// Acceleration, m/s².
+    pub acceleration: Option<V3>,
+    /// Heading, rad.
+    pub yaw: Option<f64>,
+    /// Heading rate, rad/s.
+    pub yaw_rate: Option<f64>,
+    /// An attitude target: the TGP attitude and the collective as a fraction of the maximum.
+    pub attitude: Option<(UnitQuaternion<f64>, f64)>,
+}
+
+/// Stick input (MANUAL_CONTROL), each axis in −1…1 (throttle 0…1, 0.5 centred).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ManualInput {
+    /// Pitch stick: forward positive.
+    pub x: f64,
+    /// Roll stick: right positive.
+    pub y: f64,
+    /// Throttle, 0…1.
+    pub z: f64,
+    /// Yaw stick: clockwise positive.
+    pub r: f64,
+}
+
 /// What a ground station or script asks of the vehicle.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub enum Request {
     /// Arm (the pre-arm checks must pass unless `force`).
     Arm {
@@ -102,6 +182,28 @@ pub enum Request {
         /// New value.
         value: f64,
     },
+    /// Go to a position and hold there (DO_REPOSITION), local NED; a NaN component keeps the
+    /// present one, all NaN is a pause.
+    Reposition {
+        /// Target.
+        target: V3,
+        /// Ground speed, m/s (`None`: the cruise speed).
+        speed: Option<f64>,
+        /// Heading, rad.
+        yaw: Option<f64>,
+    },
+    /// Change the horizontal speed (DO_CHANGE_SPEED), m/s.
+    ChangeSpeed(f64),
+    /// A new mission (validated).
+    Mission(Arc<[MissionItem]>),
+    /// Make an item current (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT).
+    MissionSetCurrent(u16),
+    /// An offboard setpoint.
+    Offboard(OffboardSetpoint),
+    /// Stick input.
+    Manual(ManualInput),
+    /// A fuselage posture (gimbal protocol): applied by the flight thread.
+    Fuselage(crate::core::FuselageMode),
 }
 
 /// The answer to a request.
@@ -113,24 +215,6 @@ pub enum Outcome {
     Denied(String),
 }
 
-/// The commander.
-#[derive(Debug, Clone)]
-pub struct Commander {
-    armed: bool,
-    mode: FlightMode,
-    arm_time: f64,
-    home: Option<V3>,
-    hold: Option<V3>,
-    takeoff_from: Option<(f64, V3, f64)>,
-    land_from: Option<(f64, V3)>,
-    ground_contact: bool,
-    detector: LandDetector,
-    weight: f64,
-    default_takeoff_altitude: f64,
-    landed: bool,
-    now: f64,
-}
-
 /// What the commander gives the flight core this tick.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Guidance {
@@ -140,33 +224,222 @@ pub struct Guidance {
     pub thrust_limit: Option<f64>,
 }
 
+/// Where the mission stands, for MISSION_CURRENT and MISSION_ITEM_REACHED.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MissionStatus {
+    /// Current item.
+    pub current: u16,
+    /// Items.
+    pub total: u16,
+    /// MAVLink MISSION_STATE: 1 none, 2 not started, 3 active, 4 paused, 5 complete.
+    pub state: u8,
+    /// Items reached so far (a counter).
+    pub reached_count: u64,
+    /// The last up to 16 reached, oldest first.
+    pub reached: [u16; 16],
+}
+
+/// Tunables of the navigation (parameters).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommanderParams {
+    /// Take-off altitude when a command gives none, m (MIS_TAKEOFF_ALT).
+    pub takeoff_altitude: f64,
+    /// Return altitude above home, m (RTL_RETURN_ALT).
+    pub return_altitude: f64,
+    /// Horizontal cruise speed, m/s (MPC_XY_CRUISE).
+    pub cruise_speed: f64,
+    /// Offboard setpoints older than this leave Offboard, s (COM_OF_LOSS_T).
+    pub offboard_loss: f64,
+    /// Stick input older than this leaves a stick mode, s.
+    pub manual_loss: f64,
+    /// Largest tilt the sticks ask for, rad.
+    pub manual_tilt: f64,
+    /// Largest horizontal speed the sticks ask for, m/s.
+    pub manual_speed: f64,
+}
+
+impl Default for CommanderParams {
+    fn default() -> Self {
+        Self {
+            takeoff_altitude: 2.5,
+            return_altitude: 10.0,
+            cruise_speed: 5.0,
+            offboard_loss: 1.0,
+            manual_loss: 1.0,
+            manual_tilt: 30f64.to_radians(),
+            manual_speed: 5.0,
+        }
+    }
+}
+
 const SPOOL_UP: f64 = 1.0;
 const CLIMB_RATE: f64 = 1.0;
 const LAND_SPEED: f64 = 0.7;
+const ACCEL: f64 = 1.5;
+const VZ_UP: f64 = 1.5;
+const VZ_DOWN: f64 = 1.0;
+
+/// A straight move from `from` to `to` with a trapezoidal speed profile.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Leg {
+    from: V3,
+    to: V3,
+    t0: f64,
+    speed: f64,
+}
+
+impl Leg {
+    fn new(from: V3, to: V3, t0: f64, cruise: f64) -> Self {
+        let d = to - from;
+        let len = d.norm();
+        let mut speed = cruise.max(0.1);
+        if len > 1e-6 {
+            let vz_max = if d[2] < 0.0 { VZ_UP } else { VZ_DOWN };
+            let dz = (d[2] / len).abs();
+            if dz > 1e-6 {
+                speed = speed.min(vz_max / dz);
+            }
+            // Horizontal part no faster than the cruise speed.
+        }
+        Self {
+            from,
+            to,
+            t0,
+            speed,
+        }
+    }
+
+    /// Position, velocity, acceleration at `now`, and whether the profile has ended.
+    fn eval(&self, now: f64) -> (V3, V3, V3, bool) {
+        let d = self.to - self.from;
+        let len = d.norm();
+        if len < 1e-6 {
+            return (self.to, V3::zeros(), V3::zeros(), true);
+        }
+        let u = d / len;
+        let (v, a) = (self.speed, ACCEL);
+        // Accelerate for t_a, cruise, decelerate; a triangle when the leg is short.
+        let (t_a, v_peak) = if v * v / a > len {
+            let vp = (len * a).sqrt();
+            (vp / a, vp)
+        } else {
+            (v / a, v)
+        };
+        let s_a = 0.5 * a * t_a * t_a;
+        let t_c = (len - 2.0 * s_a) / v_peak;
+        let t = (now - self.t0).max(0.0);
+        let (s, sv, sa) = if t < t_a {
+            (0.5 * a * t * t, a * t, a)
+        } else if t < t_a + t_c {
+            (s_a + v_peak * (t - t_a), v_peak, 0.0)
+        } else if t < 2.0 * t_a + t_c {
+            let td = t - t_a - t_c;
+            (
+                s_a + v_peak * t_c + v_peak * td - 0.5 * a * td * td,
+                v_peak - a * td,
+                -a,
+            )
+        } else {
+            return (self.to, V3::zeros(), V3::zeros(), true);
+        };
+        (self.from + u * s, u * sv, u * sa, false)
+    }
+}
+
+/// The phases of Return.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum ReturnPhase {
+    Climb,
+    Cruise,
+    Land,
+}
+
+/// The commander.
+#[derive(Debug, Clone)]
+pub struct Commander {
+    armed: bool,
+    mode: FlightMode,
+    arm_time: f64,
+    home: Option<V3>,
+    frame: Option<LocalFrame>,
+    /// The last setpoint: trajectories start from it, modes hand over through it.
+    sp: PositionSetpoint,
+    leg: Option<Leg>,
+    takeoff_from: Option<(f64, V3, f64)>,
+    land_from: Option<(f64, V3)>,
+    ret: ReturnPhase,
+    ground_contact: bool,
+    detector: LandDetector,
+    weight: f64,
+    max_collective: f64,
+    params: CommanderParams,
+    speed: Option<f64>,
+    yaw: f64,
+    mission: Option<Executor>,
+    mission_started: bool,
+    offboard: Option<(f64, OffboardSetpoint)>,
+    manual: Option<(f64, ManualInput)>,
+    landed: bool,
+    now: f64,
+    last_update: f64,
+    event: (u32, &'static str),
+}
+
+fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
+    PositionSetpoint {
+        position: p,
+        velocity: V3::zeros(),
+        acceleration: V3::zeros(),
+        yaw,
+    }
+}
 
 impl Commander {
-    /// A disarmed commander for a vehicle of `weight` N.
-    pub fn new(weight: f64) -> Self {
+    /// A disarmed commander for a vehicle of `weight` N whose rotors give at most
+    /// `max_collective` N together.
+    pub fn new(weight: f64, max_collective: f64) -> Self {
         Self {
             armed: false,
             mode: FlightMode::Hold,
             arm_time: 0.0,
             home: None,
-            hold: None,
+            frame: None,
+            sp: hold_at(V3::zeros(), 0.0),
+            leg: None,
             takeoff_from: None,
             land_from: None,
+            ret: ReturnPhase::Climb,
             ground_contact: false,
             detector: LandDetector::new(LandDetectorParams::default()),
             weight,
-            default_takeoff_altitude: 2.5,
+            max_collective,
+            params: CommanderParams::default(),
+            speed: None,
+            yaw: 0.0,
+            mission: None,
+            mission_started: false,
+            offboard: None,
+            manual: None,
             landed: true,
             now: 0.0,
+            last_update: 0.0,
+            event: (0, ""),
         }
+    }
+
+    /// The navigation tunables, to change between ticks.
+    pub fn params_mut(&mut self) -> &mut CommanderParams {
+        &mut self.params
     }
 
     /// The take-off altitude used when a command gives none, m.
     pub fn set_default_takeoff_altitude(&mut self, alt: f64) {
-        self.default_takeoff_altitude = alt;
+        self.params.takeoff_altitude = alt;
+    }
+
+    /// The local frame (the estimator's origin), once known: missions need it.
+    pub fn set_frame(&mut self, frame: Option<LocalFrame>) {
+        self.frame = frame;
     }
 
     /// Armed.
@@ -185,6 +458,42 @@ impl Commander {
     pub fn home(&self) -> Option<V3> {
         self.home
     }
+    /// The last event worth telling the ground station (a counter and the text).
+    pub fn event(&self) -> (u32, &'static str) {
+        self.event
+    }
+
+    fn tell(&mut self, text: &'static str) {
+        self.event = (self.event.0.wrapping_add(1), text);
+    }
+
+    /// Where the mission stands.
+    pub fn mission_status(&self) -> MissionStatus {
+        let Some(m) = &self.mission else {
+            return MissionStatus {
+                state: 1,
+                ..MissionStatus::default()
+            };
+        };
+        let (reached_count, reached) = m.reached();
+        let state = if m.total() == 0 {
+            1
+        } else {
+            match m.progress() {
+                Progress::NotStarted => 2,
+                Progress::Complete => 5,
+                Progress::Active if self.mode == FlightMode::Mission && self.armed => 3,
+                Progress::Active => 4,
+            }
+        };
+        MissionStatus {
+            current: m.current(),
+            total: m.total(),
+            state,
+            reached_count,
+            reached,
+        }
+    }
 
     /// Handles a request at the present estimate.
     pub fn handle(&mut self, request: Request, est: &Estimate) -> Outcome {
@@ -199,13 +508,34 @@ impl Commander {
                             .into(),
                     );
                 }
+                if !force
+                    && self.mode.is_manual()
+                    && self.mode != FlightMode::Position
+                    && self.manual_input().is_none()
+                {
+                    return Outcome::Denied("Arming denied: no manual control input".into());
+                }
                 self.armed = true;
                 self.arm_time = self.now;
                 self.home = Some(est.position);
-                self.hold = Some(est.position);
+                self.sp = hold_at(est.position, self.yaw);
+                self.leg = None;
                 self.landed = true;
                 self.detector.reset();
-                self.mode = FlightMode::Hold;
+                match self.mode {
+                    // Take-off asked for while disarmed (QGroundControl arms after it): climb.
+                    FlightMode::Takeoff => {
+                        let alt = self.takeoff_from.map_or(f64::NAN, |t| t.2);
+                        self.start_takeoff(alt, est);
+                    }
+                    FlightMode::Mission
+                    | FlightMode::Offboard
+                    | FlightMode::Manual
+                    | FlightMode::Stabilized
+                    | FlightMode::Altitude
+                    | FlightMode::Position => {}
+                    _ => self.mode = FlightMode::Hold,
+                }
                 Outcome::Accepted
             }
             Request::Disarm { force } => {
@@ -220,20 +550,15 @@ impl Commander {
             }
             Request::Takeoff { altitude } => {
                 if !self.armed {
-                    return Outcome::Denied("Takeoff denied: disarmed".into());
+                    if !est.healthy {
+                        return Outcome::Denied("Takeoff denied: estimator not ready".into());
+                    }
+                    // Armed next (QGroundControl's order): remember the altitude.
+                    self.takeoff_from = Some((f64::INFINITY, est.position, altitude));
+                    self.mode = FlightMode::Takeoff;
+                    return Outcome::Accepted;
                 }
-                let alt = if altitude.is_finite() && altitude > 0.0 {
-                    altitude.min(100.0)
-                } else {
-                    self.default_takeoff_altitude
-                };
-                let from = if self.landed {
-                    est.position
-                } else {
-                    self.hold.unwrap_or(est.position)
-                };
-                self.takeoff_from = Some((self.now.max(self.arm_time + SPOOL_UP), from, alt));
-                self.mode = FlightMode::Takeoff;
+                self.start_takeoff(altitude, est);
                 Outcome::Accepted
             }
             Request::Land => {
@@ -243,29 +568,197 @@ impl Commander {
                 self.start_land(est);
                 Outcome::Accepted
             }
-            Request::SetMode(mode) => {
-                match mode {
-                    FlightMode::Land if self.armed => self.start_land(est),
-                    FlightMode::Takeoff => {
-                        return self.handle(Request::Takeoff { altitude: f64::NAN }, est);
-                    }
-                    FlightMode::Hold | FlightMode::Position => {
-                        self.hold = Some(est.position);
-                        self.mode = mode;
-                    }
-                    _ => self.mode = mode,
+            Request::SetMode(mode) => self.set_mode(mode, est),
+            // Parameters and the fuselage are applied by the flight thread, which owns the core.
+            Request::Param { .. } | Request::Fuselage(_) => Outcome::Accepted,
+            Request::Reposition { target, speed, yaw } => {
+                if !self.armed || self.landed {
+                    return Outcome::Denied("Reposition denied: not flying".into());
+                }
+                let here = self.sp.position;
+                let t = V3::new(
+                    if target[0].is_finite() {
+                        target[0]
+                    } else {
+                        here[0]
+                    },
+                    if target[1].is_finite() {
+                        target[1]
+                    } else {
+                        here[1]
+                    },
+                    if target[2].is_finite() {
+                        target[2]
+                    } else {
+                        here[2]
+                    },
+                );
+                if let Some(y) = yaw {
+                    self.yaw = y;
+                }
+                if let Some(s) = speed {
+                    self.speed = Some(s);
+                }
+                self.mode = FlightMode::Hold;
+                self.land_from = None;
+                self.takeoff_from = None;
+                // All NaN: a pause where it is now.
+                let target = if target.iter().all(|c| !c.is_finite()) {
+                    est.position
+                } else {
+                    t
+                };
+                self.leg = Some(Leg::new(here, target, self.now, self.cruise()));
+                Outcome::Accepted
+            }
+            Request::ChangeSpeed(v) => {
+                if !(v.is_finite() && v > 0.0 && v <= 20.0) {
+                    return Outcome::Denied("Speed change denied: out of range".into());
+                }
+                self.speed = Some(v);
+                // The leg in progress goes on at the new speed.
+                if let Some(l) = self.leg {
+                    self.leg = Some(Leg::new(self.sp.position, l.to, self.now, v));
                 }
                 Outcome::Accepted
             }
-            // Parameters are applied by the flight thread, which owns the core.
-            Request::Param { .. } => Outcome::Accepted,
+            Request::Mission(items) => {
+                self.mission = Some(Executor::new(items));
+                self.mission_started = false;
+                Outcome::Accepted
+            }
+            Request::MissionSetCurrent(seq) => {
+                if self.mission.as_mut().is_some_and(|m| m.set_current(seq)) {
+                    Outcome::Accepted
+                } else {
+                    Outcome::Denied("No such mission item".into())
+                }
+            }
+            Request::Offboard(sp) => {
+                self.offboard = Some((self.now, sp));
+                Outcome::Accepted
+            }
+            Request::Manual(input) => {
+                self.manual = Some((self.now, input));
+                Outcome::Accepted
+            }
         }
     }
 
+    fn cruise(&self) -> f64 {
+        self.speed.unwrap_or(self.params.cruise_speed)
+    }
+
+    fn manual_input(&self) -> Option<ManualInput> {
+        self.manual
+            .filter(|(t, _)| self.now - t <= self.params.manual_loss)
+            .map(|m| m.1)
+    }
+
+    fn offboard_setpoint(&self) -> Option<OffboardSetpoint> {
+        self.offboard
+            .filter(|(t, _)| self.now - t <= self.params.offboard_loss)
+            .map(|o| o.1)
+    }
+
+    fn set_mode(&mut self, mode: FlightMode, est: &Estimate) -> Outcome {
+        match mode {
+            FlightMode::Land if self.armed => self.start_land(est),
+            FlightMode::Land => return Outcome::Denied("Land denied: disarmed".into()),
+            FlightMode::Takeoff => {
+                return self.handle(Request::Takeoff { altitude: f64::NAN }, est);
+            }
+            FlightMode::Hold => {
+                self.leg = Some(Leg::new(self.sp.position, self.sp.position, self.now, 1.0));
+                if !self.armed || self.landed {
+                    self.leg = None;
+                }
+                self.mode = mode;
+            }
+            FlightMode::Return => {
+                if !self.armed || self.landed {
+                    return Outcome::Denied("Return denied: not flying".into());
+                }
+                if self.home.is_none() {
+                    return Outcome::Denied("Return denied: no home position".into());
+                }
+                self.ret = ReturnPhase::Climb;
+                self.leg = None;
+                self.land_from = None;
+                self.mode = mode;
+            }
+            FlightMode::Mission => {
+                let Some(m) = &mut self.mission else {
+                    return Outcome::Denied("Mission denied: no mission uploaded".into());
+                };
+                if m.total() == 0 {
+                    return Outcome::Denied("Mission denied: the mission is empty".into());
+                }
+                if self.frame.is_none() {
+                    return Outcome::Denied("Mission denied: no global position".into());
+                }
+                if m.progress() == Progress::Complete {
+                    m.restart();
+                }
+                self.leg = None;
+                self.land_from = None;
+                self.mode = mode;
+            }
+            FlightMode::Offboard => {
+                if self.offboard_setpoint().is_none() {
+                    return Outcome::Denied("Offboard denied: no recent setpoint".into());
+                }
+                self.leg = None;
+                self.mode = mode;
+            }
+            FlightMode::Manual
+            | FlightMode::Stabilized
+            | FlightMode::Altitude
+            | FlightMode::Position => {
+                if mode != FlightMode::Position && self.manual_input().is_none() {
+                    return Outcome::Denied("Mode denied: no manual control input".into());
+                }
+                self.sp = hold_at(
+                    if self.armed {
+                        self.sp.position
+                    } else {
+                        est.position
+                    },
+                    self.yaw,
+                );
+                self.leg = None;
+                self.mode = mode;
+            }
+        }
+        Outcome::Accepted
+    }
+
+    fn start_takeoff(&mut self, altitude: f64, est: &Estimate) {
+        let alt = if altitude.is_finite() && altitude > 0.0 {
+            altitude.min(100.0)
+        } else {
+            self.params.takeoff_altitude
+        };
+        let from = if self.landed {
+            est.position
+        } else {
+            self.sp.position
+        };
+        self.takeoff_from = Some((self.now.max(self.arm_time + SPOOL_UP), from, alt));
+        self.leg = None;
+        self.mode = FlightMode::Takeoff;
+    }
+
     fn start_land(&mut self, est: &Estimate) {
-        self.land_from = Some((self.now, est.position));
+        let from = if self.landed {
+            est.position
+        } else {
+            self.sp.position
+        };
+        self.land_from = Some((self.now, from));
         self.ground_contact = false;
         self.detector.reset();
+        self.leg = None;
         self.mode = FlightMode::Land;
     }
 
@@ -273,6 +766,7 @@ impl Commander {
         self.armed = false;
         self.takeoff_from = None;
         self.land_from = None;
+        self.leg = None;
         self.ground_contact = false;
         self.landed = true;
         self.mode = FlightMode::Hold;
@@ -280,6 +774,8 @@ impl Commander {
 
     /// One tick: the setpoint for the flight core. `thrust` is the collective of the last tick, N.
     pub fn update(&mut self, now: f64, est: &Estimate, thrust: f64) -> Guidance {
+        let dt = (now - self.last_update).clamp(0.0, 0.1);
+        self.last_update = now;
         self.now = now;
         if !self.armed {
             return Guidance {
@@ -287,76 +783,430 @@ impl Commander {
                 thrust_limit: None,
             };
         }
-        let hold_at = |p: V3| PositionSetpoint {
-            position: p,
-            velocity: V3::zeros(),
-            acceleration: V3::zeros(),
-            yaw: 0.0,
+        // Losses: offboard setpoints and stick input time out into Hold (PX4's default action).
+        if self.mode == FlightMode::Offboard && self.offboard_setpoint().is_none() {
+            self.tell("Offboard setpoints lost: holding");
+            self.mode = FlightMode::Hold;
+            self.leg = Some(Leg::new(self.sp.position, est.position, now, 1.0));
+        }
+        if self.mode.is_manual()
+            && self.manual.is_some()
+            && self.manual_input().is_none()
+            && !self.landed
+        {
+            self.tell("Manual control lost: holding");
+            self.manual = None;
+            self.mode = FlightMode::Hold;
+            self.leg = Some(Leg::new(est.position, est.position, now, 1.0));
+        }
+        let g = match self.mode {
+            FlightMode::Takeoff => self.fly_takeoff(now, est),
+            FlightMode::Land => self.fly_land(now, est, thrust),
+            FlightMode::Hold => self.fly_hold(now, est),
+            FlightMode::Return => self.fly_return(now, est, thrust),
+            FlightMode::Mission => self.fly_mission(now, est, thrust),
+            FlightMode::Offboard => self.fly_offboard(dt, est),
+            FlightMode::Position => self.fly_position(dt, est),
+            FlightMode::Altitude | FlightMode::Manual | FlightMode::Stabilized => {
+                self.fly_sticks(dt, est)
+            }
+        };
+        if let Some(sp) = g.setpoint {
+            self.sp = sp;
+        }
+        g
+    }
+
+    fn idle_on_ground(&self, p: V3) -> Guidance {
+        // Armed on the ground, waiting for a take-off: idle.
+        Guidance {
+            setpoint: Some(hold_at(p + V3::new(0.0, 0.0, 1.0), self.yaw)),
+            thrust_limit: Some(0.2 * self.weight),
+        }
+    }
+
+    fn fly_takeoff(&mut self, now: f64, est: &Estimate) -> Guidance {
+        let Some((t0, from, alt)) = self.takeoff_from else {
+            self.mode = FlightMode::Hold;
+            return self.fly_hold(now, est);
         };
         let spooling = now < self.arm_time + SPOOL_UP;
-        match self.mode {
-            FlightMode::Takeoff => {
-                let Some((t0, from, alt)) = self.takeoff_from else {
-                    self.mode = FlightMode::Hold;
-                    return self.update(now, est, thrust);
-                };
-                let climbed = ((now - t0) * CLIMB_RATE).clamp(0.0, alt);
-                if climbed > 0.3 {
-                    self.landed = false;
+        let climbed = ((now - t0) * CLIMB_RATE).clamp(0.0, alt);
+        if climbed > 0.3 {
+            self.landed = false;
+        }
+        let mut sp = hold_at(from - V3::new(0.0, 0.0, climbed), self.yaw);
+        if climbed < alt {
+            sp.velocity[2] = if now > t0 { -CLIMB_RATE } else { 0.0 };
+        } else if (est.position[2] - sp.position[2]).abs() < 0.2 {
+            self.takeoff_from = None;
+            self.leg = Some(Leg::new(sp.position, sp.position, now, 1.0));
+            self.mode = FlightMode::Hold;
+        }
+        Guidance {
+            setpoint: Some(sp),
+            thrust_limit: (spooling || now < t0).then_some(0.3 * self.weight),
+        }
+    }
+
+    fn fly_land(&mut self, now: f64, est: &Estimate, thrust: f64) -> Guidance {
+        let (t0, from) = *self.land_from.get_or_insert((now, self.sp.position));
+        let sp = PositionSetpoint {
+            position: from + V3::new(0.0, 0.0, LAND_SPEED * (now - t0)),
+            velocity: V3::new(0.0, 0.0, LAND_SPEED),
+            acceleration: V3::zeros(),
+            yaw: self.yaw,
+        };
+        if sp.position[2] - est.position[2] > 0.3 && est.velocity[2] < 0.15 {
+            self.ground_contact = true;
+        }
+        if self
+            .detector
+            .update(now, &est.velocity, thrust, self.weight)
+        {
+            // Landed: disarm (PX4's auto-disarm after landing).
+            self.landed = true;
+            self.disarm();
+            return Guidance {
+                setpoint: None,
+                thrust_limit: None,
+            };
+        }
+        Guidance {
+            setpoint: Some(sp),
+            thrust_limit: self.ground_contact.then_some(0.3 * self.weight),
+        }
+    }
+
+    fn follow_leg(&mut self, now: f64) -> (PositionSetpoint, bool) {
+        let Some(leg) = self.leg else {
+            return (hold_at(self.sp.position, self.yaw), true);
+        };
+        let (p, v, a, done) = leg.eval(now);
+        (
+            PositionSetpoint {
+                position: p,
+                velocity: v,
+                acceleration: a,
+                yaw: self.yaw,
+            },
+            done,
+        )
+    }
+
+    fn fly_hold(&mut self, now: f64, est: &Estimate) -> Guidance {
+        if self.landed {
+            return self.idle_on_ground(self.home.unwrap_or(est.position));
+        }
+        let (sp, _) = self.follow_leg(now);
+        Guidance {
+            setpoint: Some(sp),
+            thrust_limit: None,
+        }
+    }
+
+    /// Moves along a leg to `target`, starting a new leg when the target changes.
+    fn go_to(&mut self, now: f64, target: V3) -> Guidance {
+        let new = self.leg.is_none_or(|l| (l.to - target).norm() > 1e-3);
+        if new {
+            self.leg = Some(Leg::new(self.sp.position, target, now, self.cruise()));
+        }
+        let (sp, _) = self.follow_leg(now);
+        Guidance {
+            setpoint: Some(sp),
+            thrust_limit: None,
+        }
+    }
+
+    fn fly_return(&mut self, now: f64, est: &Estimate, thrust: f64) -> Guidance {
+        let Some(home) = self.home else {
+            return self.fly_hold(now, est);
+        };
+        let return_z = home[2] - self.params.return_altitude;
+        let p = self.sp.position;
+        match self.ret {
+            ReturnPhase::Climb => {
+                let target = V3::new(p[0], p[1], p[2].min(return_z));
+                let g = self.go_to(now, target);
+                if self.leg.is_some_and(|l| l.eval(now).3) {
+                    self.ret = ReturnPhase::Cruise;
+                    self.leg = None;
                 }
-                let mut sp = hold_at(from - V3::new(0.0, 0.0, climbed));
-                if climbed < alt {
-                    sp.velocity[2] = if now > t0 { -CLIMB_RATE } else { 0.0 };
-                } else if (est.position[2] - sp.position[2]).abs() < 0.2 {
-                    self.hold = Some(sp.position);
-                    self.mode = FlightMode::Hold;
-                }
-                Guidance {
-                    setpoint: Some(sp),
-                    thrust_limit: (spooling || now < t0).then_some(0.3 * self.weight),
-                }
+                g
             }
-            FlightMode::Land => {
-                let (t0, from) = *self.land_from.get_or_insert((now, est.position));
-                let sp = PositionSetpoint {
-                    position: from + V3::new(0.0, 0.0, LAND_SPEED * (now - t0)),
-                    velocity: V3::new(0.0, 0.0, LAND_SPEED),
-                    acceleration: V3::zeros(),
-                    yaw: 0.0,
-                };
-                if sp.position[2] - est.position[2] > 0.3 && est.velocity[2] < 0.15 {
-                    self.ground_contact = true;
-                }
-                if self
-                    .detector
-                    .update(now, &est.velocity, thrust, self.weight)
+            ReturnPhase::Cruise => {
+                let target = V3::new(home[0], home[1], p[2]);
+                let g = self.go_to(now, target);
+                if self.leg.is_some_and(|l| l.eval(now).3)
+                    && (est.position.xy() - home.xy()).norm() < 1.0
                 {
-                    // Landed: disarm (PX4's auto-disarm after landing).
-                    self.disarm();
-                    return Guidance {
-                        setpoint: None,
-                        thrust_limit: None,
-                    };
+                    self.ret = ReturnPhase::Land;
+                    self.land_from = Some((now, self.sp.position));
+                    self.ground_contact = false;
+                    self.detector.reset();
                 }
-                Guidance {
-                    setpoint: Some(sp),
-                    thrust_limit: self.ground_contact.then_some(0.3 * self.weight),
+                g
+            }
+            ReturnPhase::Land => self.fly_land(now, est, thrust),
+        }
+    }
+
+    fn fly_mission(&mut self, now: f64, est: &Estimate, thrust: f64) -> Guidance {
+        let (Some(frame), Some(home)) = (self.frame, self.home) else {
+            return self.fly_hold(now, est);
+        };
+        // Started on the ground: take off first (to the first item's height if it is a
+        // take-off, else MIS_TAKEOFF_ALT), then fly the mission.
+        if self.landed && self.takeoff_from.is_none() && self.land_from.is_none() {
+            self.takeoff_from = Some((
+                now.max(self.arm_time + SPOOL_UP),
+                est.position,
+                self.params.takeoff_altitude,
+            ));
+        }
+        let Some(mut exec) = self.mission.take() else {
+            return self.fly_hold(now, est);
+        };
+        let ctx = Context { frame, home };
+        let vehicle = VehicleState {
+            position: est.position,
+            landed: self.landed,
+        };
+        let nav = exec.update(now, &ctx, &vehicle);
+        self.mission_started = true;
+        if let Some(s) = exec.speed() {
+            self.speed = Some(s);
+        }
+        self.mission = Some(exec);
+        if let Some((t0, from, alt)) = self.takeoff_from {
+            if let Nav::Takeoff { position } = nav {
+                let a = (from[2] - position[2]).max(0.5);
+                if (a - alt).abs() > 1e-6 {
+                    self.takeoff_from = Some((t0, from, a));
                 }
             }
-            FlightMode::Hold | FlightMode::Position => {
-                let p = *self.hold.get_or_insert(est.position);
-                if self.landed {
-                    // Armed on the ground, waiting for a take-off: idle.
-                    return Guidance {
-                        setpoint: Some(hold_at(p + V3::new(0.0, 0.0, 1.0))),
-                        thrust_limit: Some(0.2 * self.weight),
-                    };
+            let g = self.fly_takeoff(now, est);
+            // fly_takeoff switches to Hold when done: the mission goes on.
+            self.mode = FlightMode::Mission;
+            return g;
+        }
+        match nav {
+            Nav::Takeoff { position } | Nav::Goto { position, .. } => {
+                if let Nav::Goto { yaw: Some(y), .. } = nav {
+                    self.yaw = y;
                 }
+                self.land_from = None;
+                self.go_to(now, position)
+            }
+            Nav::Land { position } => {
+                if self.land_from.is_some() {
+                    return self.fly_land_in_mission(now, est, thrust);
+                }
+                let above = V3::new(position[0], position[1], self.sp.position[2]);
+                let g = self.go_to(now, above);
+                if self.leg.is_some_and(|l| l.eval(now).3) {
+                    self.land_from = Some((now, self.sp.position));
+                    self.ground_contact = false;
+                    self.detector.reset();
+                }
+                g
+            }
+            Nav::ReturnToLaunch => {
+                if self.ret == ReturnPhase::Land && self.land_from.is_none() {
+                    self.ret = ReturnPhase::Climb;
+                }
+                let g = self.fly_return(now, est, thrust);
+                if self.armed {
+                    self.mode = FlightMode::Mission;
+                } else {
+                    self.landed_in_mission(now, est);
+                }
+                g
+            }
+            Nav::Hold => {
+                let (sp, _) = self.follow_leg(now);
                 Guidance {
-                    setpoint: Some(hold_at(p)),
+                    setpoint: Some(sp),
                     thrust_limit: None,
                 }
             }
+        }
+    }
+
+    fn fly_land_in_mission(&mut self, now: f64, est: &Estimate, thrust: f64) -> Guidance {
+        let g = self.fly_land(now, est, thrust);
+        if self.armed {
+            self.mode = FlightMode::Mission;
+        } else {
+            self.landed_in_mission(now, est);
+        }
+        g
+    }
+
+    /// The landing of a NAV_LAND or NAV_RETURN_TO_LAUNCH item ended in the auto-disarm: the
+    /// executor sees the vehicle on the ground and completes the item (and so the mission).
+    fn landed_in_mission(&mut self, now: f64, est: &Estimate) {
+        let (Some(frame), Some(home), Some(exec)) = (self.frame, self.home, self.mission.as_mut())
+        else {
+            return;
+        };
+        let vehicle = VehicleState {
+            position: est.position,
+            landed: true,
+        };
+        exec.update(now, &Context { frame, home }, &vehicle);
+    }
+
+    /// A velocity setpoint flown as a moving position setpoint kept near the vehicle (so an
+    /// error never winds up).
+    fn integrate_velocity(&mut self, dt: f64, est: &Estimate, v: V3) -> V3 {
+        let mut p = self.sp.position + v * dt;
+        let off = p - est.position;
+        if off.norm() > 2.0 {
+            p = est.position + off.normalize() * 2.0;
+        }
+        p
+    }
+
+    fn fly_offboard(&mut self, dt: f64, est: &Estimate) -> Guidance {
+        let Some(o) = self.offboard_setpoint() else {
+            return self.fly_hold(self.now, est);
+        };
+        if let Some(y) = o.yaw {
+            self.yaw = y;
+        } else if let Some(r) = o.yaw_rate {
+            self.yaw += r * dt;
+        }
+        if self.landed {
+            // A setpoint above the ground takes off from it.
+            let wants_up = o.position.is_some_and(|p| p[2] < est.position[2] - 0.5)
+                || o.velocity.is_some_and(|v| v[2] < -0.2)
+                || o.attitude.is_some_and(|a| a.1 > 0.6);
+            if !wants_up {
+                return self.idle_on_ground(est.position);
+            }
+            if self.now - self.arm_time > SPOOL_UP {
+                self.landed = false;
+            }
+        }
+        let sp = if let Some((q, thrust)) = o.attitude {
+            // The TGP thrust direction and size → the acceleration that gives it.
+            self.attitude_setpoint(est, &q, thrust)
+        } else {
+            let velocity = o.velocity.unwrap_or_else(V3::zeros);
+            let position = match o.position {
+                Some(p) => p,
+                None => self.integrate_velocity(dt, est, velocity),
+            };
+            PositionSetpoint {
+                position,
+                velocity,
+                acceleration: o.acceleration.unwrap_or_else(V3::zeros),
+                yaw: self.yaw,
+            }
+        };
+        Guidance {
+            setpoint: Some(sp),
+            thrust_limit: (self.now - self.arm_time < SPOOL_UP).then_some(0.3 * self.weight),
+        }
+    }
+
+    /// Holds the present position and velocity (zero errors) and asks for the acceleration that
+    /// a TGP attitude `q` and a collective fraction `thrust` give.
+    fn attitude_setpoint(
+        &self,
+        est: &Estimate,
+        q: &UnitQuaternion<f64>,
+        thrust: f64,
+    ) -> PositionSetpoint {
+        let mass = self.weight / 9.80665;
+        let z_b = q * V3::z();
+        let acc =
+            -z_b * thrust.clamp(0.0, 1.0) * self.max_collective / mass + V3::new(0.0, 0.0, 9.80665);
+        let (_, _, yaw) = q.euler_angles();
+        PositionSetpoint {
+            position: est.position,
+            velocity: est.velocity,
+            acceleration: acc,
+            yaw,
+        }
+    }
+
+    fn fly_position(&mut self, dt: f64, est: &Estimate) -> Guidance {
+        let input = self.manual_input().unwrap_or(ManualInput {
+            z: 0.5,
+            ..ManualInput::default()
+        });
+        if self.landed {
+            if input.z < 0.8 {
+                return self.idle_on_ground(est.position);
+            }
+            self.landed = false;
+        }
+        let (s, c) = self.yaw.sin_cos();
+        let vmax = self.params.manual_speed;
+        let v = V3::new(
+            (input.x * c - input.y * s) * vmax,
+            (input.x * s + input.y * c) * vmax,
+            -(input.z - 0.5) * 2.0 * if input.z > 0.5 { VZ_UP } else { VZ_DOWN },
+        );
+        self.yaw += input.r * 1.0 * dt;
+        let position = self.integrate_velocity(dt, est, v);
+        Guidance {
+            setpoint: Some(PositionSetpoint {
+                position,
+                velocity: v,
+                acceleration: V3::zeros(),
+                yaw: self.yaw,
+            }),
+            thrust_limit: None,
+        }
+    }
+
+    fn fly_sticks(&mut self, dt: f64, est: &Estimate) -> Guidance {
+        let Some(input) = self.manual_input() else {
+            return self.fly_hold(self.now, est);
+        };
+        if self.landed {
+            if input.z < 0.6 {
+                return self.idle_on_ground(est.position);
+            }
+            self.landed = false;
+        }
+        self.yaw += input.r * 1.0 * dt;
+        let (s, c) = self.yaw.sin_cos();
+        let tilt = self.params.manual_tilt.tan() * 9.80665;
+        let a_h = V3::new(
+            (input.x * c - input.y * s) * tilt,
+            (input.x * s + input.y * c) * tilt,
+            0.0,
+        );
+        let sp = if self.mode == FlightMode::Altitude {
+            // Throttle is the climb rate; the height is held when centred.
+            let vz = -(input.z - 0.5) * 2.0 * if input.z > 0.5 { VZ_UP } else { VZ_DOWN };
+            let mut p = est.position;
+            p[2] = self.integrate_velocity(dt, est, V3::new(0.0, 0.0, vz))[2];
+            PositionSetpoint {
+                position: p,
+                velocity: V3::new(est.velocity[0], est.velocity[1], vz),
+                acceleration: a_h,
+                yaw: self.yaw,
+            }
+        } else {
+            // Throttle is the collective: hover at mid stick.
+            let mass = self.weight / 9.80665;
+            let collective = self.weight * 2.0 * input.z;
+            let az = 9.80665 - collective.min(self.max_collective) / mass;
+            PositionSetpoint {
+                position: est.position,
+                velocity: est.velocity,
+                acceleration: a_h + V3::new(0.0, 0.0, az),
+                yaw: self.yaw,
+            }
+        };
+        Guidance {
+            setpoint: Some(sp),
+            thrust_limit: None,
         }
     }
 }

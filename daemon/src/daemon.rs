@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use t3_hal::sim::{Pacing, SimHal, SimHalConfig};
 use tokio_util::sync::CancellationToken;
 
-use crate::link::{UdpLinkConfig, serve};
+use crate::link::{LinkKind, LinkVehicle, UdpLinkConfig, serve};
 use crate::runtime::{channels, initial_snapshot, run_flight};
 use crate::scenario::{GnssGrade, scenario_vehicle};
 
@@ -37,10 +37,12 @@ impl Default for DaemonConfig {
                 UdpLinkConfig {
                     bind: any(18570),
                     peer: Some(local(14550)),
+                    kind: LinkKind::Gcs,
                 },
                 UdpLinkConfig {
                     bind: any(14580),
                     peer: Some(local(14540)),
+                    kind: LinkKind::Onboard,
                 },
             ],
             tcp_servers: vec![any(5760)],
@@ -92,6 +94,12 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         },
     )?;
     let (requests, snapshot, flight_side) = channels(initial_snapshot());
+    let link_vehicle = LinkVehicle {
+        joint_travel: [
+            vehicle.joint.roll_travel_deg.to_radians(),
+            vehicle.joint.pitch_travel_deg.to_radians(),
+        ],
+    };
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flight = stop.clone();
     let flight = std::thread::Builder::new()
@@ -100,6 +108,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     let links = serve(
         cfg.links,
         cfg.tcp_servers,
+        link_vehicle,
         requests,
         snapshot.clone(),
         cancel.clone(),

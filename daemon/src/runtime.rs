@@ -10,7 +10,7 @@ use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 use t3_hal::Hal;
 use t3_hal::geo::{GeoPoint, LocalFrame};
 
-use crate::commander::{Commander, FlightMode, Outcome, Request};
+use crate::commander::{Commander, FlightMode, MissionStatus, Outcome, Request};
 use crate::core::{Estimate, FlightCore, FuselageMode, ServoMode};
 
 /// A request with the channel its answer goes back on.
@@ -51,6 +51,20 @@ pub struct Snapshot {
     pub sensors: SensorHealth,
     /// Ticks that missed their deadline so far.
     pub late_ticks: u64,
+    /// The mission's progress.
+    pub mission: MissionStatus,
+    /// The commander's last event (a counter and the text), for STATUSTEXT.
+    pub event: (u32, &'static str),
+    /// What the fuselage does.
+    pub fuselage: FuselageMode,
+    /// The actuator command of the tick.
+    pub actuators: t3_hal::types::ActuatorCommand,
+    /// The last fuselage IMU sample.
+    pub imu_fp: Option<t3_hal::types::ImuSample>,
+    /// The last barometer sample.
+    pub baro: Option<t3_hal::types::BaroSample>,
+    /// The last magnetometer sample.
+    pub mag: Option<t3_hal::types::MagSample>,
 }
 
 /// Which sensors deliver (a sample within their timeout: 50 ms IMUs, 0.5 s mag and baro, 1 s GNSS).
@@ -138,6 +152,16 @@ pub fn initial_snapshot() -> Snapshot {
         throttle: 0.0,
         sensors: SensorHealth::default(),
         late_ticks: 0,
+        mission: MissionStatus {
+            state: 1,
+            ..MissionStatus::default()
+        },
+        event: (0, ""),
+        fuselage: FuselageMode::Level,
+        actuators: t3_hal::types::ActuatorCommand::Disarmed,
+        imu_fp: None,
+        baro: None,
+        mag: None,
     }
 }
 
@@ -153,7 +177,10 @@ fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usize, v
         "MPC_XY_VEL_P_ACC" => p.k_vel[0] = value,
         "MPC_Z_VEL_P_ACC" => p.k_vel[1] = value,
         "MPC_TILTMAX_AIR" => p.tilt_max = value.to_radians(),
-        "MIS_TAKEOFF_ALT" => commander.set_default_takeoff_altitude(value),
+        "MIS_TAKEOFF_ALT" => commander.params_mut().takeoff_altitude = value,
+        "RTL_RETURN_ALT" => commander.params_mut().return_altitude = value,
+        "MPC_XY_CRUISE" => commander.params_mut().cruise_speed = value,
+        "COM_OF_LOSS_T" => commander.params_mut().offboard_loss = value,
         "T3_FUSE_MODE" => core.set_fuselage_mode(if value >= 0.5 {
             FuselageMode::Follow
         } else {
@@ -176,7 +203,11 @@ pub fn run_flight<H: Hal>(
     stop: Arc<AtomicBool>,
 ) -> Result<(), t3_hal::HalError> {
     let mut core = FlightCore::new(vehicle, FuselageMode::Level, ServoMode::Torque);
-    let mut commander = Commander::new(vehicle.total_mass() * vehicle.gravity);
+    let mut commander = Commander::new(
+        vehicle.total_mass() * vehicle.gravity,
+        4.0 * vehicle.rotors.max_thrust,
+    );
+    let (mut imu_fp, mut baro, mut mag) = (None, None, None);
     let mut battery_v = f64::NAN;
     let mut battery_a = f64::NAN;
     let mut gnss = None;
@@ -201,14 +232,24 @@ pub fn run_flight<H: Hal>(
         }
         if tick.mag.is_some() {
             last[1] = now;
+            mag = tick.mag;
         }
         if tick.baro.is_some() {
             last[2] = now;
+            baro = tick.baro;
+        }
+        if tick.imu_fp.is_some() {
+            imu_fp = tick.imu_fp;
         }
         let est = core.estimate();
+        commander.set_frame(core.origin().map(LocalFrame::new));
         while let Ok(env) = ch.requests.try_recv() {
-            if let Request::Param { index, value } = env.request {
-                apply_param(&mut core, &mut commander, index, value);
+            match env.request {
+                Request::Param { index, value } => {
+                    apply_param(&mut core, &mut commander, index, value)
+                }
+                Request::Fuselage(mode) => core.set_fuselage_mode(mode),
+                _ => {}
             }
             let outcome = commander.handle(env.request, &est);
             // The requester may have given up waiting: nothing to do then.
@@ -244,6 +285,13 @@ pub fn run_flight<H: Hal>(
                 0.0
             },
             late_ticks: hal.late_ticks(),
+            mission: commander.mission_status(),
+            event: commander.event(),
+            fuselage: core.fuselage_mode(),
+            actuators: cmd,
+            imu_fp,
+            baro,
+            mag,
             sensors: SensorHealth {
                 imu: now - last[0] < 0.05,
                 mag: now - last[1] < 0.5,

@@ -10,7 +10,7 @@ use std::time::{Duration, Instant};
 use mavlink::MavHeader;
 use mavlink::dialects::common::{self as mav, MavMessage};
 use t3_daemon::daemon::{DaemonConfig, start};
-use t3_daemon::link::UdpLinkConfig;
+use t3_daemon::link::{LinkKind, UdpLinkConfig};
 use tokio::net::UdpSocket;
 use tokio_util::sync::CancellationToken;
 
@@ -52,6 +52,7 @@ async fn a_flood_of_messages_does_not_stop_commands_or_telemetry() {
         links: vec![UdpLinkConfig {
             bind: "127.0.0.1:0".parse().unwrap(),
             peer: Some(client.local_addr().unwrap()),
+            kind: LinkKind::Gcs,
         }],
         tcp_servers: vec![],
     };

@@ -9,7 +9,7 @@ use std::time::Duration;
 use mavlink::MavHeader;
 use mavlink::dialects::common::{self as mav, MavMessage};
 use t3_daemon::daemon::{DaemonConfig, start};
-use t3_daemon::link::UdpLinkConfig;
+use t3_daemon::link::{LinkKind, UdpLinkConfig};
 use tokio::net::UdpSocket;
 use tokio_util::sync::CancellationToken;
 
@@ -124,6 +124,7 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
         links: vec![UdpLinkConfig {
             bind: "127.0.0.1:0".parse().unwrap(),
             peer: Some(me),
+            kind: LinkKind::Gcs,
         }],
     };
     let running = start(cfg, cancel.clone()).await.unwrap();
@@ -337,10 +338,10 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
     );
     let mut names = Vec::new();
     let deadline = tokio::time::Instant::now() + Duration::from_secs(1);
-    while names.len() < 4 && tokio::time::Instant::now() < deadline {
+    while names.len() < 10 && tokio::time::Instant::now() < deadline {
         for m in gcs.recv().await {
             if let MavMessage::AVAILABLE_MODES(a) = m {
-                assert_eq!(a.number_modes, 4);
+                assert_eq!(a.number_modes, 10);
                 names.push(
                     a.mode_name
                         .to_str()
@@ -351,7 +352,21 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
             }
         }
     }
-    assert_eq!(names, ["Position", "Hold", "Takeoff", "Land"]);
+    assert_eq!(
+        names,
+        [
+            "Manual",
+            "Stabilized",
+            "Altitude",
+            "Position",
+            "Hold",
+            "Takeoff",
+            "Land",
+            "Return",
+            "Mission",
+            "Offboard"
+        ]
+    );
     assert_eq!(
         gcs.command(mav::MavCmd::MAV_CMD_DO_SET_STANDARD_MODE, 1.0, f32::NAN)
             .await,

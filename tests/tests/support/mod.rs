@@ -55,6 +55,16 @@ pub fn free_udp_port() -> u16 {
 /// `python/SCRIPT PEER_PORT T3D_PORT` in the venv, stops the daemon and returns the script's
 /// output; panics (fails the test) when the script fails.
 pub async fn fly_client(script: &str, speed: f64, seed: u64) -> String {
+    fly_client_on(script, speed, seed, t3_daemon::link::LinkKind::Gcs).await
+}
+
+/// [`fly_client`] on a link of `kind` (its default stream rates).
+pub async fn fly_client_on(
+    script: &str,
+    speed: f64,
+    seed: u64,
+    kind: t3_daemon::link::LinkKind,
+) -> String {
     use t3_daemon::daemon::{DaemonConfig, start};
     use t3_daemon::link::UdpLinkConfig;
     let python = tokio::task::spawn_blocking(venv_python).await.unwrap();
@@ -67,6 +77,7 @@ pub async fn fly_client(script: &str, speed: f64, seed: u64) -> String {
         links: vec![UdpLinkConfig {
             bind: "127.0.0.1:0".parse().unwrap(),
             peer: Some(format!("127.0.0.1:{peer_port}").parse().unwrap()),
+            kind,
         }],
     };
     let running = start(cfg, cancel.clone()).await.unwrap();

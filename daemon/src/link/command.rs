@@ -1,0 +1,391 @@
+//! The command protocol: COMMAND_LONG and COMMAND_INT to requests, ACKs to the sender,
+//! retries answered once, message requests and intervals.
+
+// DO_MOUNT_CONTROL and the _INT frame names are superseded but still sent by ground stations.
+#![allow(deprecated)]
+
+use super::*;
+
+/// A command's arguments as either transport carries them: COMMAND_INT's x and y are exact
+/// degrees·1e7 (`lat`, `lon` here, NaN when not given), COMMAND_LONG's params 5 and 6 are
+/// float degrees.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Args {
+    /// Parameters 1–7 (5 and 6 as floats, whatever they mean).
+    pub p: [f32; 7],
+    /// Latitude, degrees.
+    pub lat: f64,
+    /// Longitude, degrees.
+    pub lon: f64,
+    /// The frame of a position (COMMAND_LONG: global, altitude AMSL).
+    pub frame: mav::MavFrame,
+}
+
+fn finite(v: f32) -> Option<f64> {
+    v.is_finite().then_some(f64::from(v))
+}
+
+/// A geodetic target to local NED: NaN components stay NaN ("keep").
+pub(super) fn local_target(
+    s: &Snapshot,
+    lat: f64,
+    lon: f64,
+    alt: f64,
+    frame: mav::MavFrame,
+) -> Option<V3> {
+    let origin = s.origin?;
+    let f = LocalFrame::new(origin);
+    let relative = matches!(
+        frame,
+        mav::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT
+            | mav::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    );
+    let amsl = if relative {
+        s.home.map(|h| h.alt_m + alt)?
+    } else {
+        alt
+    };
+    let (n, e) = if lat.is_finite() && lon.is_finite() {
+        let ned = f.to_ned(&GeoPoint {
+            lat_deg: lat,
+            lon_deg: lon,
+            alt_m: origin.alt_m,
+        });
+        (ned[0], ned[1])
+    } else {
+        (f64::NAN, f64::NAN)
+    };
+    Some(V3::new(n, e, origin.alt_m - amsl))
+}
+
+/// The fuselage posture for a roll and pitch, rad: level when both are zero.
+pub(super) fn fuselage_for(roll: f64, pitch: f64) -> FuselageMode {
+    if roll.abs() < 1e-4 && pitch.abs() < 1e-4 {
+        FuselageMode::Level
+    } else {
+        FuselageMode::Hold { roll, pitch }
+    }
+}
+
+/// The request a command asks for: `Err` with the immediate answer when it is not one.
+fn command_request(
+    shared: &Shared,
+    command: mav::MavCmd,
+    a: &Args,
+    s: &Snapshot,
+) -> Result<Request, mav::MavResult> {
+    use mav::MavCmd as C;
+    let p = &a.p;
+    let denied = mav::MavResult::MAV_RESULT_DENIED;
+    Ok(match command {
+        C::MAV_CMD_COMPONENT_ARM_DISARM => {
+            if p[0] > 0.5 {
+                Request::Arm {
+                    force: (p[1] - 2989.0).abs() < 0.5,
+                }
+            } else {
+                Request::Disarm {
+                    force: (p[1] - 21196.0).abs() < 0.5,
+                }
+            }
+        }
+        // Param 7 is AMSL, as in PX4; NaN asks for MIS_TAKEOFF_ALT above home.
+        C::MAV_CMD_NAV_TAKEOFF => {
+            let amsl = f64::from(p[6]);
+            let altitude = match (amsl.is_finite(), s.home.map(|h| h.alt_m)) {
+                (false, _) => f64::NAN,
+                (true, Some(h)) if amsl > h => amsl - h,
+                (true, _) => return Err(denied),
+            };
+            Request::Takeoff { altitude }
+        }
+        C::MAV_CMD_NAV_LAND => Request::Land,
+        C::MAV_CMD_NAV_RETURN_TO_LAUNCH => Request::SetMode(FlightMode::Return),
+        C::MAV_CMD_MISSION_START => Request::SetMode(FlightMode::Mission),
+        C::MAV_CMD_DO_SET_STANDARD_MODE => {
+            let want = p[0];
+            FlightMode::ALL
+                .into_iter()
+                .find(|m| {
+                    want.is_finite()
+                        && standard_mode(*m) as u32 as f32 == want
+                        && standard_mode(*m) != mav::MavStandardMode::MAV_STANDARD_MODE_NON_STANDARD
+                })
+                .map(Request::SetMode)
+                .ok_or(denied)?
+        }
+        C::MAV_CMD_DO_SET_MODE => {
+            let (main, sub) = (p[1], p[2]);
+            if !(main.is_finite() && sub.is_finite()) {
+                return Err(denied);
+            }
+            FlightMode::from_px4(main as u8, sub as u8)
+                .map(Request::SetMode)
+                .ok_or(denied)?
+        }
+        C::MAV_CMD_DO_REPOSITION => {
+            let target = local_target(s, a.lat, a.lon, f64::from(p[6]), a.frame).ok_or(denied)?;
+            Request::Reposition {
+                target,
+                speed: finite(p[0]).filter(|v| *v > 0.0),
+                yaw: finite(p[3]).map(f64::to_radians),
+            }
+        }
+        C::MAV_CMD_DO_CHANGE_SPEED => {
+            // -1 (or any non-positive speed): back to the default.
+            Request::ChangeSpeed(finite(p[1]).filter(|v| *v > 0.0).unwrap_or(f64::NAN))
+        }
+        C::MAV_CMD_DO_SET_MISSION_CURRENT => {
+            let seq = finite(p[0])
+                .filter(|v| *v >= 0.0 && *v < 65535.0)
+                .ok_or(denied)?;
+            Request::MissionSetCurrent(seq as u16)
+        }
+        C::MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW => {
+            let (roll, pitch) = match s.fuselage {
+                FuselageMode::Hold { roll, pitch } => (roll, pitch),
+                _ => (0.0, 0.0),
+            };
+            let pitch = finite(p[0]).map(f64::to_radians).unwrap_or(pitch);
+            Request::Fuselage(gimbal::clamp(shared, roll, pitch))
+        }
+        // The mount: pitch (param 1), roll (param 2), degrees, MAVLink targeting.
+        C::MAV_CMD_DO_MOUNT_CONTROL => {
+            let pitch = finite(p[0]).map_or(0.0, f64::to_radians);
+            let roll = finite(p[1]).map_or(0.0, f64::to_radians);
+            Request::Fuselage(gimbal::clamp(shared, roll, pitch))
+        }
+        _ => return Err(mav::MavResult::MAV_RESULT_UNSUPPORTED),
+    })
+}
+
+/// A message sent once on request (REQUEST_MESSAGE): `None` when we have no such message.
+fn requested_message(
+    shared: &Shared,
+    link: &Link,
+    id: u32,
+    s: &Snapshot,
+) -> Option<Vec<MavMessage>> {
+    let one = |m: Option<MavMessage>| m.map(|m| vec![m]);
+    match id {
+        148 => one(Some(autopilot_version())),
+        436 => one(Some(current_mode(s))),
+        242 => one(home_position(s)),
+        42 => one(Some(mission::current(shared, s))),
+        280 => one(Some(gimbal::manager_information(shared, s))),
+        283 => one(Some(gimbal::device_information(shared, s))),
+        281 => one(Some(gimbal::manager_status(shared, s))),
+        2 => one(Some(system_time(shared, s))),
+        _ => {
+            // Anything we stream: one now.
+            let streamed = link
+                .intervals
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .iter()
+                .any(|e| e.0 == id);
+            if !streamed {
+                return None;
+            }
+            let v = telemetry(shared, s, |i| i == id);
+            (!v.is_empty()).then_some(v)
+        }
+    }
+}
+
+// GET_MESSAGE_INTERVAL is superseded by REQUEST_MESSAGE(MESSAGE_INTERVAL) but still sent, and so
+// is REQUEST_AUTOPILOT_CAPABILITIES.
+#[allow(deprecated)]
+pub(super) async fn handle_command(
+    link: &Link,
+    shared: &Shared,
+    header: &MavHeader,
+    command: mav::MavCmd,
+    args: Args,
+    from: SocketAddr,
+) {
+    let p = args.p;
+    // A retry (same sender, command and parameters within a second) is answered, not run again.
+    let key = RetryKey {
+        sender: (header.system_id, header.component_id),
+        command: command as u32,
+        params: p.map(f32::to_bits),
+    };
+    let now = tokio::time::Instant::now();
+    let previous = *link.last_command.lock().unwrap_or_else(|e| e.into_inner());
+    if let Some((k, at, result)) = previous
+        && k == key
+        && now - at < Duration::from_secs(1)
+    {
+        ack(link, header, command, result, from).await;
+        return;
+    }
+    if command == mav::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL
+        || command == mav::MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL
+    {
+        let id = if p[0].is_finite() && p[0] >= 0.0 {
+            p[0] as u32
+        } else {
+            u32::MAX
+        };
+        let default = default_intervals(link.kind)
+            .iter()
+            .find(|d| d.0 == id)
+            .and_then(|d| (d.1 > 0).then(|| Duration::from_millis(d.1)));
+        let (result, reply) = {
+            let mut table = link.intervals.lock().unwrap_or_else(|e| e.into_inner());
+            match table.iter_mut().find(|(i, _)| *i == id) {
+                None => (mav::MavResult::MAV_RESULT_UNSUPPORTED, None),
+                Some(entry) if command == mav::MavCmd::MAV_CMD_GET_MESSAGE_INTERVAL => {
+                    (mav::MavResult::MAV_RESULT_ACCEPTED, Some(entry.1))
+                }
+                Some(entry) => {
+                    let us = p[1];
+                    if !us.is_finite() || (us < 0.0 && (us + 1.0).abs() > 0.5) {
+                        (mav::MavResult::MAV_RESULT_DENIED, None)
+                    } else {
+                        // -1: off; 0: the default; otherwise the interval, at most 100 Hz.
+                        entry.1 = if us < 0.0 {
+                            None
+                        } else if us == 0.0 {
+                            default
+                        } else {
+                            Some(Duration::from_micros(us as u64).max(Duration::from_millis(10)))
+                        };
+                        (mav::MavResult::MAV_RESULT_ACCEPTED, Some(entry.1))
+                    }
+                }
+            }
+        };
+        ack(link, header, command, result, from).await;
+        if let Some(interval) = reply {
+            let m = MavMessage::MESSAGE_INTERVAL(mav::MESSAGE_INTERVAL_DATA {
+                interval_us: interval.map_or(-1, |d| d.as_micros().min(i32::MAX as u128) as i32),
+                message_id: id as u16,
+            });
+            link.send_to(&m, from).await;
+        }
+        return;
+    }
+    if command == mav::MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES {
+        ack(
+            link,
+            header,
+            command,
+            mav::MavResult::MAV_RESULT_ACCEPTED,
+            from,
+        )
+        .await;
+        link.send_to(&autopilot_version(), from).await;
+        return;
+    }
+    if command == mav::MavCmd::MAV_CMD_REQUEST_MESSAGE {
+        let id = p[0];
+        if (id - 435.0).abs() < 0.5 {
+            // AVAILABLE_MODES: param 2 is the 1-based index, 0 for all.
+            let which = p[1];
+            let msgs: Vec<MavMessage> = if !which.is_finite() || which < 0.5 {
+                (0..FlightMode::ALL.len())
+                    .filter_map(available_mode)
+                    .collect()
+            } else {
+                available_mode(which as usize - 1).into_iter().collect()
+            };
+            let result = if msgs.is_empty() {
+                mav::MavResult::MAV_RESULT_DENIED
+            } else {
+                mav::MavResult::MAV_RESULT_ACCEPTED
+            };
+            ack(link, header, command, result, from).await;
+            for m in msgs {
+                link.send_to(&m, from).await;
+            }
+            return;
+        }
+        let reply = if id.is_finite() && id >= 0.0 {
+            requested_message(shared, link, id as u32, &shared.snap())
+        } else {
+            None
+        };
+        let result = if reply.is_some() {
+            mav::MavResult::MAV_RESULT_ACCEPTED
+        } else {
+            mav::MavResult::MAV_RESULT_UNSUPPORTED
+        };
+        ack(link, header, command, result, from).await;
+        for m in reply.into_iter().flatten() {
+            link.send_to(&m, from).await;
+        }
+        return;
+    }
+    if command == mav::MavCmd::MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE {
+        let result = gimbal::configure(shared, header, &p);
+        ack(link, header, command, result, from).await;
+        return;
+    }
+    let snap = shared.snap();
+    let (result, reason) = match command_request(shared, command, &args, &snap) {
+        Err(r) => (r, None),
+        Ok(r) => run_request(&shared.requests, r).await,
+    };
+    *link.last_command.lock().unwrap_or_else(|e| e.into_inner()) = Some((key, now, result));
+    ack(link, header, command, result, from).await;
+    if let Some(why) = reason {
+        link.broadcast(&statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why))
+            .await;
+    }
+    if result == mav::MavResult::MAV_RESULT_ACCEPTED {
+        announce(link, shared).await;
+    }
+}
+
+/// A heartbeat on every arm and mode change: sent once the flight thread has published the state
+/// that includes the change (its next snapshot, within a tick or two).
+pub(super) async fn announce(link: &Link, shared: &Shared) {
+    let mut rx = shared.snapshot.clone();
+    rx.mark_unchanged();
+    let _ = tokio::time::timeout(Duration::from_millis(100), rx.changed()).await;
+    let (hb, cm) = {
+        let s = rx.borrow();
+        (heartbeat(&s), current_mode(&s))
+    };
+    link.broadcast(&hb).await;
+    link.broadcast(&cm).await;
+}
+
+/// Sends a request to the flight thread and waits (at most 400 ms) for its outcome.
+pub(super) async fn run_request(
+    requests: &Requests,
+    r: Request,
+) -> (mav::MavResult, Option<String>) {
+    let Some(rx) = requests.send(r) else {
+        return (mav::MavResult::MAV_RESULT_TEMPORARILY_REJECTED, None);
+    };
+    match tokio::time::timeout(Duration::from_millis(400), rx).await {
+        Ok(Ok(Outcome::Accepted)) => (mav::MavResult::MAV_RESULT_ACCEPTED, None),
+        Ok(Ok(Outcome::Denied(why))) => {
+            tracing::info!("{why}");
+            (mav::MavResult::MAV_RESULT_DENIED, Some(why))
+        }
+        _ => (mav::MavResult::MAV_RESULT_TEMPORARILY_REJECTED, None),
+    }
+}
+
+/// COMMAND_ACK to the sender.
+pub(super) async fn ack(
+    link: &Link,
+    to: &MavHeader,
+    command: mav::MavCmd,
+    result: mav::MavResult,
+    from: SocketAddr,
+) {
+    let msg = MavMessage::COMMAND_ACK(mav::COMMAND_ACK_DATA {
+        command,
+        result,
+        progress: 0,
+        result_param2: 0,
+        target_system: to.system_id as u8,
+        target_component: to.component_id,
+    });
+    link.send_to(&msg, from).await;
+}

@@ -1,0 +1,554 @@
+//! MAVLink over UDP, as PX4 SITL has it: each link binds a port, sends to an initial peer (the
+//! ground station's or the API's well-known port) and to every address that has sent to it — a
+//! table of peers, so several ground stations are served at once (rust-mavlink's `udpin` answers
+//! only the last one). A TCP server makes each connection a peer. MAVLink is translated here and
+//! nowhere else: [`command`] (the command protocol), [`param`], [`mission`] (the transfer protocol
+//! of `t3-mission` on the wire), [`gimbal`] (the fuselage as a gimbal), [`setpoint`] (offboard and
+//! manual control), [`telemetry`] (streams and identity).
+
+mod command;
+mod gimbal;
+mod mission;
+mod param;
+mod setpoint;
+mod telemetry;
+
+use command::*;
+use param::*;
+use telemetry::*;
+
+use std::net::SocketAddr;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use mavlink::MavHeader;
+use mavlink::dialects::common::{self as mav, MavMessage};
+use tokio::net::UdpSocket;
+use tokio_util::sync::CancellationToken;
+
+use nalgebra::Vector3;
+use t3_hal::geo::{GeoPoint, LocalFrame};
+
+use crate::commander::{FlightMode, Outcome, Request};
+use crate::core::FuselageMode;
+use crate::params::{ParamRefusal, ParamStore, ParamValue};
+use crate::runtime::{Requests, Snapshot};
+
+type V3 = Vector3<f64>;
+
+/// Our system and component ids.
+pub const SYSTEM_ID: u8 = 1;
+/// The autopilot component.
+pub const COMPONENT_ID: u8 = 1;
+
+/// One UDP link.
+#[derive(Debug, Clone)]
+pub struct UdpLinkConfig {
+    /// Local address to bind.
+    pub bind: SocketAddr,
+    /// Where to send before anyone has spoken (e.g. 127.0.0.1:14550).
+    pub peer: Option<SocketAddr>,
+    /// Which default stream rates it gets.
+    pub kind: LinkKind,
+}
+
+/// What a link is for, which sets its default stream rates (as PX4's MAVLink modes).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinkKind {
+    /// A ground station (PX4 "normal"): telemetry for a map and instruments.
+    #[default]
+    Gcs,
+    /// A companion computer or API (PX4 "onboard"): higher rates, the IMU and the outputs.
+    Onboard,
+}
+
+/// The peers of a link. A plain mutex: held only to copy or append, never across an await, and
+/// the flight thread never touches it.
+#[derive(Debug, Default)]
+struct Peers(Mutex<Vec<SocketAddr>>);
+
+impl Peers {
+    fn add(&self, a: SocketAddr) {
+        let mut v = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if !v.contains(&a) && v.len() < 16 {
+            v.push(a);
+        }
+    }
+    fn remove(&self, a: SocketAddr) {
+        self.0
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .retain(|p| *p != a);
+    }
+    fn all(&self) -> Vec<SocketAddr> {
+        self.0.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+}
+
+/// How a link reaches its peers.
+enum Transport {
+    /// One UDP socket; a peer is an address.
+    Udp(UdpSocket),
+    /// A TCP server; a peer is a connection, written by its own task through a bounded queue (a
+    /// slow client loses messages, it never stalls the others).
+    Tcp(Mutex<Vec<(SocketAddr, tokio::sync::mpsc::Sender<Vec<u8>>)>>),
+}
+
+struct Link {
+    /// Index among the links (a route names it).
+    index: usize,
+    socket: Transport,
+    peers: Peers,
+    seq: std::sync::atomic::AtomicU8,
+    /// Stream intervals of this link (SET_MESSAGE_INTERVAL changes them; `None`: off).
+    intervals: Mutex<Vec<(u32, Option<Duration>)>>,
+    /// Its kind (the default rates).
+    kind: LinkKind,
+    /// The last command per sender, for answering retries without running them twice.
+    last_command: Mutex<Option<(RetryKey, tokio::time::Instant, mav::MavResult)>>,
+}
+
+/// The streams and their default intervals (ms; 0: off until asked for) on a ground-station
+/// link, after PX4's "normal" mode.
+pub const GCS_INTERVALS: [(u32, u64); 19] = [
+    (0, 1000),   // HEARTBEAT
+    (1, 1000),   // SYS_STATUS
+    (2, 1000),   // SYSTEM_TIME
+    (24, 200),   // GPS_RAW_INT
+    (30, 50),    // ATTITUDE
+    (31, 200),   // ATTITUDE_QUATERNION
+    (32, 200),   // LOCAL_POSITION_NED
+    (33, 100),   // GLOBAL_POSITION_INT
+    (36, 1000),  // SERVO_OUTPUT_RAW
+    (42, 1000),  // MISSION_CURRENT
+    (74, 250),   // VFR_HUD
+    (105, 0),    // HIGHRES_IMU
+    (147, 1000), // BATTERY_STATUS
+    (242, 1000), // HOME_POSITION
+    (245, 1000), // EXTENDED_SYS_STATE
+    (251, 200),  // NAMED_VALUE_FLOAT (TGP attitude, joint angles)
+    (281, 1000), // GIMBAL_MANAGER_STATUS
+    (285, 100),  // GIMBAL_DEVICE_ATTITUDE_STATUS
+    (436, 1000), // CURRENT_MODE
+];
+
+/// The same on a companion or API link, after PX4's "onboard" mode: fast state, the IMU and the
+/// outputs.
+pub const ONBOARD_INTERVALS: [(u32, u64); 19] = [
+    (0, 1000),
+    (1, 200),
+    (2, 1000),
+    (24, 200),
+    (30, 20),
+    (31, 20),
+    (32, 33),
+    (33, 20),
+    (36, 100),
+    (42, 1000),
+    (74, 100),
+    (105, 20),
+    (147, 1000),
+    (242, 1000),
+    (245, 200),
+    (251, 50),
+    (281, 1000),
+    (285, 100),
+    (436, 1000),
+];
+
+/// The default intervals of a link kind.
+pub fn default_intervals(kind: LinkKind) -> &'static [(u32, u64)] {
+    match kind {
+        LinkKind::Gcs => &GCS_INTERVALS,
+        LinkKind::Onboard => &ONBOARD_INTERVALS,
+    }
+}
+
+/// A command as a retry repeats it: sender, command id and the bits of its parameters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct RetryKey {
+    sender: (u32, u8),
+    command: u32,
+    params: [u32; 7],
+}
+
+/// Where an answer goes: a link (its index) and a peer on it.
+type Route = (usize, SocketAddr);
+
+/// State shared by every link. The mutexes are plain ones, held only to read or change a value,
+/// never across an await; the flight thread has its own copy of what it needs.
+struct Shared {
+    params: Mutex<ParamStore>,
+    missions: Mutex<t3_mission::MissionServer<Route>>,
+    gimbal: Mutex<gimbal::GimbalControl>,
+    requests: Requests,
+    snapshot: tokio::sync::watch::Receiver<Snapshot>,
+    /// Joint travel (roll, pitch), rad: the fuselage's range as a gimbal.
+    joint_travel: [f64; 2],
+    /// When the daemon started (TIMESYNC, SYSTEM_TIME).
+    started: tokio::time::Instant,
+}
+
+impl Shared {
+    /// The latest snapshot (a copy: no lock held).
+    fn snap(&self) -> Snapshot {
+        *self.snapshot.borrow()
+    }
+}
+
+impl Link {
+    /// A link with no peers yet and the default stream intervals of its kind.
+    fn new(index: usize, socket: Transport, kind: LinkKind) -> Self {
+        Self {
+            index,
+            socket,
+            peers: Peers::default(),
+            seq: Default::default(),
+            last_command: Mutex::new(None),
+            kind,
+            intervals: Mutex::new(
+                default_intervals(kind)
+                    .iter()
+                    .map(|&(id, ms)| (id, (ms > 0).then(|| Duration::from_millis(ms))))
+                    .collect(),
+            ),
+        }
+    }
+
+    fn encode(&self, msg: &MavMessage) -> Vec<u8> {
+        let header = MavHeader {
+            system_id: u32::from(SYSTEM_ID),
+            component_id: COMPONENT_ID,
+            sequence: self.seq.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
+        };
+        let mut buf = Vec::with_capacity(280);
+        // Writing into a Vec cannot fail.
+        let _ = mavlink::write_v2_msg(&mut buf, header, msg);
+        buf
+    }
+
+    async fn send_to(&self, msg: &MavMessage, to: SocketAddr) {
+        let bytes = self.encode(msg);
+        match &self.socket {
+            Transport::Udp(socket) => {
+                if let Err(e) = socket.send_to(&bytes, to).await {
+                    tracing::debug!("send to {to}: {e}");
+                }
+            }
+            Transport::Tcp(clients) => {
+                let tx = clients
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .iter()
+                    .find(|c| c.0 == to)
+                    .map(|c| c.1.clone());
+                if let Some(tx) = tx {
+                    let _ = tx.try_send(bytes);
+                }
+            }
+        }
+    }
+
+    async fn broadcast(&self, msg: &MavMessage) {
+        for p in self.peers.all() {
+            self.send_to(msg, p).await;
+        }
+    }
+}
+
+/// What the links need to know of the vehicle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LinkVehicle {
+    /// Joint travel (roll, pitch), rad.
+    pub joint_travel: [f64; 2],
+}
+
+/// Serves the links until `cancel` fires.
+pub async fn serve(
+    links: Vec<UdpLinkConfig>,
+    tcp_servers: Vec<SocketAddr>,
+    vehicle: LinkVehicle,
+    requests: Requests,
+    snapshot: tokio::sync::watch::Receiver<Snapshot>,
+    cancel: CancellationToken,
+) -> std::io::Result<Vec<SocketAddr>> {
+    let mut bound = Vec::new();
+    let mut tasks = tokio::task::JoinSet::new();
+    let shared = Arc::new(Shared {
+        params: Mutex::new(ParamStore::default()),
+        missions: Mutex::new(t3_mission::MissionServer::default()),
+        gimbal: Mutex::new(gimbal::GimbalControl::default()),
+        requests,
+        snapshot,
+        joint_travel: vehicle.joint_travel,
+        started: tokio::time::Instant::now(),
+    });
+    let mut all = Vec::new();
+    for cfg in links {
+        let socket = UdpSocket::bind(cfg.bind).await?;
+        bound.push(socket.local_addr()?);
+        let link = Arc::new(Link::new(all.len(), Transport::Udp(socket), cfg.kind));
+        if let Some(p) = cfg.peer {
+            link.peers.add(p);
+        }
+        tasks.spawn(receive(link.clone(), shared.clone(), cancel.clone()));
+        tasks.spawn(stream(link.clone(), shared.clone(), cancel.clone()));
+        all.push(link);
+    }
+    for bind in tcp_servers {
+        let listener = tokio::net::TcpListener::bind(bind).await?;
+        bound.push(listener.local_addr()?);
+        let link = Arc::new(Link::new(
+            all.len(),
+            Transport::Tcp(Mutex::new(Vec::new())),
+            LinkKind::Gcs,
+        ));
+        tasks.spawn(tcp_accept(
+            listener,
+            link.clone(),
+            shared.clone(),
+            cancel.clone(),
+        ));
+        tasks.spawn(stream(link.clone(), shared.clone(), cancel.clone()));
+        all.push(link);
+    }
+    tasks.spawn(mission::retry(all, shared, cancel));
+    let addrs = bound.clone();
+    tokio::spawn(async move { while tasks.join_next().await.is_some() {} });
+    Ok(addrs)
+}
+
+async fn tcp_accept(
+    listener: tokio::net::TcpListener,
+    link: Arc<Link>,
+    shared: Arc<Shared>,
+    cancel: CancellationToken,
+) {
+    loop {
+        let (stream, peer) = tokio::select! {
+            _ = cancel.cancelled() => return,
+            r = listener.accept() => match r {
+                Ok(x) => x,
+                Err(e) => { tracing::debug!("accept: {e}"); continue; }
+            },
+        };
+        let _ = stream.set_nodelay(true);
+        let (mut rd, mut wr) = stream.into_split();
+        let (tx, mut rx) = tokio::sync::mpsc::channel::<Vec<u8>>(256);
+        if let Transport::Tcp(clients) = &link.socket {
+            clients
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .push((peer, tx));
+        }
+        link.peers.add(peer);
+        let writer_cancel = cancel.clone();
+        tokio::spawn(async move {
+            use tokio::io::AsyncWriteExt;
+            loop {
+                let bytes = tokio::select! {
+                    _ = writer_cancel.cancelled() => return,
+                    b = rx.recv() => match b { Some(b) => b, None => return },
+                };
+                if wr.write_all(&bytes).await.is_err() {
+                    return;
+                }
+            }
+        });
+        let (link, shared, cancel) = (link.clone(), shared.clone(), cancel.clone());
+        tokio::spawn(async move {
+            use tokio::io::AsyncReadExt;
+            let mut buf: Vec<u8> = Vec::with_capacity(4096);
+            let mut chunk = vec![0u8; 2048];
+            loop {
+                let n = tokio::select! {
+                    _ = cancel.cancelled() => break,
+                    r = rd.read(&mut chunk) => match r { Ok(0) | Err(_) => break, Ok(n) => n },
+                };
+                buf.extend_from_slice(&chunk[..n]);
+                while let Some((header, msg)) = next_frame(&mut buf) {
+                    handle(&link, &shared, header, msg, peer).await;
+                }
+                if buf.len() > 64 * 1024 {
+                    buf.clear(); // a peer that sends only garbage
+                }
+            }
+            link.peers.remove(peer);
+            if let Transport::Tcp(clients) = &link.socket {
+                clients
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .retain(|c| c.0 != peer);
+            }
+        });
+    }
+}
+
+/// Takes the next CRC-valid frame off the front of a TCP byte stream, skipping garbage; `None`
+/// when no complete frame is there yet.
+fn next_frame(buf: &mut Vec<u8>) -> Option<(MavHeader, MavMessage)> {
+    loop {
+        let start = buf.iter().position(|&b| b == 0xFD || b == 0xFE)?;
+        buf.drain(..start);
+        if buf.len() < 3 {
+            return None;
+        }
+        let len = usize::from(buf[1]);
+        let total = if buf[0] == 0xFD {
+            12 + len + if buf[2] & 1 != 0 { 13 } else { 0 }
+        } else {
+            8 + len
+        };
+        if buf.len() < total {
+            return None;
+        }
+        let parsed = mavlink::MavlinkReader::new(&buf[..total]).read_any_message::<MavMessage>();
+        match parsed {
+            Ok(m) => {
+                buf.drain(..total);
+                return Some(m);
+            }
+            // Not a frame after all (or a bad CRC, or an unknown id): resynchronise one byte on.
+            Err(_) => {
+                buf.drain(..1);
+            }
+        }
+    }
+}
+
+async fn receive(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken) {
+    let Transport::Udp(socket) = &link.socket else {
+        return;
+    };
+    let mut buf = vec![0u8; 2048];
+    loop {
+        let (n, from) = tokio::select! {
+            _ = cancel.cancelled() => return,
+            r = socket.recv_from(&mut buf) => match r {
+                Ok(x) => x,
+                Err(e) => { tracing::debug!("recv: {e}"); continue; }
+            },
+        };
+        link.peers.add(from);
+        let mut reader = mavlink::MavlinkReader::new(&buf[..n]);
+        // Every CRC-valid frame of the datagram; garbage and unknown ids are skipped by the reader.
+        while let Ok((header, msg)) = reader.read_any_message::<MavMessage>() {
+            handle(&link, &shared, header, msg, from).await;
+        }
+    }
+}
+
+fn targets_us(system: u8, component: u8) -> bool {
+    (system == 0 || system == SYSTEM_ID) && (component == 0 || component == COMPONENT_ID)
+}
+
+// The deprecated MISSION_ITEM, MISSION_REQUEST, MISSION_SET_CURRENT are still on the wire.
+#[allow(deprecated)]
+async fn handle(
+    link: &Link,
+    shared: &Shared,
+    header: MavHeader,
+    msg: MavMessage,
+    from: SocketAddr,
+) {
+    match msg {
+        MavMessage::COMMAND_LONG(c) if targets_us(c.target_system, c.target_component) => {
+            let args = Args {
+                p: [
+                    c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
+                ],
+                lat: f64::from(c.param5),
+                lon: f64::from(c.param6),
+                frame: mav::MavFrame::MAV_FRAME_GLOBAL,
+            };
+            handle_command(link, shared, &header, c.command, args, from).await;
+        }
+        MavMessage::COMMAND_INT(c) if targets_us(c.target_system, c.target_component) => {
+            // x and y are degrees·1e7 for global frames; 0 or INT32_MAX: not given.
+            let deg = |v: i32| {
+                if v == 0 || v == i32::MAX {
+                    f64::NAN
+                } else {
+                    f64::from(v) * 1e-7
+                }
+            };
+            let args = Args {
+                p: [
+                    c.param1, c.param2, c.param3, c.param4, c.x as f32, c.y as f32, c.z,
+                ],
+                lat: deg(c.x),
+                lon: deg(c.y),
+                frame: c.frame,
+            };
+            handle_command(link, shared, &header, c.command, args, from).await;
+        }
+        // SET_MODE is deprecated in favour of DO_SET_MODE, but QGroundControl and pymavlink send it.
+        #[allow(deprecated)]
+        MavMessage::SET_MODE(m) if m.target_system == SYSTEM_ID => {
+            let main = ((m.custom_mode >> 16) & 0xff) as u8;
+            let sub = ((m.custom_mode >> 24) & 0xff) as u8;
+            let result = match FlightMode::from_px4(main, sub) {
+                Some(mode) => run_request(&shared.requests, Request::SetMode(mode)).await,
+                None => (
+                    mav::MavResult::MAV_RESULT_DENIED,
+                    Some(format!("Mode 0x{:08x} is not one of ours", m.custom_mode)),
+                ),
+            };
+            match result {
+                (mav::MavResult::MAV_RESULT_ACCEPTED, _) => announce(link, shared).await,
+                (_, Some(why)) => {
+                    link.send_to(
+                        &statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why),
+                        from,
+                    )
+                    .await
+                }
+                _ => {}
+            }
+        }
+        m @ (MavMessage::PARAM_REQUEST_LIST(_)
+        | MavMessage::PARAM_REQUEST_READ(_)
+        | MavMessage::PARAM_SET(_)) => handle_param(link, shared, &header, m, from).await,
+        m @ (MavMessage::MISSION_COUNT(_)
+        | MavMessage::MISSION_ITEM_INT(_)
+        | MavMessage::MISSION_ITEM(_)
+        | MavMessage::MISSION_REQUEST_INT(_)
+        | MavMessage::MISSION_REQUEST(_)
+        | MavMessage::MISSION_REQUEST_LIST(_)
+        | MavMessage::MISSION_CLEAR_ALL(_)
+        | MavMessage::MISSION_SET_CURRENT(_)
+        | MavMessage::MISSION_ACK(_)) => mission::handle(link, shared, &header, m, from).await,
+        m @ (MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)
+        | MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_)
+        | MavMessage::SET_ATTITUDE_TARGET(_)
+        | MavMessage::MANUAL_CONTROL(_)) => setpoint::handle(shared, m).await,
+        MavMessage::GIMBAL_MANAGER_SET_ATTITUDE(m)
+            if targets_us(m.target_system, m.target_component) =>
+        {
+            gimbal::set_attitude(shared, &header, &m).await
+        }
+        // PING is deprecated for TIMESYNC, but ground stations still send it.
+        #[allow(deprecated)]
+        MavMessage::PING(p) if p.target_system == 0 && p.target_component == 0 => {
+            let reply = MavMessage::PING(mav::PING_DATA {
+                time_usec: p.time_usec,
+                seq: p.seq,
+                target_system: header.system_id as u8,
+                target_component: header.component_id,
+            });
+            link.send_to(&reply, from).await;
+        }
+        MavMessage::TIMESYNC(t) if t.tc1 == 0 => {
+            // Our clock is the daemon's uptime (monotonic), in ns.
+            let now = shared.started.elapsed().as_secs_f64();
+            let reply = MavMessage::TIMESYNC(mav::TIMESYNC_DATA {
+                tc1: (now * 1e9) as i64,
+                ts1: t.ts1,
+                target_system: header.system_id as u8,
+                target_component: header.component_id,
+            });
+            link.send_to(&reply, from).await;
+        }
+        _ => {}
+    }
+}
