@@ -278,6 +278,8 @@ const LAND_SPEED: f64 = 0.7;
 const ACCEL: f64 = 1.5;
 const VZ_UP: f64 = 1.5;
 const VZ_DOWN: f64 = 1.0;
+/// Largest heading rate of a setpoint, rad/s.
+const YAW_RATE: f64 = 0.8;
 
 /// A straight move from `from` to `to` with a trapezoidal speed profile.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -375,6 +377,8 @@ pub struct Commander {
     params: CommanderParams,
     speed: Option<f64>,
     yaw: f64,
+    /// The heading actually given (slewed towards `yaw`).
+    yaw_out: f64,
     mission: Option<Executor>,
     mission_started: bool,
     offboard: Option<(f64, OffboardSetpoint)>,
@@ -416,6 +420,7 @@ impl Commander {
             params: CommanderParams::default(),
             speed: None,
             yaw: 0.0,
+            yaw_out: 0.0,
             mission: None,
             mission_started: false,
             offboard: None,
@@ -517,6 +522,10 @@ impl Commander {
                 }
                 self.armed = true;
                 self.arm_time = self.now;
+                // Keep the heading it has.
+                let (_, _, heading) = est.q_fp.euler_angles();
+                self.yaw = heading;
+                self.yaw_out = heading;
                 self.home = Some(est.position);
                 self.sp = hold_at(est.position, self.yaw);
                 self.leg = None;
@@ -811,8 +820,16 @@ impl Commander {
                 self.fly_sticks(dt, est)
             }
         };
-        if let Some(sp) = g.setpoint {
-            self.sp = sp;
+        let mut g = g;
+        if let Some(sp) = g.setpoint.as_mut() {
+            // Heading changes are slewed (a step would saturate the yaw loop of both parts).
+            let err = (sp.yaw - self.yaw_out + std::f64::consts::PI)
+                .rem_euclid(std::f64::consts::TAU)
+                - std::f64::consts::PI;
+            let step = YAW_RATE * dt;
+            self.yaw_out += err.clamp(-step, step);
+            sp.yaw = self.yaw_out;
+            self.sp = *sp;
         }
         g
     }

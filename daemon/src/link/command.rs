@@ -128,7 +128,8 @@ fn command_request(
             Request::Reposition {
                 target,
                 speed: finite(p[0]).filter(|v| *v > 0.0),
-                yaw: finite(p[3]).map(f64::to_radians),
+                // Radians, as PX4 reads it and MAVSDK sends it.
+                yaw: finite(p[3]),
             }
         }
         C::MAV_CMD_DO_CHANGE_SPEED => {

@@ -52,7 +52,7 @@ pub fn free_udp_port() -> u16 {
 }
 
 /// Starts `t3d` in-process (simulator at `speed`, one UDP link whose peer is a free port), runs
-/// `python/SCRIPT PEER_PORT T3D_PORT` in the venv, stops the daemon and returns the script's
+/// `python/SCRIPT PEER_PORT T3D_PORT SPEED` in the venv, stops the daemon and returns the script's
 /// output; panics (fails the test) when the script fails.
 pub async fn fly_client(script: &str, speed: f64, seed: u64) -> String {
     fly_client_on(script, speed, seed, t3_daemon::link::LinkKind::Gcs).await
@@ -64,6 +64,21 @@ pub async fn fly_client_on(
     speed: f64,
     seed: u64,
     kind: t3_daemon::link::LinkKind,
+) -> String {
+    fly_client_args(script, speed, seed, kind, |peer, daemon| {
+        vec![peer.to_string(), daemon.to_string(), speed.to_string()]
+    })
+    .await
+}
+
+/// [`fly_client_on`] with the script's arguments made from the peer port (where the client
+/// listens) and the daemon's port.
+pub async fn fly_client_args(
+    script: &str,
+    speed: f64,
+    seed: u64,
+    kind: t3_daemon::link::LinkKind,
+    args: impl FnOnce(u16, u16) -> Vec<String>,
 ) -> String {
     use t3_daemon::daemon::{DaemonConfig, start};
     use t3_daemon::link::UdpLinkConfig;
@@ -83,11 +98,11 @@ pub async fn fly_client_on(
     let running = start(cfg, cancel.clone()).await.unwrap();
     let daemon_port = running.links[0].port();
     let script = root().join("python").join(script);
+    let args = args(peer_port, daemon_port);
     let out = tokio::task::spawn_blocking(move || {
         Command::new(python)
             .arg(script)
-            .arg(peer_port.to_string())
-            .arg(daemon_port.to_string())
+            .args(args)
             .output()
             .unwrap()
     })
