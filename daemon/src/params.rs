@@ -140,6 +140,64 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Servo mode: 0 torque (the paper's law), 1 position (inverse linkage)",
     },
+    // The parameters QGroundControl's PX4 plugin reads on connection (it reports any that are
+    // missing); they describe this vehicle and cannot be changed.
+    ParamDef {
+        name: "SYS_AUTOSTART",
+        default: ParamValue::Int(4001),
+        min: 4001.0,
+        max: 4001.0,
+        unit: "",
+        description: "Airframe (PX4 numbering, read-only): 4001, a quadrotor; the T3 airframe is the vehicle file",
+    },
+    ParamDef {
+        name: "SYS_HITL",
+        default: ParamValue::Int(0),
+        min: 0.0,
+        max: 0.0,
+        unit: "",
+        description: "Hardware in the loop (read-only): 0, off; the simulator runs in-process",
+    },
+    ParamDef {
+        name: "SYS_HAS_MAG",
+        default: ParamValue::Int(1),
+        min: 1.0,
+        max: 1.0,
+        unit: "",
+        description: "Magnetometers present (read-only): 1",
+    },
+    ParamDef {
+        name: "CAL_GYRO0_ID",
+        default: ParamValue::Int(1310988),
+        min: 1310988.0,
+        max: 1310988.0,
+        unit: "",
+        description: "Gyro id (read-only): non-zero, the first IMU is calibrated",
+    },
+    ParamDef {
+        name: "CAL_ACC0_ID",
+        default: ParamValue::Int(1310988),
+        min: 1310988.0,
+        max: 1310988.0,
+        unit: "",
+        description: "Accelerometer id (read-only): non-zero, calibrated",
+    },
+    ParamDef {
+        name: "CAL_MAG0_ID",
+        default: ParamValue::Int(197388),
+        min: 197388.0,
+        max: 197388.0,
+        unit: "",
+        description: "Magnetometer id (read-only): non-zero, calibrated",
+    },
+    ParamDef {
+        name: "COM_RC_IN_MODE",
+        default: ParamValue::Int(1),
+        min: 1.0,
+        max: 1.0,
+        unit: "",
+        description: "Manual input (read-only): 1, MAVLink MANUAL_CONTROL only (no RC receiver)",
+    },
 ];
 
 /// Why a set was refused.
