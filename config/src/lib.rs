@@ -1,9 +1,10 @@
 //! Typed configuration of the T³ flight stack.
 //!
-//! Today this crate holds the **vehicle description** ([`Vehicle`]): masses, inertias and joint
-//! offsets of the thrust generation part (TGP) and the fuselage part (FP), the rotors, the universal
-//! joint, the servo linkage and servos, the landing gear, aerodynamics, battery and sensors. Later
-//! issues add the daemon's links, gains and the parameter table here.
+//! It holds the **vehicle description** ([`Vehicle`]): masses, inertias and joint offsets of the
+//! thrust generation part (TGP) and the fuselage part (FP), the rotors, the universal joint, the
+//! servo linkage and servos, the landing gear, aerodynamics, battery and sensors; and the
+//! **daemon's settings** ([`DaemonSettings`], `t3d --config FILE`): links, HAL backend, identity,
+//! home, the vehicle and the parameters at start, over `default_daemon.toml`.
 //!
 //! A vehicle is loaded from TOML **over an embedded default** ([`Vehicle::default`], the file
 //! `default_vehicle.toml` in this crate, where every key is documented): a user file may hold any
@@ -21,10 +22,12 @@
 //! Conventions (`shared/T3-MODEL.md`): NED world, FRD bodies, ZYX Euler angles, SI units inside;
 //! degrees only in keys whose name ends in `_deg`.
 
+pub mod daemon;
 mod error;
 mod overlay;
 mod validate;
 mod vehicle;
 
+pub use daemon::DaemonSettings;
 pub use error::ConfigError;
 pub use vehicle::*;

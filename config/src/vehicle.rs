@@ -293,7 +293,7 @@ impl Default for Vehicle {
         // The embedded document is part of this crate and checked by its tests; failing to parse
         // it is a build defect, not a runtime condition.
         #[allow(clippy::expect_used)]
-        Self::from_table(default_table(), Path::new("<embedded default>"))
+        Self::from_table(default_table(), Path::new("<embedded default>"), "")
             .expect("the embedded default vehicle is valid")
     }
 }
@@ -321,18 +321,32 @@ impl Vehicle {
             file: origin.to_owned(),
             message: e.to_string().trim_end().to_owned(),
         })?;
-        let mut table = default_table();
-        overlay(&mut table, user);
-        Self::from_table(table, origin)
+        Self::from_user_table(user, origin, "")
     }
 
-    fn from_table(table: toml::Table, origin: &Path) -> Result<Self, ConfigError> {
+    /// A user's table overlaid on the default; `prefix` goes before every key named in an error
+    /// (e.g. `vehicle.` when the table is a section of another file).
+    pub fn from_user_table(
+        user: toml::Table,
+        origin: &Path,
+        prefix: &str,
+    ) -> Result<Self, ConfigError> {
+        let mut table = default_table();
+        overlay(&mut table, user);
+        Self::from_table(table, origin, prefix)
+    }
+
+    fn from_table(table: toml::Table, origin: &Path, prefix: &str) -> Result<Self, ConfigError> {
         let value = toml::Value::Table(table);
         let vehicle: Vehicle = serde_path_to_error::deserialize(value).map_err(|e| {
             let key = e.path().to_string();
             ConfigError::Key {
                 file: origin.to_owned(),
-                key: if key == "." { String::new() } else { key },
+                key: if key == "." {
+                    prefix.trim_end_matches('.').to_owned()
+                } else {
+                    format!("{prefix}{key}")
+                },
                 reason: strip_context(&e.into_inner().to_string()),
             }
         })?;
@@ -340,7 +354,7 @@ impl Vehicle {
             .validate()
             .map_err(|(key, reason)| ConfigError::Key {
                 file: origin.to_owned(),
-                key,
+                key: format!("{prefix}{key}"),
                 reason,
             })?;
         Ok(vehicle)
@@ -364,7 +378,7 @@ impl Vehicle {
 }
 
 /// The TOML deserialiser appends "in `key`" lines; the key is already named by the error.
-fn strip_context(message: &str) -> String {
+pub(crate) fn strip_context(message: &str) -> String {
     let lines: Vec<&str> = message
         .lines()
         .filter(|l| !l.trim_start().starts_with("in `"))

@@ -2,13 +2,18 @@
 //! speed factor) and the MAVLink links on the tokio runtime.
 
 use std::net::SocketAddr;
+use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
+use t3_config::DaemonSettings;
+use t3_config::daemon::{Identity, LinkMode, LinkSettings};
+use t3_hal::geo::GeoPoint;
 use t3_hal::sim::{Pacing, SimHal, SimHalConfig};
 use tokio_util::sync::CancellationToken;
 
-use crate::link::{LinkKind, LinkVehicle, UdpLinkConfig, serve};
+use crate::link::{LinkKind, LinkSetup, SerialLinkConfig, UdpLinkConfig, serve};
+use crate::params::{ParamStore, ParamValue};
 use crate::runtime::{channels, initial_snapshot, run_flight};
 use crate::scenario::{GnssGrade, scenario_vehicle};
 
@@ -23,36 +28,136 @@ pub struct DaemonConfig {
     pub links: Vec<UdpLinkConfig>,
     /// TCP servers (each accepted connection is a peer).
     pub tcp_servers: Vec<SocketAddr>,
+    /// Serial links.
+    pub serial: Vec<SerialLinkConfig>,
+    /// How it presents itself.
+    pub identity: Identity,
+    /// MAVLink system id.
+    pub system_id: u8,
+    /// Where the simulated vehicle starts.
+    pub home: GeoPoint,
+    /// The vehicle (the simulator's sensors are the scenario set: PX4-SITL IMUs, RTK GNSS).
+    pub vehicle: t3_config::Vehicle,
+    /// Parameters at start: index into the table and value.
+    pub params: Vec<(usize, ParamValue)>,
 }
 
 impl Default for DaemonConfig {
-    /// As PX4 SITL: a ground-station link sending to 14550 and an API link sending to 14540.
+    /// As PX4 SITL: a ground-station link sending to 14550, an API link sending to 14540, a TCP
+    /// server on 5760 (the embedded default of `t3d --config`).
     fn default() -> Self {
-        let any = |port: u16| SocketAddr::from(([0, 0, 0, 0], port));
-        let local = |port: u16| SocketAddr::from(([127, 0, 0, 1], port));
-        Self {
+        let settings = DaemonSettings::default();
+        let mut cfg = Self {
             speed: 1.0,
             seed: 1,
-            links: vec![
-                UdpLinkConfig {
-                    bind: any(18570),
-                    peer: Some(local(14550)),
-                    kind: LinkKind::Gcs,
-                },
-                UdpLinkConfig {
-                    bind: any(14580),
-                    peer: Some(local(14540)),
-                    kind: LinkKind::Onboard,
-                },
-            ],
-            tcp_servers: vec![any(5760)],
+            links: Vec::new(),
+            tcp_servers: Vec::new(),
+            serial: Vec::new(),
+            identity: Identity::Px4,
+            system_id: 1,
+            home: GeoPoint {
+                lat_deg: settings.home.lat_deg,
+                lon_deg: settings.home.lon_deg,
+                alt_m: settings.home.alt_m,
+            },
+            vehicle: t3_config::Vehicle::default(),
+            params: Vec::new(),
+        };
+        cfg.set_links(&settings.links);
+        cfg
+    }
+}
+
+fn kind(mode: LinkMode) -> LinkKind {
+    match mode {
+        LinkMode::Gcs => LinkKind::Gcs,
+        LinkMode::Onboard => LinkKind::Onboard,
+    }
+}
+
+impl DaemonConfig {
+    fn set_links(&mut self, links: &[LinkSettings]) {
+        self.links.clear();
+        self.tcp_servers.clear();
+        self.serial.clear();
+        for l in links {
+            match l {
+                LinkSettings::Udp { bind, peer, mode } => self.links.push(UdpLinkConfig {
+                    bind: *bind,
+                    peer: *peer,
+                    kind: kind(*mode),
+                }),
+                LinkSettings::Tcp { bind, .. } => self.tcp_servers.push(*bind),
+                LinkSettings::Serial { port, baud, mode } => self.serial.push(SerialLinkConfig {
+                    port: port.clone(),
+                    baud: *baud,
+                    kind: kind(*mode),
+                }),
+            }
         }
+    }
+
+    /// The configuration of a settings file (`origin` names it in errors): parameters are checked
+    /// against the table here.
+    pub fn from_settings(s: &DaemonSettings, origin: &Path) -> anyhow::Result<Self> {
+        let store = ParamStore::default();
+        let mut params = Vec::new();
+        for (name, value) in &s.params {
+            let Some(i) = store.index_of(name) else {
+                anyhow::bail!(
+                    "{}: key `params.{name}`: no such parameter",
+                    origin.display()
+                );
+            };
+            let mut probe = store.clone();
+            let is_int = store.get(i).is_some_and(|(_, v)| v.is_int());
+            let raw = if is_int {
+                if value.fract() != 0.0 {
+                    anyhow::bail!(
+                        "{}: key `params.{name}`: an integer parameter",
+                        origin.display()
+                    );
+                }
+                f32::from_bits(*value as i32 as u32)
+            } else {
+                *value as f32
+            };
+            match probe.set(name, raw, is_int) {
+                Ok((_, v)) => params.push((i, v)),
+                Err(_) => {
+                    let def = &crate::params::PARAMS[i];
+                    anyhow::bail!(
+                        "{}: key `params.{name}`: {value} is outside [{}, {}]",
+                        origin.display(),
+                        def.min,
+                        def.max
+                    );
+                }
+            }
+        }
+        let mut cfg = Self {
+            speed: s.speed,
+            seed: s.seed,
+            identity: s.identity,
+            system_id: s.system_id,
+            home: GeoPoint {
+                lat_deg: s.home.lat_deg,
+                lon_deg: s.home.lon_deg,
+                alt_m: s.home.alt_m,
+            },
+            vehicle: s.vehicle.clone(),
+            params,
+            ..Self::default()
+        };
+        cfg.set_links(&s.links);
+        Ok(cfg)
     }
 }
 
 /// A running daemon.
 pub struct Running {
-    /// The bound addresses of the links, in configuration order: UDP links, then TCP servers.
+    /// The bound addresses of the links, in configuration order: UDP links, then TCP servers
+    /// (serial links have none).
     pub links: Vec<SocketAddr>,
     flight: std::thread::JoinHandle<Result<(), t3_hal::HalError>>,
     stop: Arc<AtomicBool>,
@@ -81,11 +186,12 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     if !(cfg.speed.is_finite() && cfg.speed > 0.0) {
         anyhow::bail!("--speed must be a positive number, got {}", cfg.speed);
     }
-    let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
+    let vehicle = scenario_vehicle(&cfg.vehicle, GnssGrade::Rtk);
     let hal = SimHal::new(
         &vehicle,
         SimHalConfig {
             pacing: Pacing::RealTime { speed: cfg.speed },
+            home: cfg.home,
             world: t3_sim::world::WorldParams {
                 seed: cfg.seed,
                 ..Default::default()
@@ -94,11 +200,21 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         },
     )?;
     let (requests, snapshot, flight_side) = channels(initial_snapshot());
-    let link_vehicle = LinkVehicle {
+    // Parameters at start: the flight thread applies them before its first control tick.
+    for (index, value) in &cfg.params {
+        let _ = requests.send(crate::commander::Request::Param {
+            index: *index,
+            value: value.as_f64(),
+        });
+    }
+    let setup = LinkSetup {
         joint_travel: [
             vehicle.joint.roll_travel_deg.to_radians(),
             vehicle.joint.pitch_travel_deg.to_radians(),
         ],
+        identity: cfg.identity,
+        system_id: cfg.system_id,
+        params: cfg.params.clone(),
     };
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flight = stop.clone();
@@ -108,12 +224,21 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     let links = serve(
         cfg.links,
         cfg.tcp_servers,
-        link_vehicle,
+        cfg.serial,
+        setup,
         requests,
         snapshot.clone(),
         cancel.clone(),
     )
-    .await?;
+    .await;
+    let links = match links {
+        Ok(l) => l,
+        Err(e) => {
+            stop.store(true, Ordering::Relaxed);
+            let _ = flight.join();
+            return Err(e);
+        }
+    };
     let stop_on_cancel = stop.clone();
     tokio::spawn(async move {
         cancel.cancelled().await;

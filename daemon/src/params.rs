@@ -242,6 +242,13 @@ impl ParamStore {
     pub fn get(&self, index: usize) -> Option<(&'static str, ParamValue)> {
         Some((PARAMS.get(index)?.name, *self.values.get(index)?))
     }
+    /// Sets a value that was validated already (parameters at start).
+    pub fn set_index(&mut self, index: usize, value: ParamValue) {
+        if let Some(v) = self.values.get_mut(index) {
+            *v = value;
+        }
+    }
+
     /// Sets a parameter from its wire form (`raw` bytewise-encoded, `is_int` its declared type).
     pub fn set(
         &mut self,

@@ -55,6 +55,7 @@ async fn a_flood_of_messages_does_not_stop_commands_or_telemetry() {
             kind: LinkKind::Gcs,
         }],
         tcp_servers: vec![],
+        ..DaemonConfig::default()
     };
     let running = start(cfg, cancel.clone()).await.unwrap();
     let started = Instant::now();

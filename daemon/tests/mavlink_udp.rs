@@ -126,6 +126,7 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
             peer: Some(me),
             kind: LinkKind::Gcs,
         }],
+        ..DaemonConfig::default()
     };
     let running = start(cfg, cancel.clone()).await.unwrap();
     let mut gcs = Gcs {

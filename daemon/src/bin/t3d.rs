@@ -13,9 +13,13 @@ use t3_daemon::scenario::{self, CircleParams, GnssGrade, ScenarioOptions};
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,
-    /// Simulator speed factor (simulated seconds per wall-clock second).
-    #[arg(long, default_value_t = 1.0, global = true)]
-    speed: f64,
+    /// Simulator speed factor (simulated seconds per wall-clock second); overrides the file's.
+    #[arg(long, global = true)]
+    speed: Option<f64>,
+    /// Daemon configuration (TOML: links, HAL backend, identity, home, vehicle, parameters);
+    /// every key is optional over the embedded default.
+    #[arg(long, value_name = "FILE")]
+    config: Option<std::path::PathBuf>,
     /// Log filter (tracing's syntax, e.g. `info`, `t3_daemon=debug`).
     #[arg(long, default_value = "info", global = true)]
     log_level: String,
@@ -80,7 +84,30 @@ enum Command {
 }
 
 /// `t3d` with no subcommand: the daemon on the in-process simulator until SIGINT/SIGTERM.
-fn run_daemon(speed: f64) -> ExitCode {
+fn run_daemon(speed: Option<f64>, config: Option<&std::path::Path>) -> ExitCode {
+    let mut cfg = match config {
+        None => t3_daemon::daemon::DaemonConfig::default(),
+        Some(path) => {
+            let settings = match t3_config::DaemonSettings::from_file(path) {
+                Ok(s) => s,
+                Err(e) => {
+                    eprintln!("t3d: {e}");
+                    return ExitCode::from(2);
+                }
+            };
+            match t3_daemon::daemon::DaemonConfig::from_settings(&settings, path) {
+                Ok(c) => c,
+                Err(e) => {
+                    eprintln!("t3d: {e:#}");
+                    return ExitCode::from(2);
+                }
+            }
+        }
+    };
+    if let Some(s) = speed {
+        cfg.speed = s;
+    }
+    let speed = cfg.speed;
     let rt = match tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
@@ -94,7 +121,6 @@ fn run_daemon(speed: f64) -> ExitCode {
     };
     rt.block_on(async move {
         let cancel = tokio_util::sync::CancellationToken::new();
-        let cfg = t3_daemon::daemon::DaemonConfig { speed, ..Default::default() };
         let running = match t3_daemon::daemon::start(cfg, cancel.clone()).await {
             Ok(r) => r,
             Err(e) => {
@@ -102,7 +128,7 @@ fn run_daemon(speed: f64) -> ExitCode {
                 return ExitCode::from(2);
             }
         };
-        tracing::info!("t3d: simulator at {speed}× real time; MAVLink UDP on {:?} (to 127.0.0.1:14550 and :14540)", running.links);
+        tracing::info!("t3d: simulator at {speed}× real time; MAVLink on {:?}", running.links);
         let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
         tokio::select! {
             _ = tokio::signal::ctrl_c() => {}
@@ -130,7 +156,7 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let Some(command) = cli.command else {
-        return run_daemon(cli.speed);
+        return run_daemon(cli.speed, cli.config.as_deref());
     };
     let Command::Scenario {
         name,

@@ -89,13 +89,15 @@ fn command_request(
                 }
             }
         }
-        // Param 7 is AMSL, as in PX4; NaN asks for MIS_TAKEOFF_ALT above home.
+        // Param 7 is AMSL, as in PX4; NaN asks for MIS_TAKEOFF_ALT above home. With the generic
+        // identity it is above home, as the clients' generic paths send it (MAVSDK).
         C::MAV_CMD_NAV_TAKEOFF => {
-            let amsl = f64::from(p[6]);
-            let altitude = match (amsl.is_finite(), s.home.map(|h| h.alt_m)) {
-                (false, _) => f64::NAN,
-                (true, Some(h)) if amsl > h => amsl - h,
-                (true, _) => return Err(denied),
+            let alt = f64::from(p[6]);
+            let altitude = match (alt.is_finite(), shared.identity, s.home.map(|h| h.alt_m)) {
+                (false, _, _) => f64::NAN,
+                (true, t3_config::daemon::Identity::Generic, _) if alt > 0.0 => alt,
+                (true, t3_config::daemon::Identity::Px4, Some(h)) if alt > h => alt - h,
+                (true, _, _) => return Err(denied),
             };
             Request::Takeoff { altitude }
         }
@@ -348,7 +350,7 @@ pub(super) async fn announce(link: &Link, shared: &Shared) {
     let _ = tokio::time::timeout(Duration::from_millis(100), rx.changed()).await;
     let (hb, cm) = {
         let s = rx.borrow();
-        (heartbeat(&s), current_mode(&s))
+        (heartbeat(shared, &s), current_mode(&s))
     };
     link.broadcast(&hb).await;
     link.broadcast(&cm).await;

@@ -267,26 +267,32 @@ pub(super) async fn handle(
     let outs = {
         let mut m = shared.missions.lock().unwrap_or_else(|e| e.into_inner());
         match msg {
-            MavMessage::MISSION_COUNT(c) if targets_us(c.target_system, c.target_component) => {
+            MavMessage::MISSION_COUNT(c)
+                if shared.targets_us(c.target_system, c.target_component) =>
+            {
                 match list_of(c.mission_type) {
                     Some(l) => m.on_count(now, route, partner, l, c.count),
                     None => Vec::new(),
                 }
             }
-            MavMessage::MISSION_ITEM_INT(i) if targets_us(i.target_system, i.target_component) => {
+            MavMessage::MISSION_ITEM_INT(i)
+                if shared.targets_us(i.target_system, i.target_component) =>
+            {
                 match list_of(i.mission_type) {
                     Some(l) => m.on_item(now, route, partner, l, i.seq, from_int(&i)),
                     None => Vec::new(),
                 }
             }
-            MavMessage::MISSION_ITEM(i) if targets_us(i.target_system, i.target_component) => {
+            MavMessage::MISSION_ITEM(i)
+                if shared.targets_us(i.target_system, i.target_component) =>
+            {
                 match list_of(i.mission_type) {
                     Some(l) => m.on_item(now, route, partner, l, i.seq, from_float(&i)),
                     None => Vec::new(),
                 }
             }
             MavMessage::MISSION_REQUEST_LIST(r)
-                if targets_us(r.target_system, r.target_component) =>
+                if shared.targets_us(r.target_system, r.target_component) =>
             {
                 match list_of(r.mission_type) {
                     Some(l) => m.on_request_list(route, partner, l),
@@ -294,21 +300,25 @@ pub(super) async fn handle(
                 }
             }
             MavMessage::MISSION_REQUEST_INT(r)
-                if targets_us(r.target_system, r.target_component) =>
+                if shared.targets_us(r.target_system, r.target_component) =>
             {
                 match list_of(r.mission_type) {
                     Some(l) => m.on_request(route, partner, l, r.seq),
                     None => Vec::new(),
                 }
             }
-            MavMessage::MISSION_REQUEST(r) if targets_us(r.target_system, r.target_component) => {
+            MavMessage::MISSION_REQUEST(r)
+                if shared.targets_us(r.target_system, r.target_component) =>
+            {
                 float = true;
                 match list_of(r.mission_type) {
                     Some(l) => m.on_request(route, partner, l, r.seq),
                     None => Vec::new(),
                 }
             }
-            MavMessage::MISSION_CLEAR_ALL(c) if targets_us(c.target_system, c.target_component) => {
+            MavMessage::MISSION_CLEAR_ALL(c)
+                if shared.targets_us(c.target_system, c.target_component) =>
+            {
                 let all = c.mission_type == mav::MavMissionType::MAV_MISSION_TYPE_ALL;
                 m.on_clear(
                     route,
@@ -317,7 +327,7 @@ pub(super) async fn handle(
                 )
             }
             MavMessage::MISSION_SET_CURRENT(c)
-                if targets_us(c.target_system, c.target_component) =>
+                if shared.targets_us(c.target_system, c.target_component) =>
             {
                 drop(m);
                 set_current(link, shared, c.seq, from).await;

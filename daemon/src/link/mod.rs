@@ -36,9 +36,7 @@ use crate::runtime::{Requests, Snapshot};
 
 type V3 = Vector3<f64>;
 
-/// Our system and component ids.
-pub const SYSTEM_ID: u8 = 1;
-/// The autopilot component.
+/// The autopilot component (the system id is configured).
 pub const COMPONENT_ID: u8 = 1;
 
 /// One UDP link.
@@ -92,11 +90,89 @@ enum Transport {
     /// A TCP server; a peer is a connection, written by its own task through a bounded queue (a
     /// slow client loses messages, it never stalls the others).
     Tcp(Mutex<Vec<(SocketAddr, tokio::sync::mpsc::Sender<Vec<u8>>)>>),
+    /// A serial port, written by its task through a bounded queue; its one peer is
+    /// [`SERIAL_PEER`].
+    Serial(tokio::sync::mpsc::Sender<Vec<u8>>),
+}
+
+/// The peer address of a serial link (it has one peer: whatever is on the wire).
+const SERIAL_PEER: SocketAddr =
+    SocketAddr::new(std::net::IpAddr::V4(std::net::Ipv4Addr::UNSPECIFIED), 0);
+
+fn open_serial(cfg: &SerialLinkConfig) -> anyhow::Result<tokio_serial::SerialStream> {
+    use anyhow::Context as _;
+    use tokio_serial::SerialPortBuilderExt as _;
+    tokio_serial::new(&cfg.port, cfg.baud)
+        .open_native_async()
+        .with_context(|| format!("serial link: cannot open {} at {} baud", cfg.port, cfg.baud))
+}
+
+/// A serial link: reads frames (the same resynchronising framer as TCP) and writes what the
+/// link queues; a port that fails is reopened every second (a radio unplugged and back).
+async fn serial_link(
+    cfg: SerialLinkConfig,
+    mut port: Option<tokio_serial::SerialStream>,
+    mut rx: tokio::sync::mpsc::Receiver<Vec<u8>>,
+    link: Arc<Link>,
+    shared: Arc<Shared>,
+    cancel: CancellationToken,
+) {
+    use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    let mut buf: Vec<u8> = Vec::with_capacity(4096);
+    let mut chunk = vec![0u8; 2048];
+    loop {
+        let Some(p) = port.as_mut() else {
+            tokio::select! {
+                _ = cancel.cancelled() => return,
+                _ = tokio::time::sleep(Duration::from_secs(1)) => {}
+            }
+            match open_serial(&cfg) {
+                Ok(p) => {
+                    tracing::info!("serial link {}: reopened", cfg.port);
+                    port = Some(p);
+                }
+                Err(e) => tracing::debug!("{e:#}"),
+            }
+            // Nothing can be written meanwhile: drop what queued up.
+            while rx.try_recv().is_ok() {}
+            continue;
+        };
+        tokio::select! {
+            _ = cancel.cancelled() => return,
+            r = p.read(&mut chunk) => match r {
+                Ok(0) | Err(_) => {
+                    tracing::warn!("serial link {}: lost, reopening", cfg.port);
+                    port = None;
+                    buf.clear();
+                }
+                Ok(n) => {
+                    buf.extend_from_slice(&chunk[..n]);
+                    while let Some((header, msg)) = next_frame(&mut buf) {
+                        handle(&link, &shared, header, msg, SERIAL_PEER).await;
+                    }
+                    if buf.len() > 64 * 1024 {
+                        buf.clear();
+                    }
+                }
+            },
+            b = rx.recv() => match b {
+                None => return,
+                Some(bytes) => {
+                    if p.write_all(&bytes).await.is_err() {
+                        tracing::warn!("serial link {}: write failed, reopening", cfg.port);
+                        port = None;
+                    }
+                }
+            },
+        }
+    }
 }
 
 struct Link {
     /// Index among the links (a route names it).
     index: usize,
+    /// Our system id.
+    system_id: u8,
     socket: Transport,
     peers: Peers,
     seq: std::sync::atomic::AtomicU8,
@@ -187,9 +263,22 @@ struct Shared {
     joint_travel: [f64; 2],
     /// When the daemon started (TIMESYNC, SYSTEM_TIME).
     started: tokio::time::Instant,
+    /// How it presents itself.
+    identity: t3_config::daemon::Identity,
+    /// Our system id.
+    system_id: u8,
+    /// Every link (set once they are all up): routing forwards between them.
+    links: std::sync::OnceLock<Vec<Arc<Link>>>,
+    /// Where each (system, component) was last heard: link index and peer.
+    routes: Mutex<Vec<((u8, u8), Route)>>,
 }
 
 impl Shared {
+    /// A message for us: our system (or all) and the autopilot (or all).
+    fn targets_us(&self, system: u8, component: u8) -> bool {
+        (system == 0 || system == self.system_id) && (component == 0 || component == COMPONENT_ID)
+    }
+
     /// The latest snapshot (a copy: no lock held).
     fn snap(&self) -> Snapshot {
         *self.snapshot.borrow()
@@ -198,9 +287,10 @@ impl Shared {
 
 impl Link {
     /// A link with no peers yet and the default stream intervals of its kind.
-    fn new(index: usize, socket: Transport, kind: LinkKind) -> Self {
+    fn new(index: usize, system_id: u8, socket: Transport, kind: LinkKind) -> Self {
         Self {
             index,
+            system_id,
             socket,
             peers: Peers::default(),
             seq: Default::default(),
@@ -217,7 +307,7 @@ impl Link {
 
     fn encode(&self, msg: &MavMessage) -> Vec<u8> {
         let header = MavHeader {
-            system_id: u32::from(SYSTEM_ID),
+            system_id: u32::from(self.system_id),
             component_id: COMPONENT_ID,
             sequence: self.seq.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         };
@@ -229,11 +319,18 @@ impl Link {
 
     async fn send_to(&self, msg: &MavMessage, to: SocketAddr) {
         let bytes = self.encode(msg);
+        self.send_bytes(bytes, to).await;
+    }
+
+    async fn send_bytes(&self, bytes: Vec<u8>, to: SocketAddr) {
         match &self.socket {
             Transport::Udp(socket) => {
                 if let Err(e) = socket.send_to(&bytes, to).await {
                     tracing::debug!("send to {to}: {e}");
                 }
+            }
+            Transport::Serial(tx) => {
+                let _ = tx.try_send(bytes);
             }
             Transport::Tcp(clients) => {
                 let tx = clients
@@ -256,38 +353,74 @@ impl Link {
     }
 }
 
-/// What the links need to know of the vehicle.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LinkVehicle {
+/// What the links need to know of the vehicle and of themselves.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LinkSetup {
     /// Joint travel (roll, pitch), rad.
     pub joint_travel: [f64; 2],
+    /// How it presents itself.
+    pub identity: t3_config::daemon::Identity,
+    /// Our system id.
+    pub system_id: u8,
+    /// Parameters at start (already validated).
+    pub params: Vec<(usize, ParamValue)>,
 }
 
-/// Serves the links until `cancel` fires.
+/// One serial link.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SerialLinkConfig {
+    /// Device path.
+    pub port: String,
+    /// Baud rate.
+    pub baud: u32,
+    /// Which default stream rates it gets.
+    pub kind: LinkKind,
+}
+
+/// Serves the links until `cancel` fires; returns the bound addresses of the UDP links and TCP
+/// servers, in that order.
 pub async fn serve(
     links: Vec<UdpLinkConfig>,
     tcp_servers: Vec<SocketAddr>,
-    vehicle: LinkVehicle,
+    serial: Vec<SerialLinkConfig>,
+    setup: LinkSetup,
     requests: Requests,
     snapshot: tokio::sync::watch::Receiver<Snapshot>,
     cancel: CancellationToken,
-) -> std::io::Result<Vec<SocketAddr>> {
+) -> anyhow::Result<Vec<SocketAddr>> {
+    use anyhow::Context as _;
     let mut bound = Vec::new();
     let mut tasks = tokio::task::JoinSet::new();
+    let mut store = ParamStore::default();
+    for (index, value) in &setup.params {
+        store.set_index(*index, *value);
+    }
+    let sysid = setup.system_id;
     let shared = Arc::new(Shared {
-        params: Mutex::new(ParamStore::default()),
+        params: Mutex::new(store),
         missions: Mutex::new(t3_mission::MissionServer::default()),
         gimbal: Mutex::new(gimbal::GimbalControl::default()),
         requests,
         snapshot,
-        joint_travel: vehicle.joint_travel,
+        joint_travel: setup.joint_travel,
         started: tokio::time::Instant::now(),
+        identity: setup.identity,
+        system_id: sysid,
+        links: std::sync::OnceLock::new(),
+        routes: Mutex::new(Vec::new()),
     });
     let mut all = Vec::new();
     for cfg in links {
-        let socket = UdpSocket::bind(cfg.bind).await?;
+        let socket = UdpSocket::bind(cfg.bind)
+            .await
+            .with_context(|| format!("UDP link: cannot bind {}", cfg.bind))?;
         bound.push(socket.local_addr()?);
-        let link = Arc::new(Link::new(all.len(), Transport::Udp(socket), cfg.kind));
+        let link = Arc::new(Link::new(
+            all.len(),
+            sysid,
+            Transport::Udp(socket),
+            cfg.kind,
+        ));
         if let Some(p) = cfg.peer {
             link.peers.add(p);
         }
@@ -296,10 +429,13 @@ pub async fn serve(
         all.push(link);
     }
     for bind in tcp_servers {
-        let listener = tokio::net::TcpListener::bind(bind).await?;
+        let listener = tokio::net::TcpListener::bind(bind)
+            .await
+            .with_context(|| format!("TCP server: cannot bind {bind}"))?;
         bound.push(listener.local_addr()?);
         let link = Arc::new(Link::new(
             all.len(),
+            sysid,
             Transport::Tcp(Mutex::new(Vec::new())),
             LinkKind::Gcs,
         ));
@@ -312,6 +448,24 @@ pub async fn serve(
         tasks.spawn(stream(link.clone(), shared.clone(), cancel.clone()));
         all.push(link);
     }
+    for cfg in serial {
+        let (tx, rx) = tokio::sync::mpsc::channel::<Vec<u8>>(256);
+        let link = Arc::new(Link::new(all.len(), sysid, Transport::Serial(tx), cfg.kind));
+        link.peers.add(SERIAL_PEER);
+        // Opened here so that a wrong path is an error at start; reopened after a failure.
+        let port = open_serial(&cfg)?;
+        tasks.spawn(serial_link(
+            cfg,
+            Some(port),
+            rx,
+            link.clone(),
+            shared.clone(),
+            cancel.clone(),
+        ));
+        tasks.spawn(stream(link.clone(), shared.clone(), cancel.clone()));
+        all.push(link);
+    }
+    let _ = shared.links.set(all.clone());
     tasks.spawn(mission::retry(all, shared, cancel));
     let addrs = bound.clone();
     tokio::spawn(async move { while tasks.join_next().await.is_some() {} });
@@ -438,8 +592,76 @@ async fn receive(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken
     }
 }
 
-fn targets_us(system: u8, component: u8) -> bool {
-    (system == 0 || system == SYSTEM_ID) && (component == 0 || component == COMPONENT_ID)
+/// Routing, as mavlink-router does: learns where each system and component is heard, and
+/// forwards what is not only for us — broadcasts to every other peer of every link, targeted
+/// messages to where their target was heard — never back to the peer it came from.
+async fn route(
+    link: &Link,
+    shared: &Shared,
+    header: &MavHeader,
+    msg: &MavMessage,
+    from: SocketAddr,
+) {
+    use mavlink::Message as _;
+    let source = (header.system_id as u8, header.component_id);
+    if source.0 == shared.system_id || source.0 == 0 {
+        return; // our own messages coming back (a loop), or nobody's
+    }
+    let here: Route = (link.index, from);
+    let destinations: Vec<Route> = {
+        let mut routes = shared.routes.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(r) = routes.iter_mut().find(|r| r.0 == source) {
+            r.1 = here;
+        } else if routes.len() < 64 {
+            routes.push((source, here));
+        }
+        let target = (msg.target_system_id(), msg.target_component_id());
+        match target {
+            (None, _) | (Some(0), _) => {
+                let Some(links) = shared.links.get() else {
+                    return;
+                };
+                links
+                    .iter()
+                    .flat_map(|l| l.peers.all().into_iter().map(|p| (l.index, p)))
+                    .filter(|r| *r != here)
+                    .collect()
+            }
+            (Some(s), c) if s == shared.system_id => match c {
+                Some(c) if c != 0 && c != COMPONENT_ID => routes
+                    .iter()
+                    .filter(|r| r.0 == (s, c) && r.1 != here)
+                    .map(|r| r.1)
+                    .collect(),
+                _ => Vec::new(),
+            },
+            (Some(s), c) => {
+                let mut d: Vec<Route> = routes
+                    .iter()
+                    .filter(|r| r.0.0 == s && c.is_none_or(|c| c == 0 || c == r.0.1) && r.1 != here)
+                    .map(|r| r.1)
+                    .collect();
+                d.dedup();
+                d
+            }
+        }
+    };
+    if destinations.is_empty() {
+        return;
+    }
+    let Some(links) = shared.links.get() else {
+        return;
+    };
+    // Re-encoded with the sender's header (system, component, sequence kept).
+    let mut bytes = Vec::with_capacity(280);
+    if mavlink::write_v2_msg(&mut bytes, *header, msg).is_err() {
+        return;
+    }
+    for (index, addr) in destinations {
+        if let Some(l) = links.iter().find(|l| l.index == index) {
+            l.send_bytes(bytes.clone(), addr).await;
+        }
+    }
 }
 
 // The deprecated MISSION_ITEM, MISSION_REQUEST, MISSION_SET_CURRENT are still on the wire.
@@ -451,8 +673,9 @@ async fn handle(
     msg: MavMessage,
     from: SocketAddr,
 ) {
+    route(link, shared, &header, &msg, from).await;
     match msg {
-        MavMessage::COMMAND_LONG(c) if targets_us(c.target_system, c.target_component) => {
+        MavMessage::COMMAND_LONG(c) if shared.targets_us(c.target_system, c.target_component) => {
             let args = Args {
                 p: [
                     c.param1, c.param2, c.param3, c.param4, c.param5, c.param6, c.param7,
@@ -463,7 +686,7 @@ async fn handle(
             };
             handle_command(link, shared, &header, c.command, args, from).await;
         }
-        MavMessage::COMMAND_INT(c) if targets_us(c.target_system, c.target_component) => {
+        MavMessage::COMMAND_INT(c) if shared.targets_us(c.target_system, c.target_component) => {
             // x and y are degrees·1e7 for global frames; 0 or INT32_MAX: not given.
             let deg = |v: i32| {
                 if v == 0 || v == i32::MAX {
@@ -484,7 +707,7 @@ async fn handle(
         }
         // SET_MODE is deprecated in favour of DO_SET_MODE, but QGroundControl and pymavlink send it.
         #[allow(deprecated)]
-        MavMessage::SET_MODE(m) if m.target_system == SYSTEM_ID => {
+        MavMessage::SET_MODE(m) if m.target_system == shared.system_id => {
             let main = ((m.custom_mode >> 16) & 0xff) as u8;
             let sub = ((m.custom_mode >> 24) & 0xff) as u8;
             let result = match FlightMode::from_px4(main, sub) {
@@ -523,7 +746,7 @@ async fn handle(
         | MavMessage::SET_ATTITUDE_TARGET(_)
         | MavMessage::MANUAL_CONTROL(_)) => setpoint::handle(shared, m).await,
         MavMessage::GIMBAL_MANAGER_SET_ATTITUDE(m)
-            if targets_us(m.target_system, m.target_component) =>
+            if shared.targets_us(m.target_system, m.target_component) =>
         {
             gimbal::set_attitude(shared, &header, &m).await
         }

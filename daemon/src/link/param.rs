@@ -41,7 +41,9 @@ pub(super) async fn handle_param(
 ) {
     let header = *header;
     match msg {
-        MavMessage::PARAM_REQUEST_LIST(r) if targets_us(r.target_system, r.target_component) => {
+        MavMessage::PARAM_REQUEST_LIST(r)
+            if shared.targets_us(r.target_system, r.target_component) =>
+        {
             let all: Vec<MavMessage> = {
                 let store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
                 (0..store.len())
@@ -52,7 +54,9 @@ pub(super) async fn handle_param(
                 link.send_to(&m, from).await;
             }
         }
-        MavMessage::PARAM_REQUEST_READ(r) if targets_us(r.target_system, r.target_component) => {
+        MavMessage::PARAM_REQUEST_READ(r)
+            if shared.targets_us(r.target_system, r.target_component) =>
+        {
             let name = r
                 .param_id
                 .to_str()
@@ -84,7 +88,7 @@ pub(super) async fn handle_param(
                 }
             }
         }
-        MavMessage::PARAM_SET(r) if targets_us(r.target_system, r.target_component) => {
+        MavMessage::PARAM_SET(r) if shared.targets_us(r.target_system, r.target_component) => {
             let name = r
                 .param_id
                 .to_str()

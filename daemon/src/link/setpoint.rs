@@ -57,7 +57,7 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
     let body = nalgebra::Rotation3::from_euler_angles(0.0, 0.0, heading);
     match msg {
         MavMessage::SET_POSITION_TARGET_LOCAL_NED(m)
-            if targets_us(m.target_system, m.target_component) =>
+            if shared.targets_us(m.target_system, m.target_component) =>
         {
             use mav::MavFrame as F;
             let mask = m.type_mask.bits();
@@ -87,7 +87,7 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
             offer(shared, sp);
         }
         MavMessage::SET_POSITION_TARGET_GLOBAL_INT(m)
-            if targets_us(m.target_system, m.target_component) =>
+            if shared.targets_us(m.target_system, m.target_component) =>
         {
             use mav::MavFrame as F;
             let mask = m.type_mask.bits();
@@ -121,7 +121,9 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
             }
             offer(shared, sp);
         }
-        MavMessage::SET_ATTITUDE_TARGET(m) if targets_us(m.target_system, m.target_component) => {
+        MavMessage::SET_ATTITUDE_TARGET(m)
+            if shared.targets_us(m.target_system, m.target_component) =>
+        {
             let mask = m.type_mask.bits();
             // ATTITUDE_IGNORE: body rates only, which this vehicle does not take offboard.
             if mask & 128 != 0 || !m.q.iter().all(|c| c.is_finite()) {
@@ -151,7 +153,7 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
                 },
             );
         }
-        MavMessage::MANUAL_CONTROL(m) if m.target == SYSTEM_ID => {
+        MavMessage::MANUAL_CONTROL(m) if m.target == shared.system_id => {
             // INT16_MAX marks an axis as not given.
             let axis = |v: i16, centre: f64| {
                 if v == i16::MAX {

@@ -63,7 +63,8 @@ pub(super) fn current_mode(s: &Snapshot) -> MavMessage {
     })
 }
 
-pub(super) fn heartbeat(s: &Snapshot) -> MavMessage {
+/// HEARTBEAT: the identity configured (PX4 or generic), PX4 custom-mode encoding either way.
+pub(super) fn heartbeat(shared: &Shared, s: &Snapshot) -> MavMessage {
     let mut base = mav::MavModeFlag::MAV_MODE_FLAG_CUSTOM_MODE_ENABLED;
     if s.armed {
         base |= mav::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
@@ -71,7 +72,10 @@ pub(super) fn heartbeat(s: &Snapshot) -> MavMessage {
     MavMessage::HEARTBEAT(mav::HEARTBEAT_DATA {
         custom_mode: s.mode.custom_mode(),
         mavtype: mav::MavType::MAV_TYPE_QUADROTOR,
-        autopilot: mav::MavAutopilot::MAV_AUTOPILOT_PX4,
+        autopilot: match shared.identity {
+            t3_config::daemon::Identity::Px4 => mav::MavAutopilot::MAV_AUTOPILOT_PX4,
+            t3_config::daemon::Identity::Generic => mav::MavAutopilot::MAV_AUTOPILOT_GENERIC,
+        },
         base_mode: base,
         system_status: if s.armed {
             mav::MavState::MAV_STATE_ACTIVE
@@ -230,7 +234,7 @@ pub(super) fn telemetry(
     }
     {
         if due(0) {
-            out.push(heartbeat(s));
+            out.push(heartbeat(shared, s));
         }
         if due(436) {
             out.push(current_mode(s));

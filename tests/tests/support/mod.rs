@@ -94,6 +94,7 @@ pub async fn fly_client_args(
             peer: Some(format!("127.0.0.1:{peer_port}").parse().unwrap()),
             kind,
         }],
+        ..DaemonConfig::default()
     };
     let running = start(cfg, cancel.clone()).await.unwrap();
     let daemon_port = running.links[0].port();
