@@ -1,0 +1,161 @@
+//! Every stream's rate, measured: the default rates of a ground-station link (PX4 "normal") and of
+//! an onboard link (PX4 "onboard"), and rates asked for with SET_MESSAGE_INTERVAL. Prints one line
+//! per stream (the figures of the daemon issue); the assertion allows ±20 % for a loaded machine.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use std::collections::BTreeMap;
+use std::time::Duration;
+
+use mavlink::dialects::common::{self as mav, MavMessage};
+use mavlink::{MavHeader, Message};
+use t3_daemon::daemon::{DaemonConfig, start};
+use t3_daemon::link::{GCS_INTERVALS, LinkKind, ONBOARD_INTERVALS, UdpLinkConfig};
+use tokio::net::UdpSocket;
+use tokio_util::sync::CancellationToken;
+
+async fn count(socket: &UdpSocket, secs: f64) -> BTreeMap<u32, usize> {
+    let mut counts = BTreeMap::new();
+    let mut buf = vec![0u8; 4096];
+    // What queued up before the window is not in it.
+    while socket.try_recv(&mut buf).is_ok() {}
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    while tokio::time::Instant::now() < deadline {
+        let Ok(Ok(n)) =
+            tokio::time::timeout(Duration::from_millis(50), socket.recv(&mut buf)).await
+        else {
+            continue;
+        };
+        let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+        while let Ok((h, m)) = r.read_any_message::<MavMessage>() {
+            if h.system_id == 1 {
+                *counts.entry(m.message_id()).or_insert(0) += 1;
+            }
+        }
+    }
+    counts
+}
+
+fn set_interval(id: u32, us: f32) -> Vec<u8> {
+    let mut buf = Vec::new();
+    mavlink::write_v2_msg(
+        &mut buf,
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        },
+        &MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
+            param1: id as f32,
+            param2: us,
+            param3: f32::NAN,
+            param4: f32::NAN,
+            param5: f32::NAN,
+            param6: f32::NAN,
+            param7: f32::NAN,
+            command: mav::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        }),
+    )
+    .unwrap();
+    buf
+}
+
+fn check(what: &str, expected: &[(u32, f64)], counts: &BTreeMap<u32, usize>, secs: f64) -> f64 {
+    let mut worst: f64 = 0.0;
+    for &(id, hz) in expected {
+        let got = *counts.get(&id).unwrap_or(&0) as f64 / secs;
+        let err = (got - hz) / hz * 100.0;
+        let name = MavMessage::default_message_from_id(id).map_or("?", |m| m.message_name());
+        println!("{what}: {name:<30} {hz:6.1} Hz asked, {got:6.1} Hz measured ({err:+5.1} %)");
+        worst = worst.max(err.abs());
+    }
+    worst
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn every_stream_runs_at_its_rate() {
+    let gcs = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let onboard = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let cancel = CancellationToken::new();
+    let cfg = DaemonConfig {
+        speed: 1.0,
+        seed: 9,
+        links: vec![
+            UdpLinkConfig {
+                bind: "127.0.0.1:0".parse().unwrap(),
+                peer: Some(gcs.local_addr().unwrap()),
+                kind: LinkKind::Gcs,
+            },
+            UdpLinkConfig {
+                bind: "127.0.0.1:0".parse().unwrap(),
+                peer: Some(onboard.local_addr().unwrap()),
+                kind: LinkKind::Onboard,
+            },
+        ],
+        tcp_servers: vec![],
+        ..DaemonConfig::default()
+    };
+    let running = start(cfg, cancel.clone()).await.unwrap();
+    // Until the estimate is good (home, GNSS and the IMU streams all run).
+    let mut ready = false;
+    for _ in 0..60 {
+        let s = running.snapshot();
+        if s.home.is_some() && s.gnss.is_some() {
+            ready = true;
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(250)).await;
+    }
+    assert!(ready, "home never set");
+    let secs = 5.0;
+    let expected = |table: &[(u32, u64)]| -> Vec<(u32, f64)> {
+        table
+            .iter()
+            .filter(|e| e.1 > 0)
+            .map(|&(id, ms)| (id, 1000.0 / ms as f64))
+            .collect()
+    };
+    let (c_gcs, c_onboard) = tokio::join!(count(&gcs, secs), count(&onboard, secs));
+    // NAMED_VALUE_FLOAT carries four values per period.
+    let fix = |mut c: BTreeMap<u32, usize>| {
+        if let Some(n) = c.get_mut(&251) {
+            *n /= 4;
+        }
+        c
+    };
+    let w1 = check("gcs default", &expected(&GCS_INTERVALS), &fix(c_gcs), secs);
+    let w2 = check(
+        "onboard default",
+        &expected(&ONBOARD_INTERVALS),
+        &fix(c_onboard),
+        secs,
+    );
+
+    // Rates asked for on the ground-station link: ATTITUDE 25 Hz, HIGHRES_IMU (off by default)
+    // 10 Hz, GLOBAL_POSITION_INT 2 Hz.
+    let daemon = running.links[0];
+    for (id, us) in [(30u32, 40_000.0f32), (105, 100_000.0), (33, 500_000.0)] {
+        gcs.send_to(&set_interval(id, us), daemon).await.unwrap();
+    }
+    tokio::time::sleep(Duration::from_millis(300)).await;
+    let c = count(&gcs, secs).await;
+    let w3 = check(
+        "gcs requested",
+        &[(30, 25.0), (105, 10.0), (33, 2.0)],
+        &c,
+        secs,
+    );
+    println!(
+        "worst rate error: {:.1} % (default gcs), {:.1} % (default onboard), {:.1} % (requested)",
+        w1, w2, w3
+    );
+    assert!(
+        w1.max(w2).max(w3) <= 20.0,
+        "a stream is off its rate by more than 20 %"
+    );
+    cancel.cancel();
+    running.stop().unwrap();
+}
