@@ -204,6 +204,11 @@ pub enum Request {
     Manual(ManualInput),
     /// A fuselage posture (gimbal protocol): applied by the flight thread.
     Fuselage(crate::core::FuselageMode),
+    /// The ground-station link was lost or regained (heartbeats stopped or resumed).
+    GroundStation {
+        /// Heard again.
+        connected: bool,
+    },
 }
 
 /// The answer to a request.
@@ -384,6 +389,7 @@ pub struct Commander {
     offboard: Option<(f64, OffboardSetpoint)>,
     manual: Option<(f64, ManualInput)>,
     landed: bool,
+    gcs_connected: Option<bool>,
     now: f64,
     last_update: f64,
     event: (u32, &'static str),
@@ -426,6 +432,7 @@ impl Commander {
             offboard: None,
             manual: None,
             landed: true,
+            gcs_connected: None,
             now: 0.0,
             last_update: 0.0,
             event: (0, ""),
@@ -651,7 +658,17 @@ impl Commander {
                 self.manual = Some((self.now, input));
                 Outcome::Accepted
             }
+            Request::GroundStation { connected } => {
+                self.gcs_connected = Some(connected);
+                Outcome::Accepted
+            }
         }
+    }
+
+    /// Whether a ground station is heard (`None` until one has been): the links' heartbeat
+    /// monitor says so; the failsafe that acts on it comes with the safety issue.
+    pub fn gcs_connected(&self) -> Option<bool> {
+        self.gcs_connected
     }
 
     fn cruise(&self) -> f64 {

@@ -65,6 +65,8 @@ pub struct Snapshot {
     pub baro: Option<t3_hal::types::BaroSample>,
     /// The last magnetometer sample.
     pub mag: Option<t3_hal::types::MagSample>,
+    /// A ground station is heard (`None`: none has been yet).
+    pub gcs_connected: Option<bool>,
 }
 
 /// Which sensors deliver (a sample within their timeout: 50 ms IMUs, 0.5 s mag and baro, 1 s GNSS).
@@ -162,6 +164,7 @@ pub fn initial_snapshot() -> Snapshot {
         imu_fp: None,
         baro: None,
         mag: None,
+        gcs_connected: None,
     }
 }
 
@@ -292,6 +295,7 @@ pub fn run_flight<H: Hal>(
             imu_fp,
             baro,
             mag,
+            gcs_connected: commander.gcs_connected(),
             sensors: SensorHealth {
                 imu: now - last[0] < 0.05,
                 mag: now - last[1] < 0.5,

@@ -271,6 +271,55 @@ struct Shared {
     links: std::sync::OnceLock<Vec<Arc<Link>>>,
     /// Where each (system, component) was last heard: link index and peer.
     routes: Mutex<Vec<((u8, u8), Route)>>,
+    /// When a ground station's heartbeat was last heard.
+    gcs_heard: Mutex<Option<tokio::time::Instant>>,
+}
+
+/// A ground station unheard for this long is lost (PX4's COM_DL_LOSS_T default).
+pub const GCS_LOSS: Duration = Duration::from_secs(10);
+
+/// Watches the ground stations' heartbeats: tells every link and the flight thread when the last
+/// one falls silent for [`GCS_LOSS`], and when one is heard again.
+async fn gcs_monitor(shared: Arc<Shared>, cancel: CancellationToken) {
+    let mut every = tokio::time::interval(Duration::from_millis(250));
+    let mut connected: Option<bool> = None;
+    loop {
+        tokio::select! {
+            _ = cancel.cancelled() => return,
+            _ = every.tick() => {}
+        }
+        let heard = *shared.gcs_heard.lock().unwrap_or_else(|e| e.into_inner());
+        let Some(at) = heard else { continue };
+        let now_connected = at.elapsed() < GCS_LOSS;
+        if connected == Some(now_connected) {
+            continue;
+        }
+        // The first heartbeat is not news.
+        let news = connected.is_some() || !now_connected;
+        connected = Some(now_connected);
+        let _ = shared.requests.send(Request::GroundStation {
+            connected: now_connected,
+        });
+        if news {
+            let (severity, text) = if now_connected {
+                (
+                    mav::MavSeverity::MAV_SEVERITY_INFO,
+                    "Ground station link regained",
+                )
+            } else {
+                (
+                    mav::MavSeverity::MAV_SEVERITY_CRITICAL,
+                    "Ground station link lost",
+                )
+            };
+            tracing::warn!("{text}");
+            if let Some(links) = shared.links.get() {
+                for l in links {
+                    l.broadcast(&statustext(severity, text)).await;
+                }
+            }
+        }
+    }
 }
 
 impl Shared {
@@ -408,6 +457,7 @@ pub async fn serve(
         system_id: sysid,
         links: std::sync::OnceLock::new(),
         routes: Mutex::new(Vec::new()),
+        gcs_heard: Mutex::new(None),
     });
     let mut all = Vec::new();
     for cfg in links {
@@ -466,6 +516,7 @@ pub async fn serve(
         all.push(link);
     }
     let _ = shared.links.set(all.clone());
+    tasks.spawn(gcs_monitor(shared.clone(), cancel.clone()));
     tasks.spawn(mission::retry(all, shared, cancel));
     let addrs = bound.clone();
     tokio::spawn(async move { while tasks.join_next().await.is_some() {} });
@@ -674,6 +725,12 @@ async fn handle(
     from: SocketAddr,
 ) {
     route(link, shared, &header, &msg, from).await;
+    if let MavMessage::HEARTBEAT(h) = &msg
+        && h.mavtype == mav::MavType::MAV_TYPE_GCS
+    {
+        *shared.gcs_heard.lock().unwrap_or_else(|e| e.into_inner()) =
+            Some(tokio::time::Instant::now());
+    }
     match msg {
         MavMessage::COMMAND_LONG(c) if shared.targets_us(c.target_system, c.target_component) => {
             let args = Args {

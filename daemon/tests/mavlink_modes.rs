@@ -1,0 +1,424 @@
+//! The stick and attitude modes, closed loop over MAVLink (the `mavlink` crate): MANUAL_CONTROL
+//! flies Position (sticks → velocity), Altitude (throttle → climb rate, sticks → tilt) and
+//! Stabilized (throttle → collective); losing the sticks holds; SET_ATTITUDE_TARGET (the TGP's
+//! attitude and the collective) accelerates the vehicle the way it tilts; losing the setpoints
+//! holds; DO_CHANGE_SPEED sets the go-to speed; a silent ground station is reported lost.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use mavlink::MavHeader;
+use mavlink::dialects::common::{self as mav, MavMessage};
+use t3_daemon::commander::FlightMode;
+use t3_daemon::daemon::{DaemonConfig, Running, start};
+use t3_daemon::link::{LinkKind, UdpLinkConfig};
+use tokio::net::UdpSocket;
+use tokio_util::sync::CancellationToken;
+
+const SPEED: f64 = 4.0;
+
+fn frame(msg: &MavMessage) -> Vec<u8> {
+    let mut buf = Vec::new();
+    mavlink::write_v2_msg(
+        &mut buf,
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        },
+        msg,
+    )
+    .unwrap();
+    buf
+}
+
+/// What the background sender streams.
+#[derive(Clone, Copy, PartialEq)]
+enum Stream {
+    Nothing,
+    Sticks([i16; 4]),
+    Attitude { pitch_deg: f64, thrust: f32 },
+}
+
+struct Gcs {
+    socket: Arc<UdpSocket>,
+    to: SocketAddr,
+    stream: tokio::sync::watch::Sender<Stream>,
+    heartbeats: tokio::sync::watch::Sender<bool>,
+}
+
+impl Gcs {
+    async fn send(&self, msg: &MavMessage) {
+        self.socket.send_to(&frame(msg), self.to).await.unwrap();
+    }
+
+    async fn command(&self, command: mav::MavCmd, p: [f32; 7]) -> Option<mav::MavResult> {
+        self.send(&MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
+            param1: p[0],
+            param2: p[1],
+            param3: p[2],
+            param4: p[3],
+            param5: p[4],
+            param6: p[5],
+            param7: p[6],
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        }))
+        .await;
+        self.wait_for(1.0, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .await
+    }
+
+    async fn mode(&self, main: f32, sub: f32) -> Option<mav::MavResult> {
+        let nan = f32::NAN;
+        self.command(
+            mav::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, main, sub, nan, nan, nan, nan],
+        )
+        .await
+    }
+
+    async fn wait_for<T>(
+        &self,
+        secs: f64,
+        mut f: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+        let mut buf = vec![0u8; 4096];
+        while tokio::time::Instant::now() < deadline {
+            let Ok(Ok(n)) =
+                tokio::time::timeout(Duration::from_millis(50), self.socket.recv(&mut buf)).await
+            else {
+                continue;
+            };
+            let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+            while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
+                if let Some(t) = f(&m) {
+                    return Some(t);
+                }
+            }
+        }
+        None
+    }
+}
+
+/// Streams sticks or attitude targets at 20 Hz and a heartbeat at 1 Hz, as a ground station does.
+fn sender(
+    socket: Arc<UdpSocket>,
+    to: SocketAddr,
+    stream: tokio::sync::watch::Receiver<Stream>,
+    heartbeats: tokio::sync::watch::Receiver<bool>,
+    cancel: CancellationToken,
+) {
+    tokio::spawn(async move {
+        let mut every = tokio::time::interval(Duration::from_millis(50));
+        let mut n = 0u32;
+        loop {
+            tokio::select! {
+                _ = cancel.cancelled() => return,
+                _ = every.tick() => {}
+            }
+            n += 1;
+            if n.is_multiple_of(20) && *heartbeats.borrow() {
+                let hb = MavMessage::HEARTBEAT(mav::HEARTBEAT_DATA {
+                    custom_mode: 0,
+                    mavtype: mav::MavType::MAV_TYPE_GCS,
+                    autopilot: mav::MavAutopilot::MAV_AUTOPILOT_INVALID,
+                    base_mode: mav::MavModeFlag::empty(),
+                    system_status: mav::MavState::MAV_STATE_ACTIVE,
+                    mavlink_version: 3,
+                });
+                let _ = socket.send_to(&frame(&hb), to).await;
+            }
+            let msg = match *stream.borrow() {
+                Stream::Nothing => None,
+                Stream::Sticks([x, y, z, r]) => {
+                    Some(MavMessage::MANUAL_CONTROL(mav::MANUAL_CONTROL_DATA {
+                        x,
+                        y,
+                        z,
+                        r,
+                        target: 1,
+                        ..mav::MANUAL_CONTROL_DATA::DEFAULT
+                    }))
+                }
+                Stream::Attitude { pitch_deg, thrust } => {
+                    let q = nalgebra::UnitQuaternion::from_euler_angles(
+                        0.0,
+                        pitch_deg.to_radians(),
+                        0.0,
+                    );
+                    Some(MavMessage::SET_ATTITUDE_TARGET(
+                        mav::SET_ATTITUDE_TARGET_DATA {
+                            q: [q.w as f32, q.i as f32, q.j as f32, q.k as f32],
+                            thrust,
+                            target_system: 1,
+                            target_component: 1,
+                            type_mask: mav::AttitudeTargetTypemask::from_bits_truncate(7),
+                            ..mav::SET_ATTITUDE_TARGET_DATA::DEFAULT
+                        },
+                    ))
+                }
+            };
+            if let Some(m) = msg {
+                let _ = socket.send_to(&frame(&m), to).await;
+            }
+        }
+    });
+}
+
+async fn wait_until(
+    running: &Running,
+    secs_sim: f64,
+    f: impl Fn(&t3_daemon::runtime::Snapshot) -> bool,
+) -> bool {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs_sim / SPEED + 1.0);
+    while tokio::time::Instant::now() < deadline {
+        if f(&running.snapshot()) {
+            return true;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    false
+}
+
+/// Runs for `secs` of simulated time.
+async fn fly(secs: f64) {
+    tokio::time::sleep(Duration::from_secs_f64(secs / SPEED)).await;
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn stick_and_attitude_modes_fly_and_time_out() {
+    let socket = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
+    let cancel = CancellationToken::new();
+    let cfg = DaemonConfig {
+        speed: SPEED,
+        seed: 11,
+        links: vec![UdpLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: Some(socket.local_addr().unwrap()),
+            kind: LinkKind::Gcs,
+        }],
+        tcp_servers: vec![],
+        ..DaemonConfig::default()
+    };
+    let running = start(cfg, cancel.clone()).await.unwrap();
+    let (stream, stream_rx) = tokio::sync::watch::channel(Stream::Nothing);
+    let (heartbeats, hb_rx) = tokio::sync::watch::channel(true);
+    let gcs = Gcs {
+        socket: socket.clone(),
+        to: running.links[0],
+        stream,
+        heartbeats,
+    };
+    sender(socket, gcs.to, stream_rx, hb_rx, cancel.clone());
+    assert!(
+        wait_until(&running, 60.0, |s| s.estimate.healthy && s.home.is_some()).await,
+        "never healthy"
+    );
+    let z0 = running.snapshot().estimate.position[2];
+
+    // Stabilized without sticks: refused; with sticks, accepted.
+    assert_eq!(
+        gcs.mode(7.0, 0.0).await,
+        Some(mav::MavResult::MAV_RESULT_DENIED)
+    );
+    gcs.stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
+    fly(0.5).await;
+
+    // Position: arm, full throttle takes off and climbs, centred holds.
+    assert_eq!(
+        gcs.mode(3.0, 0.0).await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let nan = f32::NAN;
+    assert_eq!(
+        gcs.command(
+            mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, nan, nan, nan, nan, nan, nan]
+        )
+        .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    gcs.stream.send_replace(Stream::Sticks([0, 0, 1000, 0]));
+    assert!(
+        wait_until(&running, 20.0, |s| s.estimate.position[2] < z0 - 4.0).await,
+        "position mode: full throttle did not climb 4 m"
+    );
+    gcs.stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
+    fly(3.0).await;
+    let a = running.snapshot().estimate;
+    fly(3.0).await;
+    let b = running.snapshot().estimate;
+    let drift = (b.position - a.position).norm();
+    println!("position mode, sticks centred: {drift:.3} m in 3 s");
+    assert!(drift < 0.3, "position mode drifted {drift:.2} m");
+    // Full forward stick: 5 m/s north (MPC's manual speed here).
+    gcs.stream.send_replace(Stream::Sticks([1000, 0, 500, 0]));
+    fly(4.0).await;
+    let v = running.snapshot().estimate.velocity;
+    println!(
+        "position mode, full forward: velocity {:.2} {:.2} {:.2}",
+        v[0], v[1], v[2]
+    );
+    assert!((v[0] - 5.0).abs() < 0.5 && v[1].abs() < 0.5, "{v}");
+    gcs.stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
+    fly(4.0).await;
+    let v = running.snapshot().estimate.velocity;
+    assert!(v.norm() < 0.3, "stopped: {v}");
+
+    // Altitude: throttle up climbs at a rate, the stick tilts (accelerates east).
+    assert_eq!(
+        gcs.mode(2.0, 0.0).await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    gcs.stream.send_replace(Stream::Sticks([0, 500, 750, 0]));
+    fly(2.0).await;
+    let e = running.snapshot().estimate;
+    println!(
+        "altitude mode, throttle 0.75 and half right stick: climb {:.2} m/s, east {:.2} m/s",
+        -e.velocity[2], e.velocity[1]
+    );
+    assert!(-e.velocity[2] > 0.5, "climb rate {}", -e.velocity[2]);
+    assert!(e.velocity[1] > 1.0, "east speed {}", e.velocity[1]);
+    gcs.stream.send_replace(Stream::Sticks([0, -500, 500, 0]));
+    fly(2.0).await;
+    gcs.stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
+
+    // Stabilized: mid throttle is about the weight (the height changes slowly).
+    assert_eq!(
+        gcs.mode(7.0, 0.0).await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    fly(2.0).await;
+    let vz = running.snapshot().estimate.velocity[2];
+    println!("stabilized, mid throttle: vertical speed {vz:.2} m/s");
+    assert!(vz.abs() < 1.0, "{vz}");
+
+    // Losing the sticks in the air: Hold, and the ground station is told.
+    gcs.stream.send_replace(Stream::Nothing);
+    let told = gcs
+        .wait_for(2.0, |m| match m {
+            MavMessage::STATUSTEXT(t) => t
+                .text
+                .to_str()
+                .ok()
+                .filter(|s| s.contains("Manual control lost"))
+                .map(str::to_owned),
+            _ => None,
+        })
+        .await;
+    assert!(told.is_some(), "no STATUSTEXT on stick loss");
+    assert!(wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
+
+    // Offboard attitude: pitch 8° nose down at the hover collective accelerates north.
+    let v = t3_config::Vehicle::default();
+    let hover = (v.total_mass() * v.gravity / (4.0 * v.rotors.max_thrust)) as f32;
+    gcs.stream.send_replace(Stream::Attitude {
+        pitch_deg: -8.0,
+        thrust: hover / 8f32.to_radians().cos(),
+    });
+    fly(0.5).await;
+    assert_eq!(
+        gcs.mode(6.0, 0.0).await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let v0 = running.snapshot().estimate.velocity;
+    fly(2.0).await;
+    let v1 = running.snapshot().estimate.velocity;
+    let accel = (v1[0] - v0[0]) / 2.0;
+    println!(
+        "offboard attitude, pitch -8 deg: north acceleration {accel:.2} m/s² (g·tan 8° = {:.2}), vertical speed {:.2}",
+        9.81 * 8f64.to_radians().tan(),
+        v1[2]
+    );
+    assert!(accel > 0.6, "north acceleration {accel}");
+    gcs.stream.send_replace(Stream::Nothing);
+    let told = gcs
+        .wait_for(2.0, |m| match m {
+            MavMessage::STATUSTEXT(t) => t
+                .text
+                .to_str()
+                .ok()
+                .filter(|s| s.contains("Offboard setpoints lost"))
+                .map(str::to_owned),
+            _ => None,
+        })
+        .await;
+    assert!(told.is_some(), "no STATUSTEXT on setpoint loss");
+    assert!(wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
+    fly(6.0).await;
+
+    // DO_CHANGE_SPEED, then a go-to (DO_REPOSITION, local target from lat/lon): the cruise is
+    // the speed asked.
+    assert_eq!(
+        gcs.command(
+            mav::MavCmd::MAV_CMD_DO_CHANGE_SPEED,
+            [1.0, 2.0, -1.0, nan, nan, nan, nan]
+        )
+        .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let s = running.snapshot();
+    let here = s.position().unwrap();
+    let frame = t3_hal::geo::LocalFrame::new(s.origin.unwrap());
+    let p = s.estimate.position;
+    let target = frame.to_geo(&[p[0] + 20.0, p[1], p[2]]);
+    assert_eq!(
+        gcs.command(
+            mav::MavCmd::MAV_CMD_DO_REPOSITION,
+            [
+                -1.0,
+                1.0,
+                0.0,
+                nan,
+                target.lat_deg as f32,
+                target.lon_deg as f32,
+                here.alt_m as f32
+            ]
+        )
+        .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    fly(6.0).await;
+    let vn = running.snapshot().estimate.velocity[0];
+    println!("go-to after DO_CHANGE_SPEED 2 m/s: cruising at {vn:.2} m/s");
+    assert!((vn - 2.0).abs() < 0.3, "{vn}");
+
+    // Land; the ground station falls silent and is reported lost.
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_NAV_LAND, [nan; 7]).await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    gcs.heartbeats.send_replace(false);
+    let lost = gcs
+        .wait_for(13.0, |m| match m {
+            MavMessage::STATUSTEXT(t) => t
+                .text
+                .to_str()
+                .ok()
+                .filter(|s| s.contains("Ground station link lost"))
+                .map(str::to_owned),
+            _ => None,
+        })
+        .await;
+    assert!(lost.is_some(), "ground station loss not reported");
+    assert!(
+        wait_until(&running, 1.0, |s| s.gcs_connected == Some(false)).await,
+        "the flight thread was not told of the loss"
+    );
+    assert!(
+        wait_until(&running, 40.0, |s| !s.armed).await,
+        "no auto-disarm after landing"
+    );
+    cancel.cancel();
+    running.stop().unwrap();
+}
