@@ -48,6 +48,33 @@ struct Gcs {
     to: SocketAddr,
     stream: tokio::sync::watch::Sender<Stream>,
     heartbeats: tokio::sync::watch::Sender<bool>,
+    /// Everything received, read off the socket as it arrives (as a ground station does: a
+    /// socket left unread fills its buffer and drops what comes next).
+    inbox: tokio::sync::Mutex<tokio::sync::mpsc::UnboundedReceiver<MavMessage>>,
+}
+
+/// Reads the socket continuously into a queue.
+fn reader(
+    socket: Arc<UdpSocket>,
+    cancel: CancellationToken,
+) -> tokio::sync::mpsc::UnboundedReceiver<MavMessage> {
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    tokio::spawn(async move {
+        let mut buf = vec![0u8; 4096];
+        loop {
+            let n = tokio::select! {
+                _ = cancel.cancelled() => return,
+                r = socket.recv(&mut buf) => match r { Ok(n) => n, Err(_) => continue },
+            };
+            let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+            while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
+                if tx.send(m).is_err() {
+                    return;
+                }
+            }
+        }
+    });
+    rx
 }
 
 impl Gcs {
@@ -56,6 +83,11 @@ impl Gcs {
     }
 
     async fn command(&self, command: mav::MavCmd, p: [f32; 7]) -> Option<mav::MavResult> {
+        // Only an answer to this command counts.
+        {
+            let mut inbox = self.inbox.lock().await;
+            while inbox.try_recv().is_ok() {}
+        }
         self.send(&MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
             param1: p[0],
             param2: p[1],
@@ -92,18 +124,13 @@ impl Gcs {
         mut f: impl FnMut(&MavMessage) -> Option<T>,
     ) -> Option<T> {
         let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
-        let mut buf = vec![0u8; 4096];
+        let mut inbox = self.inbox.lock().await;
         while tokio::time::Instant::now() < deadline {
-            let Ok(Ok(n)) =
-                tokio::time::timeout(Duration::from_millis(50), self.socket.recv(&mut buf)).await
-            else {
-                continue;
+            let Ok(Some(m)) = tokio::time::timeout_at(deadline, inbox.recv()).await else {
+                return None;
             };
-            let mut r = mavlink::MavlinkReader::new(&buf[..n]);
-            while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
-                if let Some(t) = f(&m) {
-                    return Some(t);
-                }
+            if let Some(t) = f(&m) {
+                return Some(t);
             }
         }
         None
@@ -218,6 +245,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         to: running.links[0],
         stream,
         heartbeats,
+        inbox: tokio::sync::Mutex::new(reader(socket.clone(), cancel.clone())),
     };
     sender(socket, gcs.to, stream_rx, hb_rx, cancel.clone());
     assert!(

@@ -39,7 +39,14 @@ def recv(types, timeout):
     return None
 
 
+def drain():
+    """Reads what queued up (a socket left unread drops what arrives when its buffer is full)."""
+    while gcs.recv_match(blocking=False) is not None:
+        pass
+
+
 def command(cmd, *p, target=(1, 1), timeout=1.0):
+    drain()
     p = list(p) + [NAN] * (7 - len(p))
     gcs.mav.command_long_send(target[0], target[1], cmd, 0, *p)
     deadline = time.time() + timeout
@@ -78,7 +85,10 @@ while time.time() < deadline:
         break
 else:
     fail("no climb")
-time.sleep(8 / speed)
+deadline = time.time() + 8 / speed
+while time.time() < deadline:
+    drain()
+    time.sleep(0.02)
 alt0 = rel_alt()
 print(f"hovering at {alt0:.2f} m", flush=True)
 
@@ -190,7 +200,10 @@ if c is None or c.count != 0:
 print(f"abandoned upload: item 2 requested {repeats} times, then OPERATION_CANCELLED; old mission kept", flush=True)
 
 # Still flying, still answering.
-time.sleep(1.0)
+deadline = time.time() + 1.0
+while time.time() < deadline:
+    drain()
+    time.sleep(0.02)
 alt1 = rel_alt()
 hb = recv("HEARTBEAT", 2)
 if hb is None or not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED:
