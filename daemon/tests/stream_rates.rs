@@ -118,6 +118,57 @@ async fn every_stream_runs_at_its_rate() {
             .map(|&(id, ms)| (id, 1000.0 / ms as f64))
             .collect()
     };
+    // What two of the streams say, on the ground and disarmed: the fuselage IMU reads −g along z
+    // and the pressure of 488 m; the motors are at their minimum and the servos centred.
+    let mut buf = vec![0u8; 4096];
+    let (mut imu, mut outputs) = (None, None);
+    while imu.is_none() || outputs.is_none() {
+        let n = tokio::time::timeout(Duration::from_secs(3), onboard.recv(&mut buf))
+            .await
+            .expect("onboard telemetry")
+            .unwrap();
+        let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+        while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
+            match m {
+                MavMessage::HIGHRES_IMU(i) => imu = Some(i),
+                MavMessage::SERVO_OUTPUT_RAW(o) => outputs = Some(o),
+                _ => {}
+            }
+        }
+    }
+    let (imu, outputs) = (imu.unwrap(), outputs.unwrap());
+    println!(
+        "HIGHRES_IMU at rest: acc {:.2} {:.2} {:.2} m/s², gyro {:.4} rad/s, {:.1} hPa, {:.1} m; SERVO_OUTPUT_RAW {} {} {} {} | {} {}",
+        imu.xacc,
+        imu.yacc,
+        imu.zacc,
+        imu.zgyro,
+        imu.abs_pressure,
+        imu.pressure_alt,
+        outputs.servo1_raw,
+        outputs.servo2_raw,
+        outputs.servo3_raw,
+        outputs.servo4_raw,
+        outputs.servo5_raw,
+        outputs.servo6_raw
+    );
+    assert!(
+        (imu.zacc + 9.81).abs() < 0.5 && imu.xacc.abs() < 0.5,
+        "{imu:?}"
+    );
+    assert!((imu.abs_pressure - 954.6).abs() < 5.0, "{imu:?}");
+    assert!((imu.pressure_alt - 488.0).abs() < 3.0, "{imu:?}");
+    assert_eq!(
+        [
+            outputs.servo1_raw,
+            outputs.servo2_raw,
+            outputs.servo3_raw,
+            outputs.servo4_raw
+        ],
+        [1000; 4]
+    );
+    assert_eq!([outputs.servo5_raw, outputs.servo6_raw], [1500; 2]);
+
     let (c_gcs, c_onboard) = tokio::join!(count(&gcs, secs), count(&onboard, secs));
     // NAMED_VALUE_FLOAT carries four values per period.
     let fix = |mut c: BTreeMap<u32, usize>| {
