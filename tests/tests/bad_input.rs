@@ -10,7 +10,7 @@ async fn bad_input_is_refused_and_the_vehicle_flies_on() {
         "garbage:",
         "other targets: silence",
         "parameters: out of range",
-        "command arguments: 13 refused",
+        "command arguments: 14 refused",
         "abandoned upload:",
         "still hovering",
         "landed and disarmed",

@@ -147,8 +147,8 @@ async fn serial_link(
                 }
                 Ok(n) => {
                     buf.extend_from_slice(&chunk[..n]);
-                    while let Some((header, msg)) = next_frame(&mut buf) {
-                        handle(&link, &shared, header, msg, SERIAL_PEER).await;
+                    while let Some(inbound) = next_frame(&mut buf) {
+                        handle(&link, &shared, inbound, SERIAL_PEER).await;
                     }
                     if buf.len() > 64 * 1024 {
                         buf.clear();
@@ -571,8 +571,8 @@ async fn tcp_accept(
                     r = rd.read(&mut chunk) => match r { Ok(0) | Err(_) => break, Ok(n) => n },
                 };
                 buf.extend_from_slice(&chunk[..n]);
-                while let Some((header, msg)) = next_frame(&mut buf) {
-                    handle(&link, &shared, header, msg, peer).await;
+                while let Some(inbound) = next_frame(&mut buf) {
+                    handle(&link, &shared, inbound, peer).await;
                 }
                 if buf.len() > 64 * 1024 {
                     buf.clear(); // a peer that sends only garbage
@@ -589,9 +589,76 @@ async fn tcp_accept(
     }
 }
 
+/// A frame as received (CRC-valid): a message of the dialect, or a command whose id the dialect
+/// lacks (answered UNSUPPORTED, as the command protocol asks); with its bytes, for routing.
+enum Inbound {
+    Message(MavHeader, MavMessage, Vec<u8>),
+    UnknownCommand {
+        header: MavHeader,
+        command: u16,
+        target: (u8, u8),
+        bytes: Vec<u8>,
+    },
+}
+
+fn decode(raw: &mavlink::MAVLinkMessageRaw) -> Option<Inbound> {
+    use mavlink::Message as _;
+    let header = MavHeader {
+        system_id: raw.system_id(),
+        component_id: raw.component_id(),
+        sequence: raw.sequence(),
+    };
+    let bytes = match raw {
+        mavlink::MAVLinkMessageRaw::V1(r) => r.raw_bytes().to_vec(),
+        mavlink::MAVLinkMessageRaw::V2(r) => r.raw_bytes().to_vec(),
+    };
+    let id = raw.message_id();
+    match MavMessage::parse(raw.version(), id, raw.payload()) {
+        Ok(m) => Some(Inbound::Message(header, m, bytes)),
+        // COMMAND_INT (75) and COMMAND_LONG (76): the command id is at payload bytes 28–29 and
+        // the target at 30–31 in both (trailing zeros are truncated on the wire).
+        Err(_) if id == 75 || id == 76 => {
+            let mut p = [0u8; 32];
+            let n = raw.payload().len().min(32);
+            p[..n].copy_from_slice(&raw.payload()[..n]);
+            Some(Inbound::UnknownCommand {
+                header,
+                command: u16::from_le_bytes([p[28], p[29]]),
+                target: (p[30], p[31]),
+                bytes,
+            })
+        }
+        Err(_) => None,
+    }
+}
+
+/// COMMAND_ACK UNSUPPORTED for a command id the dialect lacks: encoded with a stand-in command,
+/// then the id and the checksum patched.
+async fn ack_unknown(link: &Link, to: &MavHeader, command: u16, from: SocketAddr) {
+    let msg = MavMessage::COMMAND_ACK(mav::COMMAND_ACK_DATA {
+        command: mav::MavCmd::MAV_CMD_NAV_WAYPOINT,
+        result: mav::MavResult::MAV_RESULT_UNSUPPORTED,
+        progress: 0,
+        result_param2: 0,
+        target_system: to.system_id as u8,
+        target_component: to.component_id,
+    });
+    let mut bytes = link.encode(&msg);
+    // MAVLink 2: STX, len, flags, seq, sys, comp, id (3 bytes), payload, CRC. The result (3) is
+    // the third payload byte, so the two command bytes are never truncated.
+    let len = usize::from(bytes[1]);
+    if bytes.len() < 10 + len + 2 || len < 2 {
+        return;
+    }
+    bytes[10..12].copy_from_slice(&command.to_le_bytes());
+    let crc = mavlink::calculate_crc(&bytes[1..10 + len], 143);
+    bytes[10 + len..12 + len].copy_from_slice(&crc.to_le_bytes());
+    link.send_bytes(bytes, from).await;
+}
+
 /// Takes the next CRC-valid frame off the front of a TCP byte stream, skipping garbage; `None`
 /// when no complete frame is there yet.
-fn next_frame(buf: &mut Vec<u8>) -> Option<(MavHeader, MavMessage)> {
+fn next_frame(buf: &mut Vec<u8>) -> Option<Inbound> {
     loop {
         let start = buf.iter().position(|&b| b == 0xFD || b == 0xFE)?;
         buf.drain(..start);
@@ -607,14 +674,17 @@ fn next_frame(buf: &mut Vec<u8>) -> Option<(MavHeader, MavMessage)> {
         if buf.len() < total {
             return None;
         }
-        let parsed = mavlink::MavlinkReader::new(&buf[..total]).read_any_message::<MavMessage>();
+        let parsed = mavlink::MavlinkReader::new(&buf[..total])
+            .read_any_raw_message::<MavMessage>()
+            .ok()
+            .and_then(|raw| decode(&raw));
         match parsed {
-            Ok(m) => {
+            Some(m) => {
                 buf.drain(..total);
                 return Some(m);
             }
             // Not a frame after all (or a bad CRC, or an unknown id): resynchronise one byte on.
-            Err(_) => {
+            None => {
                 buf.drain(..1);
             }
         }
@@ -637,8 +707,10 @@ async fn receive(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken
         link.peers.add(from);
         let mut reader = mavlink::MavlinkReader::new(&buf[..n]);
         // Every CRC-valid frame of the datagram; garbage and unknown ids are skipped by the reader.
-        while let Ok((header, msg)) = reader.read_any_message::<MavMessage>() {
-            handle(&link, &shared, header, msg, from).await;
+        while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
+            if let Some(inbound) = decode(&raw) {
+                handle(&link, &shared, inbound, from).await;
+            }
         }
     }
 }
@@ -650,10 +722,10 @@ async fn route(
     link: &Link,
     shared: &Shared,
     header: &MavHeader,
-    msg: &MavMessage,
+    target: (Option<u8>, Option<u8>),
+    bytes: &[u8],
     from: SocketAddr,
 ) {
-    use mavlink::Message as _;
     let source = (header.system_id as u8, header.component_id);
     if source.0 == shared.system_id || source.0 == 0 {
         return; // our own messages coming back (a loop), or nobody's
@@ -666,7 +738,6 @@ async fn route(
         } else if routes.len() < 64 {
             routes.push((source, here));
         }
-        let target = (msg.target_system_id(), msg.target_component_id());
         match target {
             (None, _) | (Some(0), _) => {
                 let Some(links) = shared.links.get() else {
@@ -703,28 +774,45 @@ async fn route(
     let Some(links) = shared.links.get() else {
         return;
     };
-    // Re-encoded with the sender's header (system, component, sequence kept).
-    let mut bytes = Vec::with_capacity(280);
-    if mavlink::write_v2_msg(&mut bytes, *header, msg).is_err() {
-        return;
-    }
+    // The frame as it came (header, sequence and any signature kept).
     for (index, addr) in destinations {
         if let Some(l) = links.iter().find(|l| l.index == index) {
-            l.send_bytes(bytes.clone(), addr).await;
+            l.send_bytes(bytes.to_vec(), addr).await;
         }
     }
 }
 
 // The deprecated MISSION_ITEM, MISSION_REQUEST, MISSION_SET_CURRENT are still on the wire.
 #[allow(deprecated)]
-async fn handle(
-    link: &Link,
-    shared: &Shared,
-    header: MavHeader,
-    msg: MavMessage,
-    from: SocketAddr,
-) {
-    route(link, shared, &header, &msg, from).await;
+async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr) {
+    use mavlink::Message as _;
+    let (header, msg) = match inbound {
+        Inbound::UnknownCommand {
+            header,
+            command,
+            target,
+            bytes,
+        } => {
+            route(
+                link,
+                shared,
+                &header,
+                (Some(target.0), Some(target.1)),
+                &bytes,
+                from,
+            )
+            .await;
+            if shared.targets_us(target.0, target.1) {
+                ack_unknown(link, &header, command, from).await;
+            }
+            return;
+        }
+        Inbound::Message(header, msg, bytes) => {
+            let target = (msg.target_system_id(), msg.target_component_id());
+            route(link, shared, &header, target, &bytes, from).await;
+            (header, msg)
+        }
+    };
     if let MavMessage::HEARTBEAT(h) = &msg
         && h.mavtype == mav::MavType::MAV_TYPE_GCS
     {
