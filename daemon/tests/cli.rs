@@ -65,6 +65,7 @@ fn bad_config_files_are_refused_with_file_and_key() {
 }
 
 #[test]
+#[allow(clippy::disallowed_methods)] // waiting on a child process is wall-clock time
 fn sigterm_stops_the_daemon_cleanly() {
     let dir = std::env::temp_dir().join(format!("t3d-cli-term-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();

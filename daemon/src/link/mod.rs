@@ -591,6 +591,8 @@ async fn tcp_accept(
 
 /// A frame as received (CRC-valid): a message of the dialect, or a command whose id the dialect
 /// lacks (answered UNSUPPORTED, as the command protocol asks); with its bytes, for routing.
+// Lives briefly on the stack of the receive loop: boxing the message would allocate per frame.
+#[allow(clippy::large_enum_variant)]
 enum Inbound {
     Message(MavHeader, MavMessage, Vec<u8>),
     UnknownCommand {
