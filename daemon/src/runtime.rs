@@ -198,6 +198,158 @@ fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usize, v
     }
 }
 
+/// One vehicle's flight software, tick by tick: the flight core, the commander and the
+/// bookkeeping of the telemetry snapshot. The flight thread drives it from the queue; the mission
+/// runner drives it in lockstep — the same code.
+pub struct FlightLoop {
+    core: FlightCore,
+    commander: Commander,
+    imu_fp: Option<t3_hal::types::ImuSample>,
+    baro: Option<t3_hal::types::BaroSample>,
+    mag: Option<t3_hal::types::MagSample>,
+    battery: (f64, f64),
+    gnss: Option<t3_hal::types::GnssSample>,
+    max_collective: f64,
+    /// Time of each sensor's last sample: IMU (both), mag, baro, GNSS.
+    last: [f64; 4],
+    /// Home is set once the estimate is good (as PX4 does), and again at each arming.
+    home_pre_arm: Option<nalgebra::Vector3<f64>>,
+    now: f64,
+}
+
+impl FlightLoop {
+    /// The software for `vehicle`, disarmed.
+    pub fn new(vehicle: &t3_config::Vehicle) -> Self {
+        Self {
+            core: FlightCore::new(vehicle, FuselageMode::Level, ServoMode::Torque),
+            commander: Commander::new(
+                vehicle.total_mass() * vehicle.gravity,
+                4.0 * vehicle.rotors.max_thrust,
+            ),
+            imu_fp: None,
+            baro: None,
+            mag: None,
+            battery: (f64::NAN, f64::NAN),
+            gnss: None,
+            max_collective: 4.0 * vehicle.rotors.max_thrust,
+            last: [f64::NEG_INFINITY; 4],
+            home_pre_arm: None,
+            now: 0.0,
+        }
+    }
+
+    /// The flight core.
+    pub fn core(&self) -> &FlightCore {
+        &self.core
+    }
+
+    /// The commander.
+    pub fn commander(&self) -> &Commander {
+        &self.commander
+    }
+
+    /// Handles a request between ticks (parameters and the fuselage go to the core).
+    pub fn request(&mut self, request: Request) -> Outcome {
+        match request {
+            Request::Param { index, value } => {
+                apply_param(&mut self.core, &mut self.commander, index, value)
+            }
+            Request::Fuselage(mode) => self.core.set_fuselage_mode(mode),
+            _ => {}
+        }
+        let est = self.core.estimate();
+        self.commander.handle(request, &est)
+    }
+
+    /// Records a tick's samples (before the requests of the tick are handled).
+    pub fn observe(&mut self, tick: &t3_hal::types::Tick) {
+        let now = tick.now.as_secs_f64();
+        self.now = now;
+        if let Some(b) = tick.battery {
+            self.battery = (b.voltage, b.current);
+        }
+        if tick.gnss.is_some() {
+            self.gnss = tick.gnss;
+            self.last[3] = now;
+        }
+        if tick.imu_tgp.is_some() && tick.imu_fp.is_some() {
+            self.last[0] = now;
+        }
+        if tick.mag.is_some() {
+            self.last[1] = now;
+            self.mag = tick.mag;
+        }
+        if tick.baro.is_some() {
+            self.last[2] = now;
+            self.baro = tick.baro;
+        }
+        if tick.imu_fp.is_some() {
+            self.imu_fp = tick.imu_fp;
+        }
+        self.commander
+            .set_frame(self.core.origin().map(LocalFrame::new));
+    }
+
+    /// The control part of a tick: the commander's guidance, the core's update; the actuator
+    /// command to write.
+    pub fn control(&mut self, tick: &t3_hal::types::Tick) -> t3_hal::types::ActuatorCommand {
+        let est = self.core.estimate();
+        let guidance = self
+            .commander
+            .update(self.now, &est, self.core.status().thrust);
+        self.core.set_thrust_limit(guidance.thrust_limit);
+        let cmd = self.core.update(tick, guidance.setpoint.as_ref());
+        let est_now = self.core.estimate();
+        if self.home_pre_arm.is_none() && est_now.healthy {
+            self.home_pre_arm = Some(est_now.position);
+        }
+        cmd
+    }
+
+    /// The telemetry snapshot after a tick.
+    pub fn snapshot(&self, cmd: t3_hal::types::ActuatorCommand, late_ticks: u64) -> Snapshot {
+        let now = self.now;
+        let (core, commander) = (&self.core, &self.commander);
+        let origin = core.origin();
+        let home = commander
+            .home()
+            .or(self.home_pre_arm)
+            .and_then(|h| origin.map(|o| LocalFrame::new(o).to_geo(&[h[0], h[1], h[2]])));
+        Snapshot {
+            t: now,
+            armed: commander.armed(),
+            mode: commander.mode(),
+            landed: commander.landed(),
+            estimate: core.estimate(),
+            origin,
+            home,
+            battery_v: self.battery.0,
+            battery_a: self.battery.1,
+            gnss: self.gnss,
+            throttle: if commander.armed() {
+                core.status().thrust / self.max_collective
+            } else {
+                0.0
+            },
+            late_ticks,
+            mission: commander.mission_status(),
+            event: commander.event(),
+            fuselage: core.fuselage_mode(),
+            actuators: cmd,
+            imu_fp: self.imu_fp,
+            baro: self.baro,
+            mag: self.mag,
+            gcs_connected: commander.gcs_connected(),
+            sensors: SensorHealth {
+                imu: now - self.last[0] < 0.05,
+                mag: now - self.last[1] < 0.5,
+                baro: now - self.last[2] < 0.5,
+                gnss: now - self.last[3] < 1.0,
+            },
+        }
+    }
+}
+
 /// Runs the flight loop on `hal` until `stop` is set or the HAL fails.
 pub fn run_flight<H: Hal>(
     vehicle: &t3_config::Vehicle,
@@ -205,104 +357,18 @@ pub fn run_flight<H: Hal>(
     ch: FlightChannels,
     stop: Arc<AtomicBool>,
 ) -> Result<(), t3_hal::HalError> {
-    let mut core = FlightCore::new(vehicle, FuselageMode::Level, ServoMode::Torque);
-    let mut commander = Commander::new(
-        vehicle.total_mass() * vehicle.gravity,
-        4.0 * vehicle.rotors.max_thrust,
-    );
-    let (mut imu_fp, mut baro, mut mag) = (None, None, None);
-    let mut battery_v = f64::NAN;
-    let mut battery_a = f64::NAN;
-    let mut gnss = None;
-    let max_collective = 4.0 * vehicle.rotors.max_thrust;
-    // Time of each sensor's last sample: IMU (both), mag, baro, GNSS.
-    let mut last = [f64::NEG_INFINITY; 4];
-    // Home is set once the estimate is good (as PX4 does), and again at each arming.
-    let mut home_pre_arm: Option<nalgebra::Vector3<f64>> = None;
+    let mut fl = FlightLoop::new(vehicle);
     while !stop.load(Ordering::Relaxed) {
         let tick = hal.wait_tick()?;
-        let now = tick.now.as_secs_f64();
-        if let Some(b) = tick.battery {
-            battery_v = b.voltage;
-            battery_a = b.current;
-        }
-        if tick.gnss.is_some() {
-            gnss = tick.gnss;
-            last[3] = now;
-        }
-        if tick.imu_tgp.is_some() && tick.imu_fp.is_some() {
-            last[0] = now;
-        }
-        if tick.mag.is_some() {
-            last[1] = now;
-            mag = tick.mag;
-        }
-        if tick.baro.is_some() {
-            last[2] = now;
-            baro = tick.baro;
-        }
-        if tick.imu_fp.is_some() {
-            imu_fp = tick.imu_fp;
-        }
-        let est = core.estimate();
-        commander.set_frame(core.origin().map(LocalFrame::new));
+        fl.observe(&tick);
         while let Ok(env) = ch.requests.try_recv() {
-            match env.request {
-                Request::Param { index, value } => {
-                    apply_param(&mut core, &mut commander, index, value)
-                }
-                Request::Fuselage(mode) => core.set_fuselage_mode(mode),
-                _ => {}
-            }
-            let outcome = commander.handle(env.request, &est);
+            let outcome = fl.request(env.request);
             // The requester may have given up waiting: nothing to do then.
             let _ = env.reply.send(outcome);
         }
-        let guidance = commander.update(now, &est, core.status().thrust);
-        core.set_thrust_limit(guidance.thrust_limit);
-        let cmd = core.update(&tick, guidance.setpoint.as_ref());
+        let cmd = fl.control(&tick);
         hal.write_actuators(&cmd)?;
-        let origin = core.origin();
-        let est_now = core.estimate();
-        if home_pre_arm.is_none() && est_now.healthy {
-            home_pre_arm = Some(est_now.position);
-        }
-        let home = commander
-            .home()
-            .or(home_pre_arm)
-            .and_then(|h| origin.map(|o| LocalFrame::new(o).to_geo(&[h[0], h[1], h[2]])));
-        ch.snapshot.send_replace(Snapshot {
-            t: now,
-            armed: commander.armed(),
-            mode: commander.mode(),
-            landed: commander.landed(),
-            estimate: est_now,
-            origin,
-            home,
-            battery_v,
-            battery_a,
-            gnss,
-            throttle: if commander.armed() {
-                core.status().thrust / max_collective
-            } else {
-                0.0
-            },
-            late_ticks: hal.late_ticks(),
-            mission: commander.mission_status(),
-            event: commander.event(),
-            fuselage: core.fuselage_mode(),
-            actuators: cmd,
-            imu_fp,
-            baro,
-            mag,
-            gcs_connected: commander.gcs_connected(),
-            sensors: SensorHealth {
-                imu: now - last[0] < 0.05,
-                mag: now - last[1] < 0.5,
-                baro: now - last[2] < 0.5,
-                gnss: now - last[3] < 1.0,
-            },
-        });
+        ch.snapshot.send_replace(fl.snapshot(cmd, hal.late_ticks()));
     }
     Ok(())
 }
