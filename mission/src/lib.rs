@@ -6,12 +6,16 @@
 //!   rally lists, sans-IO;
 //! - [`executor`]: steps through a mission (start, verify, advance) with time injected.
 //!
-//! Plan files and the geofence come with the missions issue.
+//! - [`plan`]: QGroundControl `.plan` files and `QGC WPL 110`, read and written.
+//!
+//! The geofence checks come next.
 
 pub mod executor;
 pub mod item;
+pub mod plan;
 pub mod transfer;
 
 pub use executor::{Context, Executor, Nav, Progress, VehicleState};
 pub use item::{ItemError, MissionItem, MissionType, cmd, frame, validate, validate_item};
+pub use plan::{Plan, PlanError};
 pub use transfer::{MissionServer, Outgoing, Partner, TransferResult};
