@@ -390,6 +390,7 @@ pub struct Commander {
     manual: Option<(f64, ManualInput)>,
     landed: bool,
     gcs_connected: Option<bool>,
+    posture: Option<(f64, f64)>,
     now: f64,
     last_update: f64,
     event: (u32, &'static str),
@@ -433,6 +434,7 @@ impl Commander {
             manual: None,
             landed: true,
             gcs_connected: None,
+            posture: None,
             now: 0.0,
             last_update: 0.0,
             event: (0, ""),
@@ -663,6 +665,12 @@ impl Commander {
                 Outcome::Accepted
             }
         }
+    }
+
+    /// A fuselage posture (roll, pitch, rad) a mission item asked for since the last call: the
+    /// flight loop hands it to the core.
+    pub fn take_posture(&mut self) -> Option<(f64, f64)> {
+        self.posture.take()
     }
 
     /// Whether a ground station is heard (`None` until one has been): the links' heartbeat
@@ -1007,6 +1015,9 @@ impl Commander {
             landed: self.landed,
         };
         let nav = exec.update(now, &ctx, &vehicle);
+        if let Some(p) = exec.take_posture() {
+            self.posture = Some(p);
+        }
         self.mission_started = true;
         if let Some(s) = exec.speed() {
             self.speed = Some(s);

@@ -15,6 +15,7 @@ pub mod commander;
 pub mod core;
 pub mod daemon;
 pub mod link;
+pub mod mission_run;
 pub mod params;
 pub mod report;
 pub mod runtime;

@@ -110,3 +110,48 @@ fn sigterm_stops_the_daemon_cleanly() {
     assert!(status.success(), "exit {status:?}: {err}");
     assert!(err.contains("shutting down"), "{err}");
 }
+
+#[test]
+fn mission_run_exit_codes() {
+    let examples =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/missions");
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_t3d"))
+            .args(["mission", "run"])
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let square = examples.join("square.plan");
+    let (code, out, _) = run(&[square.to_str().unwrap(), "--json"]);
+    assert_eq!(code, Some(0), "{out}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["passed"], true);
+    for key in [
+        "reasons",
+        "sim_time_s",
+        "wall_time_s",
+        "waypoints",
+        "max_fuselage_tilt_deg",
+        "max_tgp_tilt_deg",
+        "energy_wh",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing in {out}");
+    }
+    assert_eq!(v["waypoints"].as_array().unwrap().len(), 4);
+    let fence = examples.join("fence-violation.plan");
+    let (code, out, _) = run(&[fence.to_str().unwrap()]);
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("outside the geofence"), "{out}");
+    let (code, _, err) = run(&["/no/such.plan"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("/no/such.plan"), "{err}");
+    let (code, _, err) = run(&[square.to_str().unwrap(), "--wind", "fast"]);
+    assert_eq!(code, Some(2));
+    assert!(err.contains("--wind"), "{err}");
+}

@@ -130,6 +130,7 @@ pub struct Executor {
     nav: Nav,
     reached: [u16; 16],
     reached_count: u64,
+    posture: Option<(f64, f64)>,
 }
 
 /// Acceptance radius when an item gives none, m.
@@ -161,6 +162,7 @@ impl Executor {
             nav: Nav::Hold,
             reached: [0; 16],
             reached_count: 0,
+            posture: None,
         }
     }
 
@@ -192,6 +194,12 @@ impl Executor {
     /// Items reached so far (a counter), and the last up to 16 of them, oldest first.
     pub fn reached(&self) -> (u64, [u16; 16]) {
         (self.reached_count, self.reached)
+    }
+
+    /// A fuselage posture a DO_GIMBAL_MANAGER_PITCHYAW or DO_MOUNT_CONTROL item asked for since
+    /// the last call: (roll, pitch), rad.
+    pub fn take_posture(&mut self) -> Option<(f64, f64)> {
+        self.posture.take()
     }
 
     /// Makes `seq` the current item (MISSION_SET_CURRENT); `false` when there is no such item.
@@ -340,8 +348,27 @@ impl Executor {
                     }
                     return self.nav;
                 }
-                // Camera, gimbal, ROI, home: nothing to fly (the commander applies the gimbal
-                // and ROI items it knows); reached when started.
+                // The fuselage is the gimbal: pitch (param 1, degrees; NaN keeps it).
+                cmd::DO_GIMBAL_MANAGER_PITCHYAW => {
+                    let roll = self.posture.map_or(0.0, |p| p.0);
+                    if p[0].is_finite() {
+                        self.posture = Some((roll, f64::from(p[0]).to_radians()));
+                    }
+                    self.advance();
+                }
+                // The mount: pitch (param 1), roll (param 2), degrees.
+                cmd::DO_MOUNT_CONTROL => {
+                    let deg = |v: f32| {
+                        if v.is_finite() {
+                            f64::from(v).to_radians()
+                        } else {
+                            0.0
+                        }
+                    };
+                    self.posture = Some((deg(p[1]), deg(p[0])));
+                    self.advance();
+                }
+                // Camera, ROI, home: nothing to fly; reached when started.
                 _ => self.advance(),
             }
         }

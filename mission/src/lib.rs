@@ -8,14 +8,16 @@
 //!
 //! - [`plan`]: QGroundControl `.plan` files and `QGC WPL 110`, read and written.
 //!
-//! The geofence checks come next.
+//! - [`fence`]: the geofence (inclusion and exclusion polygons and circles).
 
 pub mod executor;
+pub mod fence;
 pub mod item;
 pub mod plan;
 pub mod transfer;
 
 pub use executor::{Context, Executor, Nav, Progress, VehicleState};
+pub use fence::Fence;
 pub use item::{ItemError, MissionItem, MissionType, cmd, frame, validate, validate_item};
 pub use plan::{Plan, PlanError};
 pub use transfer::{MissionServer, Outgoing, Partner, TransferResult};

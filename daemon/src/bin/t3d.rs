@@ -45,7 +45,37 @@ enum GnssArg {
 }
 
 #[derive(Subcommand)]
+enum MissionCommand {
+    /// Fly a plan (.plan or QGC WPL 110) headless in lockstep and judge it: exit 0 passed,
+    /// 1 failed, 2 bad input.
+    Run {
+        /// The plan file.
+        file: std::path::PathBuf,
+        /// Noise seed.
+        #[arg(long, default_value_t = 1)]
+        seed: u64,
+        /// Steady wind: SPEED (m/s) or SPEED@DIR (degrees it blows from).
+        #[arg(long, value_name = "SPEED[@DIR]")]
+        wind: Option<String>,
+        /// Fuselage mode.
+        #[arg(long, value_enum, default_value_t = Fuselage::Level)]
+        fuselage: Fuselage,
+        /// Largest distance from the planned track, m.
+        #[arg(long, default_value_t = 5.0)]
+        corridor: f64,
+        /// Print one JSON object.
+        #[arg(long)]
+        json: bool,
+    },
+}
+
+#[derive(Subcommand)]
 enum Command {
+    /// Missions: `t3d mission run FILE`.
+    Mission {
+        #[command(subcommand)]
+        command: MissionCommand,
+    },
     /// Fly a scenario in lockstep on the simulator and report its metrics.
     Scenario {
         /// hover | circle | dash | posture | gust | slope
@@ -158,6 +188,10 @@ fn main() -> ExitCode {
     let Some(command) = cli.command else {
         return run_daemon(cli.speed, cli.config.as_deref());
     };
+    let command = match command {
+        Command::Mission { command } => return run_mission(command, cli.speed),
+        c => c,
+    };
     let Command::Scenario {
         name,
         fuselage,
@@ -170,7 +204,10 @@ fn main() -> ExitCode {
         slope_deg,
         report,
         json,
-    } = command;
+    } = command
+    else {
+        return ExitCode::from(2);
+    };
     let opts = ScenarioOptions {
         fuselage: match fuselage {
             Fuselage::Level => FuselageMode::Level,
@@ -263,5 +300,154 @@ fn main() -> ExitCode {
             eprintln!("t3d: {e}");
             ExitCode::from(2)
         }
+    }
+}
+
+fn parse_wind(text: &str) -> Result<(f64, f64), String> {
+    let (speed, dir) = match text.split_once('@') {
+        Some((s, d)) => (s, Some(d)),
+        None => (text, None),
+    };
+    let speed: f64 = speed
+        .parse()
+        .map_err(|_| format!("--wind: `{speed}` is not a speed in m/s"))?;
+    let dir: f64 = match dir {
+        Some(d) => d
+            .parse()
+            .map_err(|_| format!("--wind: `{d}` is not a direction in degrees"))?,
+        None => 0.0,
+    };
+    if !(speed.is_finite() && (0.0..=30.0).contains(&speed) && dir.is_finite()) {
+        return Err(format!(
+            "--wind: {speed} m/s @ {dir}° is out of range (0–30 m/s)"
+        ));
+    }
+    Ok((speed, dir))
+}
+
+/// `t3d mission run FILE`.
+#[allow(clippy::disallowed_methods)] // the binary measures its own wall time
+fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
+    let MissionCommand::Run {
+        file,
+        seed,
+        wind,
+        fuselage,
+        corridor,
+        json,
+    } = command;
+    let plan = match t3_mission::Plan::load(&file) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("t3d: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let wind = match wind.as_deref().map(parse_wind).transpose() {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("t3d: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(s) = speed
+        && !(s.is_finite() && s > 0.0)
+    {
+        eprintln!("t3d: --speed must be a positive number, got {s}");
+        return ExitCode::from(2);
+    }
+    let opts = t3_daemon::mission_run::RunOptions {
+        seed,
+        speed,
+        wind,
+        fuselage: match fuselage {
+            Fuselage::Level => FuselageMode::Level,
+            Fuselage::Hold => FuselageMode::Hold {
+                roll: 0.0,
+                pitch: 10f64.to_radians(),
+            },
+            Fuselage::Follow => FuselageMode::Follow,
+        },
+        corridor_m: corridor,
+        ..Default::default()
+    };
+    let start = std::time::Instant::now();
+    let r = match t3_daemon::mission_run::run(&plan, &opts) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("t3d: {}: {e}", file.display());
+            return ExitCode::from(2);
+        }
+    };
+    let wall = start.elapsed().as_secs_f64();
+    if json {
+        let wps: Vec<serde_json::Value> = r
+            .waypoints
+            .iter()
+            .map(|w| {
+                serde_json::json!({
+                    "seq": w.seq,
+                    "reached_at_s": w.reached_at,
+                    "error_m": w.error_m,
+                    "acceptance_m": w.acceptance_m,
+                })
+            })
+            .collect();
+        println!(
+            "{}",
+            serde_json::json!({
+                "mission": file.display().to_string(),
+                "passed": r.passed,
+                "reasons": r.reasons,
+                "seed": seed,
+                "sim_time_s": r.sim_time_s,
+                "wall_time_s": wall,
+                "waypoints": wps,
+                "max_fuselage_tilt_deg": r.max_fuselage_tilt_deg,
+                "max_level_tilt_deg": r.max_level_tilt_deg,
+                "max_tgp_tilt_deg": r.max_tgp_tilt_deg,
+                "max_track_error_m": r.max_track_error_m,
+                "energy_wh": r.energy_wh,
+            })
+        );
+    } else {
+        println!(
+            "mission {} (seed {seed}): {}",
+            file.display(),
+            if r.passed { "PASSED" } else { "FAILED" }
+        );
+        for w in &r.waypoints {
+            println!(
+                "  waypoint {:>3}: {} closest {:.2} m (acceptance {:.1} m)",
+                w.seq,
+                w.reached_at.map_or("not reached".to_owned(), |t| format!(
+                    "reached at {t:7.2} s,"
+                )),
+                w.error_m,
+                w.acceptance_m
+            );
+        }
+        println!(
+            "  track error max {:.2} m; fuselage tilt max {:.2}° ({:.2}° while level), TGP tilt max {:.2}°; energy {:.2} Wh",
+            r.max_track_error_m,
+            r.max_fuselage_tilt_deg,
+            r.max_level_tilt_deg,
+            r.max_tgp_tilt_deg,
+            r.energy_wh
+        );
+        for why in &r.reasons {
+            println!("  FAIL: {why}");
+        }
+        println!(
+            "  {:.1} s simulated in {:.3} s wall ({:.0}× real time)",
+            r.sim_time_s,
+            wall,
+            r.sim_time_s / wall.max(1e-9)
+        );
+    }
+    if r.passed {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(1)
     }
 }

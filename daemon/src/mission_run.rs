@@ -1,0 +1,465 @@
+//! `t3d mission run`: a plan flown headless by the daemon's own flight software ([`FlightLoop`],
+//! the code the flight thread runs) on the simulator in lockstep, from the plan's planned home:
+//! load, arm, Mission, to the end of the mission, land, disarm; then the pass criteria, graded on
+//! the simulator's truth.
+
+use std::sync::Arc;
+
+use nalgebra::Vector3;
+use t3_hal::Hal;
+use t3_hal::geo::{GeoPoint, LocalFrame};
+use t3_hal::sim::{Pacing, SimHal, SimHalConfig};
+use t3_mission::{Fence, MissionItem, Plan, cmd, frame};
+
+use crate::commander::{FlightMode, Outcome, Request};
+use crate::core::FuselageMode;
+use crate::runtime::FlightLoop;
+use crate::scenario::{GnssGrade, scenario_vehicle};
+
+type V3 = Vector3<f64>;
+
+/// How to run and judge a mission.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    /// Noise seed.
+    pub seed: u64,
+    /// Simulated seconds per wall-clock second (`None`: as fast as possible).
+    pub speed: Option<f64>,
+    /// Steady wind: speed, m/s, and the direction it blows from, degrees.
+    pub wind: Option<(f64, f64)>,
+    /// What the fuselage does.
+    pub fuselage: FuselageMode,
+    /// Largest distance of the flown track from the planned one, m.
+    pub corridor_m: f64,
+    /// Largest fuselage tilt in `level` mode, degrees.
+    pub level_tilt_deg: f64,
+    /// Give up after this much simulated time, s (`None`: from the plan's length).
+    pub timeout_s: Option<f64>,
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            speed: None,
+            wind: None,
+            fuselage: FuselageMode::Level,
+            corridor_m: 5.0,
+            level_tilt_deg: 5.0,
+            timeout_s: None,
+        }
+    }
+}
+
+/// One waypoint's outcome.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WaypointResult {
+    /// Mission index.
+    pub seq: u16,
+    /// When the executor counted it reached, s.
+    pub reached_at: Option<f64>,
+    /// Closest approach of the flown track, m.
+    pub error_m: f64,
+    /// Its acceptance radius, m.
+    pub acceptance_m: f64,
+}
+
+/// What a run found.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunResult {
+    /// Every criterion held.
+    pub passed: bool,
+    /// Why not, one line per failed criterion.
+    pub reasons: Vec<String>,
+    /// Simulated time, s.
+    pub sim_time_s: f64,
+    /// Per waypoint.
+    pub waypoints: Vec<WaypointResult>,
+    /// Largest fuselage tilt while flying, degrees.
+    pub max_fuselage_tilt_deg: f64,
+    /// Largest fuselage tilt while it was to be level, degrees.
+    pub max_level_tilt_deg: f64,
+    /// Largest TGP tilt, degrees.
+    pub max_tgp_tilt_deg: f64,
+    /// Largest distance from the planned track, m.
+    pub max_track_error_m: f64,
+    /// Battery energy used, Wh.
+    pub energy_wh: f64,
+    /// The flown track (truth, NED about the planned home), 10 Hz.
+    pub track: Vec<(f64, V3)>,
+    /// The planned track (NED about the planned home).
+    pub planned: Vec<V3>,
+}
+
+/// Why a run could not start.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The simulator failed to start.
+    #[error(transparent)]
+    Hal(#[from] t3_hal::HalError),
+    /// The plan has no mission.
+    #[error("the plan has no mission items")]
+    Empty,
+}
+
+fn tilt_deg(r: &t3_sim::math::Mat3) -> f64 {
+    r.column(2)[2].clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+/// Distance from `p` to the segment `a`–`b`.
+fn to_segment(p: &V3, a: &V3, b: &V3) -> f64 {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    if l2 < 1e-12 {
+        return (p - a).norm();
+    }
+    let t = ((p - a).dot(&ab) / l2).clamp(0.0, 1.0);
+    (p - (a + ab * t)).norm()
+}
+
+/// The planned track: home, then every item with a position (take-off climbs above home; RTL
+/// climbs, flies home and lands), in the frame about `home`.
+fn planned_track(items: &[MissionItem], home: &GeoPoint, return_alt: f64) -> Vec<V3> {
+    let f = LocalFrame::new(*home);
+    let mut pts = vec![V3::zeros()];
+    for it in items {
+        let last = *pts.last().unwrap_or(&V3::zeros());
+        let alt = |z: f32| {
+            if frame::is_relative(it.frame) {
+                home.alt_m + f64::from(z)
+            } else {
+                f64::from(z)
+            }
+        };
+        let at = |it: &MissionItem| {
+            let n = f.to_ned(&GeoPoint {
+                lat_deg: it.lat(),
+                lon_deg: it.lon(),
+                alt_m: alt(it.z),
+            });
+            V3::new(n[0], n[1], n[2])
+        };
+        match it.command {
+            cmd::NAV_TAKEOFF => {
+                let up = home.alt_m - alt(it.z);
+                pts.push(V3::new(last[0], last[1], up.min(-0.5)));
+            }
+            cmd::NAV_WAYPOINT | cmd::NAV_LOITER_TIME | cmd::NAV_LOITER_UNLIM
+                if frame::is_global(it.frame) =>
+            {
+                pts.push(at(it));
+            }
+            cmd::NAV_LAND => {
+                let p = if it.x == 0 && it.y == 0 { last } else { at(it) };
+                pts.push(V3::new(p[0], p[1], last[2]));
+                pts.push(V3::new(p[0], p[1], 0.0));
+            }
+            cmd::NAV_RETURN_TO_LAUNCH => {
+                let z = last[2].min(-return_alt);
+                pts.push(V3::new(last[0], last[1], z));
+                pts.push(V3::new(0.0, 0.0, z));
+                pts.push(V3::zeros());
+            }
+            _ => {}
+        }
+    }
+    pts
+}
+
+/// Flies `plan` and judges it.
+pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
+    if plan.mission.is_empty() {
+        return Err(RunError::Empty);
+    }
+    let home = plan.home.unwrap_or(GeoPoint {
+        lat_deg: 47.397742,
+        lon_deg: 8.545594,
+        alt_m: 488.0,
+    });
+    let frame_home = LocalFrame::new(home);
+    let mut reasons = Vec::new();
+    // The mission must be flyable inside the fence (checked before arming, as a pre-arm check).
+    let fence = Fence::from_items(&plan.fence, &frame_home);
+    for (i, it) in plan.mission.iter().enumerate() {
+        let positional = matches!(
+            it.command,
+            cmd::NAV_WAYPOINT | cmd::NAV_LOITER_TIME | cmd::NAV_LOITER_UNLIM | cmd::NAV_LAND
+        ) && frame::is_global(it.frame)
+            && !(it.x == 0 && it.y == 0);
+        if positional {
+            let n = frame_home.to_ned(&GeoPoint {
+                lat_deg: it.lat(),
+                lon_deg: it.lon(),
+                alt_m: home.alt_m,
+            });
+            if !fence.allows(n[0], n[1]) {
+                reasons.push(format!(
+                    "mission item {i} lies outside the geofence: not flown"
+                ));
+            }
+        }
+    }
+    let return_alt = 10.0;
+    let planned = planned_track(&plan.mission, &home, return_alt);
+    if !reasons.is_empty() {
+        return Ok(RunResult {
+            passed: false,
+            reasons,
+            sim_time_s: 0.0,
+            waypoints: Vec::new(),
+            max_fuselage_tilt_deg: 0.0,
+            max_level_tilt_deg: 0.0,
+            max_tgp_tilt_deg: 0.0,
+            max_track_error_m: 0.0,
+            energy_wh: 0.0,
+            track: Vec::new(),
+            planned,
+        });
+    }
+    let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
+    let mut world = t3_sim::world::WorldParams {
+        seed: opts.seed,
+        ..Default::default()
+    };
+    if let Some((speed, from_deg)) = opts.wind {
+        // Blowing from `from_deg`: the air moves the other way.
+        let d = from_deg.to_radians();
+        world.wind.steady_ned = t3_sim::math::Vec3::new(-speed * d.cos(), -speed * d.sin(), 0.0);
+    }
+    let mut hal = SimHal::new(
+        &vehicle,
+        SimHalConfig {
+            pacing: match opts.speed {
+                Some(speed) => Pacing::RealTime { speed },
+                None => Pacing::AsFastAsPossible,
+            },
+            home,
+            world,
+            ..SimHalConfig::default()
+        },
+    )?;
+    let mut fl = FlightLoop::new(&vehicle);
+    if opts.fuselage != FuselageMode::Level {
+        fl.request(Request::Fuselage(opts.fuselage));
+    }
+    let length: f64 = planned.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let holds: f64 = plan
+        .mission
+        .iter()
+        .filter(|i| {
+            matches!(
+                i.command,
+                cmd::NAV_LOITER_TIME | cmd::NAV_DELAY | cmd::CONDITION_DELAY
+            ) || i.command == cmd::NAV_WAYPOINT
+        })
+        .map(|i| f64::from(i.params[0]).max(0.0))
+        .filter(|v| v.is_finite())
+        .sum();
+    let timeout = opts.timeout_s.unwrap_or(60.0 + length / 1.0 + holds * 4.0);
+    let nav: Vec<(u16, &MissionItem)> = plan
+        .mission
+        .iter()
+        .enumerate()
+        .filter(|(_, i)| i.command == cmd::NAV_WAYPOINT && frame::is_global(i.frame))
+        .map(|(k, i)| (k as u16, i))
+        .collect();
+    let wp_pos: Vec<V3> = nav
+        .iter()
+        .map(|(_, it)| {
+            let n = frame_home.to_ned(&GeoPoint {
+                lat_deg: it.lat(),
+                lon_deg: it.lon(),
+                alt_m: if frame::is_relative(it.frame) {
+                    home.alt_m + f64::from(it.z)
+                } else {
+                    f64::from(it.z)
+                },
+            });
+            V3::new(n[0], n[1], n[2])
+        })
+        .collect();
+    let mut closest = vec![f64::INFINITY; nav.len()];
+    let mut reached_at: Vec<Option<f64>> = vec![None; nav.len()];
+    let mut seen_reached = 0u64;
+    let (mut loaded, mut armed_once, mut completed, mut land_sent) = (false, false, false, false);
+    let (mut max_fp, mut max_tgp, mut max_track) = (0.0f64, 0.0f64, 0.0f64);
+    // The fuselage's tilt while it is asked to be level (a posture item asks otherwise).
+    let mut max_fp_level = 0.0f64;
+    // Since when the fuselage has been asked to be level (a posture takes a moment to undo).
+    let mut level_since: Option<f64> = Some(0.0);
+    let mut energy_j = 0.0;
+    let mut track = Vec::new();
+    let mut failsafe: Option<&'static str> = None;
+    let mut last_event = 0u32;
+    let mut t = 0.0;
+    let mut diverged = None;
+    let mut next_sample = 0.0;
+    loop {
+        let tick = match hal.wait_tick() {
+            Ok(tick) => tick,
+            Err(t3_hal::HalError::Sim(e)) => {
+                diverged = Some(e.to_string());
+                break;
+            }
+            Err(e) => return Err(e.into()),
+        };
+        let dt = tick.now.as_secs_f64() - t;
+        t = tick.now.as_secs_f64();
+        fl.observe(&tick);
+        let snap_before = fl.commander().armed();
+        if !loaded && fl.core().estimate().healthy && fl.core().origin().is_some() {
+            let items: Arc<[MissionItem]> = Arc::from(plan.mission.clone());
+            fl.request(Request::Mission(items));
+            let set = fl.request(Request::SetMode(FlightMode::Mission));
+            let armed = fl.request(Request::Arm { force: false });
+            if set != Outcome::Accepted || armed != Outcome::Accepted {
+                reasons.push(format!("could not start: {set:?}, {armed:?}"));
+                break;
+            }
+            loaded = true;
+        }
+        let cmd = fl.control(&tick);
+        hal.write_actuators(&cmd)?;
+        let c = fl.commander();
+        armed_once |= c.armed();
+        let status = c.mission_status();
+        if status.state == 5 {
+            completed = true;
+        }
+        // Items reached since the last look.
+        if status.reached_count != seen_reached {
+            let new = (status.reached_count - seen_reached).min(16) as usize;
+            for &seq in &status.reached[16 - new..] {
+                if let Some(k) = nav.iter().position(|(s, _)| *s == seq)
+                    && reached_at[k].is_none()
+                {
+                    reached_at[k] = Some(t);
+                }
+            }
+            seen_reached = status.reached_count;
+        }
+        let (ev_count, ev) = c.event();
+        if ev_count != last_event {
+            last_event = ev_count;
+            failsafe = Some(ev);
+        }
+        // A mission that ends in the air: land (what a script does next).
+        if completed && c.armed() && !land_sent && c.mode() != FlightMode::Land && !c.landed() {
+            let items_end_on_ground = plan
+                .mission
+                .last()
+                .is_some_and(|i| matches!(i.command, cmd::NAV_LAND | cmd::NAV_RETURN_TO_LAUNCH));
+            if !items_end_on_ground {
+                fl.request(Request::Land);
+                land_sent = true;
+            }
+        }
+        let truth = hal.world().truth();
+        let flying = fl.commander().armed() && !fl.commander().landed();
+        if flying {
+            max_fp = max_fp.max(tilt_deg(&truth.fp.rotation));
+            if fl.core().fuselage_mode() == FuselageMode::Level {
+                let since = *level_since.get_or_insert(t);
+                if t - since > 2.0 {
+                    max_fp_level = max_fp_level.max(tilt_deg(&truth.fp.rotation));
+                }
+            } else {
+                level_since = None;
+            }
+            max_tgp = max_tgp.max(tilt_deg(&truth.tgp.rotation));
+        }
+        energy_j += truth.battery.voltage * truth.battery.current * dt.max(0.0);
+        let p = truth.fp.position_ned;
+        let p = V3::new(p[0], p[1], p[2]);
+        for (k, w) in wp_pos.iter().enumerate() {
+            closest[k] = closest[k].min((p - w).norm());
+        }
+        if t >= next_sample {
+            next_sample = t + 0.1;
+            track.push((t, p));
+            if flying && p[2] < -1.0 && planned.len() > 1 {
+                let d = planned
+                    .windows(2)
+                    .map(|w| to_segment(&p, &w[0], &w[1]))
+                    .fold(f64::INFINITY, f64::min);
+                max_track = max_track.max(d);
+            }
+        }
+        if armed_once && snap_before && !fl.commander().armed() {
+            // Disarmed: give it a moment on the ground, then stop.
+            break;
+        }
+        if t > timeout {
+            reasons.push(format!("timed out after {timeout:.0} s of simulated time"));
+            break;
+        }
+    }
+    if let Some(e) = diverged {
+        reasons.push(format!("the vehicle left the model's domain: {e}"));
+    }
+    if !completed {
+        reasons.push("the mission did not complete".into());
+    }
+    let waypoints: Vec<WaypointResult> = nav
+        .iter()
+        .enumerate()
+        .map(|(k, (seq, it))| WaypointResult {
+            seq: *seq,
+            reached_at: reached_at[k],
+            error_m: closest[k],
+            acceptance_m: if it.params[1].is_finite() && it.params[1] > 0.0 {
+                f64::from(it.params[1])
+            } else {
+                t3_mission::executor::DEFAULT_ACCEPTANCE
+            },
+        })
+        .collect();
+    for w in &waypoints {
+        if w.reached_at.is_none() || w.error_m > w.acceptance_m {
+            reasons.push(format!(
+                "waypoint {} not reached within {:.1} m (closest {:.2} m)",
+                w.seq, w.acceptance_m, w.error_m
+            ));
+        }
+    }
+    if fl.commander().armed() || !fl.commander().landed() {
+        reasons.push("not landed and disarmed at the end".into());
+    }
+    if let Some(f) = failsafe {
+        reasons.push(format!("failsafe: {f}"));
+    }
+    if !fence.is_empty() {
+        let breach = track.iter().find(|(_, p)| !fence.allows(p[0], p[1]));
+        if let Some((at, p)) = breach {
+            reasons.push(format!(
+                "geofence breached at {at:.1} s ({:.1} m N, {:.1} m E)",
+                p[0], p[1]
+            ));
+        }
+    }
+    if max_track > opts.corridor_m {
+        reasons.push(format!(
+            "left the {:.1} m corridor: {max_track:.2} m from the planned track",
+            opts.corridor_m
+        ));
+    }
+    if opts.fuselage == FuselageMode::Level && max_fp_level > opts.level_tilt_deg {
+        reasons.push(format!(
+            "fuselage tilted {max_fp_level:.2}° in level mode (limit {:.1}°)",
+            opts.level_tilt_deg
+        ));
+    }
+    Ok(RunResult {
+        passed: reasons.is_empty(),
+        reasons,
+        sim_time_s: t,
+        waypoints,
+        max_fuselage_tilt_deg: max_fp,
+        max_level_tilt_deg: max_fp_level,
+        max_tgp_tilt_deg: max_tgp,
+        max_track_error_m: max_track,
+        energy_wh: energy_j / 3600.0,
+        track,
+        planned,
+    })
+}
