@@ -64,6 +64,23 @@ pub struct WaypointResult {
     pub acceptance_m: f64,
 }
 
+/// The signals of a run at 10 Hz (truth for the vehicle, the commands as sent).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RunSample {
+    /// Time, s.
+    pub t: f64,
+    /// FP position, NED about the planned home, m.
+    pub position: V3,
+    /// FP roll and pitch, rad.
+    pub fp: [f64; 2],
+    /// TGP roll and pitch, rad.
+    pub tgp: [f64; 2],
+    /// Motor commands, 0–1.
+    pub motors: [f64; 4],
+    /// Servo commands (shaft torque, N·m, or angle, rad; zero when off).
+    pub servos: [f64; 2],
+}
+
 /// What a run found.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunResult {
@@ -89,6 +106,8 @@ pub struct RunResult {
     pub track: Vec<(f64, V3)>,
     /// The planned track (NED about the planned home).
     pub planned: Vec<V3>,
+    /// The signals at 10 Hz.
+    pub samples: Vec<RunSample>,
 }
 
 /// Why a run could not start.
@@ -214,6 +233,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             energy_wh: 0.0,
             track: Vec::new(),
             planned,
+            samples: Vec::new(),
         });
     }
     let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
@@ -289,6 +309,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     let mut level_since: Option<f64> = Some(0.0);
     let mut energy_j = 0.0;
     let mut track = Vec::new();
+    let mut samples = Vec::new();
     let mut failsafe: Option<&'static str> = None;
     let mut last_event = 0u32;
     let mut t = 0.0;
@@ -377,6 +398,22 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         if t >= next_sample {
             next_sample = t + 0.1;
             track.push((t, p));
+            let servos = match cmd {
+                t3_hal::types::ActuatorCommand::Armed { servos, .. } => match servos {
+                    t3_hal::types::ServoOutput::Torque(v)
+                    | t3_hal::types::ServoOutput::Angle(v) => v,
+                    t3_hal::types::ServoOutput::Off => [0.0; 2],
+                },
+                t3_hal::types::ActuatorCommand::Disarmed => [0.0; 2],
+            };
+            samples.push(RunSample {
+                t,
+                position: p,
+                fp: [truth.fp.euler[0], truth.fp.euler[1]],
+                tgp: [truth.tgp.euler[0], truth.tgp.euler[1]],
+                motors: cmd.motors(),
+                servos,
+            });
             if flying && p[2] < -1.0 && planned.len() > 1 {
                 let d = planned
                     .windows(2)
@@ -461,5 +498,6 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         energy_wh: energy_j / 3600.0,
         track,
         planned,
+        samples,
     })
 }

@@ -77,7 +77,7 @@ pub fn csv(samples: &[Sample]) -> String {
 
 type Series<'a> = (&'a str, RGBColor, Vec<(f64, f64)>);
 
-fn plot(
+pub(crate) fn plot(
     path: &Path,
     title: &str,
     x_label: &str,
@@ -88,7 +88,7 @@ fn plot(
 }
 
 /// `equal`: one metre is as long on both axes (a path seen from above).
-fn plot_with(
+pub(crate) fn plot_with(
     path: &Path,
     title: &str,
     x_label: &str,
@@ -287,5 +287,152 @@ pub fn write(dir: &Path, r: &ScenarioResult) -> Result<Vec<PathBuf>, ReportError
         &tilt_series,
     )?;
     files.push(tilt);
+    Ok(files)
+}
+
+fn write_text(path: &Path, text: &str) -> Result<(), ReportError> {
+    std::fs::write(path, text).map_err(|source| ReportError::Io {
+        path: path.to_owned(),
+        source,
+    })
+}
+
+/// Writes a mission run's plots (top view of the planned and flown track, altitude, TGP and FP
+/// attitude, rotor and servo commands) and a Markdown summary that links them, into `dir`, named
+/// after `name`; returns the files written.
+pub fn write_mission(
+    dir: &Path,
+    name: &str,
+    r: &crate::mission_run::RunResult,
+) -> Result<Vec<PathBuf>, ReportError> {
+    std::fs::create_dir_all(dir).map_err(|source| ReportError::Io {
+        path: dir.to_owned(),
+        source,
+    })?;
+    let s = &r.samples;
+    let mut files = Vec::new();
+    let track = dir.join(format!("{name}_track.svg"));
+    plot_with(
+        &track,
+        &format!("{name}: track seen from above"),
+        "east [m]",
+        "north [m]",
+        &[
+            (
+                "planned",
+                BLUE,
+                r.planned.iter().map(|p| (p[1], p[0])).collect(),
+            ),
+            (
+                "flown (truth)",
+                RED,
+                s.iter().map(|x| (x.position[1], x.position[0])).collect(),
+            ),
+        ],
+        true,
+    )?;
+    files.push(track);
+    let alt = dir.join(format!("{name}_altitude.svg"));
+    plot(
+        &alt,
+        &format!("{name}: height above home"),
+        "t [s]",
+        "height [m]",
+        &[(
+            "height",
+            BLUE,
+            s.iter().map(|x| (x.t, -x.position[2])).collect(),
+        )],
+    )?;
+    files.push(alt);
+    let att = dir.join(format!("{name}_attitude.svg"));
+    plot(
+        &att,
+        &format!("{name}: roll and pitch of the TGP and the FP (truth)"),
+        "t [s]",
+        "angle [deg]",
+        &[
+            (
+                "TGP roll",
+                RED,
+                s.iter().map(|x| (x.t, x.tgp[0].to_degrees())).collect(),
+            ),
+            (
+                "TGP pitch",
+                MAGENTA,
+                s.iter().map(|x| (x.t, x.tgp[1].to_degrees())).collect(),
+            ),
+            (
+                "FP roll",
+                BLUE,
+                s.iter().map(|x| (x.t, x.fp[0].to_degrees())).collect(),
+            ),
+            (
+                "FP pitch",
+                CYAN,
+                s.iter().map(|x| (x.t, x.fp[1].to_degrees())).collect(),
+            ),
+        ],
+    )?;
+    files.push(att);
+    let cmd = dir.join(format!("{name}_commands.svg"));
+    let colors = [RED, GREEN, BLUE, MAGENTA];
+    let mut series: Vec<Series<'_>> = (0..4)
+        .map(|i| {
+            (
+                ["motor 1", "motor 2", "motor 3", "motor 4"][i],
+                colors[i],
+                s.iter().map(|x| (x.t, x.motors[i])).collect(),
+            )
+        })
+        .collect();
+    series.push((
+        "servo roll",
+        BLACK,
+        s.iter().map(|x| (x.t, x.servos[0])).collect(),
+    ));
+    series.push((
+        "servo pitch",
+        CYAN,
+        s.iter().map(|x| (x.t, x.servos[1])).collect(),
+    ));
+    plot(
+        &cmd,
+        &format!("{name}: rotor commands (0-1) and servo commands"),
+        "t [s]",
+        "command",
+        &series,
+    )?;
+    files.push(cmd);
+    let mut md = format!(
+        "# Mission `{name}`: {}\n\n",
+        if r.passed { "PASSED" } else { "FAILED" }
+    );
+    for why in &r.reasons {
+        md.push_str(&format!("- **FAIL**: {why}\n"));
+    }
+    md.push_str(&format!(
+        "\n| metric | value |\n|---|---|\n| simulated time | {:.1} s |\n| track error, max | {:.2} m |\n| fuselage tilt, max | {:.2}° ({:.2}° while level) |\n| TGP tilt, max | {:.2}° |\n| energy | {:.2} Wh |\n\n",
+        r.sim_time_s, r.max_track_error_m, r.max_fuselage_tilt_deg, r.max_level_tilt_deg, r.max_tgp_tilt_deg, r.energy_wh
+    ));
+    md.push_str("| waypoint | reached at | closest approach | acceptance |\n|---|---|---|---|\n");
+    for w in &r.waypoints {
+        md.push_str(&format!(
+            "| {} | {} | {:.2} m | {:.1} m |\n",
+            w.seq,
+            w.reached_at.map_or("—".to_owned(), |t| format!("{t:.1} s")),
+            w.error_m,
+            w.acceptance_m
+        ));
+    }
+    md.push('\n');
+    for f in &files {
+        if let Some(n) = f.file_name().and_then(|n| n.to_str()) {
+            md.push_str(&format!("![{n}]({n})\n\n"));
+        }
+    }
+    let md_path = dir.join(format!("{name}.md"));
+    write_text(&md_path, &md)?;
+    files.push(md_path);
     Ok(files)
 }

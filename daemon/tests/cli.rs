@@ -155,3 +155,76 @@ fn mission_run_exit_codes() {
     assert_eq!(code, Some(2));
     assert!(err.contains("--wind"), "{err}");
 }
+
+#[test]
+fn a_batch_of_missions_gives_a_junit_report_and_plots() {
+    let examples =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/missions");
+    let dir = std::env::temp_dir().join(format!("t3d-batch-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let junit = dir.join("missions.xml");
+    let report = dir.join("report");
+    let out = Command::new(env!("CARGO_BIN_EXE_t3d"))
+        .args(["mission", "run"])
+        .arg(&examples)
+        .arg("--junit")
+        .arg(&junit)
+        .arg("--report")
+        .arg(&report)
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    // fence-violation.plan must fail: the batch fails.
+    assert_eq!(out.status.code(), Some(1), "{stdout}");
+    assert!(stdout.contains("5 missions in"), "{stdout}");
+    assert!(stdout.contains("4 passed, 1 failed"), "{stdout}");
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    assert!(
+        xml.contains("tests=\"5\" failures=\"1\" errors=\"0\""),
+        "{xml}"
+    );
+    assert_eq!(xml.matches("<testcase ").count(), 5);
+    assert_eq!(xml.matches("<failure ").count(), 1);
+    assert!(xml.contains("outside the geofence"));
+    for f in [
+        "square.md",
+        "square_track.svg",
+        "square_altitude.svg",
+        "square_attitude.svg",
+        "square_commands.svg",
+    ] {
+        let p = report.join(f);
+        let len = std::fs::metadata(&p).map(|m| m.len()).unwrap_or(0);
+        assert!(len > 500, "{} is {len} bytes", p.display());
+    }
+    let md = std::fs::read_to_string(report.join("square.md")).unwrap();
+    assert!(
+        md.contains("PASSED") && md.contains("square_track.svg"),
+        "{md}"
+    );
+    // A glob, and one that matches nothing (bad input).
+    let glob = format!("{}/*.waypoints", examples.display());
+    let out = Command::new(env!("CARGO_BIN_EXE_t3d"))
+        .args(["mission", "run", &glob, "--json"])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(0));
+    let line = String::from_utf8_lossy(&out.stdout);
+    let v: serde_json::Value = serde_json::from_str(line.trim()).unwrap();
+    assert!(
+        v["mission"]
+            .as_str()
+            .unwrap()
+            .ends_with("jump-loop.waypoints")
+    );
+    let out = Command::new(env!("CARGO_BIN_EXE_t3d"))
+        .args([
+            "mission",
+            "run",
+            &format!("{}/*.nothing", examples.display()),
+        ])
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(2));
+}

@@ -46,11 +46,18 @@ enum GnssArg {
 
 #[derive(Subcommand)]
 enum MissionCommand {
-    /// Fly a plan (.plan or QGC WPL 110) headless in lockstep and judge it: exit 0 passed,
-    /// 1 failed, 2 bad input.
+    /// Fly plans (.plan or QGC WPL 110) headless in lockstep and judge them: exit 0 all passed,
+    /// 1 one failed, 2 bad input. Several files, folders or globs run in parallel on all cores.
     Run {
-        /// The plan file.
-        file: std::path::PathBuf,
+        /// Plan files, folders of them, or globs.
+        #[arg(required = true, value_name = "FILE_DIR_OR_GLOB")]
+        files: Vec<String>,
+        /// Write a JUnit XML report (one test case per mission).
+        #[arg(long, value_name = "FILE")]
+        junit: Option<std::path::PathBuf>,
+        /// Write plots and a Markdown summary per mission into this folder.
+        #[arg(long, value_name = "DIR")]
+        report: Option<std::path::PathBuf>,
         /// Noise seed.
         #[arg(long, default_value_t = 1)]
         seed: u64,
@@ -325,61 +332,102 @@ fn parse_wind(text: &str) -> Result<(f64, f64), String> {
     Ok((speed, dir))
 }
 
-/// `t3d mission run FILE`.
-#[allow(clippy::disallowed_methods)] // the binary measures its own wall time
-fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
-    let MissionCommand::Run {
-        file,
-        seed,
-        wind,
-        fuselage,
-        corridor,
-        json,
-    } = command;
-    let plan = match t3_mission::Plan::load(&file) {
-        Ok(p) => p,
-        Err(e) => {
-            eprintln!("t3d: {e}");
-            return ExitCode::from(2);
-        }
+/// The plan files an argument names: a file, every plan in a folder, or a glob's matches.
+fn expand(arg: &str) -> Result<Vec<std::path::PathBuf>, String> {
+    let is_plan = |p: &std::path::Path| {
+        matches!(
+            p.extension().and_then(|e| e.to_str()),
+            Some("plan" | "waypoints")
+        )
     };
-    let wind = match wind.as_deref().map(parse_wind).transpose() {
-        Ok(w) => w,
-        Err(e) => {
-            eprintln!("t3d: {e}");
-            return ExitCode::from(2);
+    let path = std::path::Path::new(arg);
+    if path.is_dir() {
+        let mut v: Vec<_> = std::fs::read_dir(path)
+            .map_err(|e| format!("{arg}: {e}"))?
+            .filter_map(|e| e.ok().map(|e| e.path()))
+            .filter(|p| is_plan(p))
+            .collect();
+        v.sort();
+        if v.is_empty() {
+            return Err(format!("{arg}: no .plan or .waypoints files"));
         }
-    };
-    if let Some(s) = speed
-        && !(s.is_finite() && s > 0.0)
-    {
-        eprintln!("t3d: --speed must be a positive number, got {s}");
-        return ExitCode::from(2);
+        return Ok(v);
     }
-    let opts = t3_daemon::mission_run::RunOptions {
-        seed,
-        speed,
-        wind,
-        fuselage: match fuselage {
-            Fuselage::Level => FuselageMode::Level,
-            Fuselage::Hold => FuselageMode::Hold {
-                roll: 0.0,
-                pitch: 10f64.to_radians(),
-            },
-            Fuselage::Follow => FuselageMode::Follow,
-        },
-        corridor_m: corridor,
-        ..Default::default()
-    };
-    let start = std::time::Instant::now();
-    let r = match t3_daemon::mission_run::run(&plan, &opts) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("t3d: {}: {e}", file.display());
-            return ExitCode::from(2);
+    if arg.contains(['*', '?', '[']) {
+        let mut v: Vec<_> = glob::glob(arg)
+            .map_err(|e| format!("{arg}: {e}"))?
+            .filter_map(Result::ok)
+            .filter(|p| p.is_file())
+            .collect();
+        v.sort();
+        if v.is_empty() {
+            return Err(format!("{arg}: matches no file"));
         }
-    };
-    let wall = start.elapsed().as_secs_f64();
+        return Ok(v);
+    }
+    Ok(vec![path.to_owned()])
+}
+
+fn xml_escape(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+/// One mission's outcome in a batch.
+struct Outcome {
+    file: std::path::PathBuf,
+    result: Result<(t3_daemon::mission_run::RunResult, f64), String>,
+}
+
+fn junit(outcomes: &[Outcome], wall: f64) -> String {
+    let failures = outcomes
+        .iter()
+        .filter(|o| matches!(&o.result, Ok((r, _)) if !r.passed))
+        .count();
+    let errors = outcomes.iter().filter(|o| o.result.is_err()).count();
+    let mut x = format!(
+        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"t3d missions\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" time=\"{wall:.3}\">\n  <testsuite name=\"missions\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" time=\"{wall:.3}\">\n",
+        outcomes.len(),
+        outcomes.len()
+    );
+    for o in outcomes {
+        let name = xml_escape(&o.file.display().to_string());
+        match &o.result {
+            Ok((r, w)) => {
+                x.push_str(&format!(
+                    "    <testcase name=\"{name}\" classname=\"missions\" time=\"{w:.3}\">\n"
+                ));
+                if !r.passed {
+                    x.push_str(&format!(
+                        "      <failure message=\"{}\">{}</failure>\n",
+                        xml_escape(r.reasons.first().map_or("failed", |s| s.as_str())),
+                        xml_escape(&r.reasons.join("\n"))
+                    ));
+                }
+                x.push_str(&format!(
+                    "      <system-out>{:.1} s simulated; track error max {:.2} m; energy {:.2} Wh</system-out>\n    </testcase>\n",
+                    r.sim_time_s, r.max_track_error_m, r.energy_wh
+                ));
+            }
+            Err(e) => x.push_str(&format!(
+                "    <testcase name=\"{name}\" classname=\"missions\" time=\"0\">\n      <error message=\"{}\"/>\n    </testcase>\n",
+                xml_escape(e)
+            )),
+        }
+    }
+    x.push_str("  </testsuite>\n</testsuites>\n");
+    x
+}
+
+fn print_result(
+    file: &std::path::Path,
+    seed: u64,
+    r: &t3_daemon::mission_run::RunResult,
+    wall: f64,
+    json: bool,
+) {
     if json {
         let wps: Vec<serde_json::Value> = r
             .waypoints
@@ -410,44 +458,201 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
                 "energy_wh": r.energy_wh,
             })
         );
-    } else {
+        return;
+    }
+    println!(
+        "mission {} (seed {seed}): {}",
+        file.display(),
+        if r.passed { "PASSED" } else { "FAILED" }
+    );
+    for w in &r.waypoints {
         println!(
-            "mission {} (seed {seed}): {}",
-            file.display(),
-            if r.passed { "PASSED" } else { "FAILED" }
-        );
-        for w in &r.waypoints {
-            println!(
-                "  waypoint {:>3}: {} closest {:.2} m (acceptance {:.1} m)",
-                w.seq,
-                w.reached_at.map_or("not reached".to_owned(), |t| format!(
-                    "reached at {t:7.2} s,"
-                )),
-                w.error_m,
-                w.acceptance_m
-            );
-        }
-        println!(
-            "  track error max {:.2} m; fuselage tilt max {:.2}° ({:.2}° while level), TGP tilt max {:.2}°; energy {:.2} Wh",
-            r.max_track_error_m,
-            r.max_fuselage_tilt_deg,
-            r.max_level_tilt_deg,
-            r.max_tgp_tilt_deg,
-            r.energy_wh
-        );
-        for why in &r.reasons {
-            println!("  FAIL: {why}");
-        }
-        println!(
-            "  {:.1} s simulated in {:.3} s wall ({:.0}× real time)",
-            r.sim_time_s,
-            wall,
-            r.sim_time_s / wall.max(1e-9)
+            "  waypoint {:>3}: {} closest {:.2} m (acceptance {:.1} m)",
+            w.seq,
+            w.reached_at.map_or("not reached".to_owned(), |t| format!(
+                "reached at {t:7.2} s,"
+            )),
+            w.error_m,
+            w.acceptance_m
         );
     }
-    if r.passed {
-        ExitCode::SUCCESS
+    println!(
+        "  track error max {:.2} m; fuselage tilt max {:.2}° ({:.2}° while level), TGP tilt max {:.2}°; energy {:.2} Wh",
+        r.max_track_error_m,
+        r.max_fuselage_tilt_deg,
+        r.max_level_tilt_deg,
+        r.max_tgp_tilt_deg,
+        r.energy_wh
+    );
+    for why in &r.reasons {
+        println!("  FAIL: {why}");
+    }
+    println!(
+        "  {:.1} s simulated in {:.3} s wall ({:.0}× real time)",
+        r.sim_time_s,
+        wall,
+        r.sim_time_s / wall.max(1e-9)
+    );
+}
+
+/// `t3d mission run FILE...`.
+#[allow(clippy::disallowed_methods)] // the binary measures its own wall time
+fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
+    let MissionCommand::Run {
+        files,
+        junit: junit_path,
+        report,
+        seed,
+        wind,
+        fuselage,
+        corridor,
+        json,
+    } = command;
+    let mut paths = Vec::new();
+    for f in &files {
+        match expand(f) {
+            Ok(v) => paths.extend(v),
+            Err(e) => {
+                eprintln!("t3d: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    let wind = match wind.as_deref().map(parse_wind).transpose() {
+        Ok(w) => w,
+        Err(e) => {
+            eprintln!("t3d: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if let Some(s) = speed
+        && !(s.is_finite() && s > 0.0)
+    {
+        eprintln!("t3d: --speed must be a positive number, got {s}");
+        return ExitCode::from(2);
+    }
+    if !(corridor.is_finite() && corridor > 0.0) {
+        eprintln!("t3d: --corridor must be a positive distance, got {corridor}");
+        return ExitCode::from(2);
+    }
+    let opts = t3_daemon::mission_run::RunOptions {
+        seed,
+        speed,
+        wind,
+        fuselage: match fuselage {
+            Fuselage::Level => FuselageMode::Level,
+            Fuselage::Hold => FuselageMode::Hold {
+                roll: 0.0,
+                pitch: 10f64.to_radians(),
+            },
+            Fuselage::Follow => FuselageMode::Follow,
+        },
+        corridor_m: corridor,
+        ..Default::default()
+    };
+    let fly = |file: &std::path::Path| -> Result<(t3_daemon::mission_run::RunResult, f64), String> {
+        let plan = t3_mission::Plan::load(file).map_err(|e| e.to_string())?;
+        let start = std::time::Instant::now();
+        let r = t3_daemon::mission_run::run(&plan, &opts)
+            .map_err(|e| format!("{}: {e}", file.display()))?;
+        Ok((r, start.elapsed().as_secs_f64()))
+    };
+    let started = std::time::Instant::now();
+    let outcomes: Vec<Outcome> = if paths.len() == 1 {
+        vec![Outcome {
+            result: fly(&paths[0]),
+            file: paths[0].clone(),
+        }]
     } else {
+        // A work queue over all cores; results in the order of the files.
+        let workers = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .min(paths.len());
+        let next = std::sync::atomic::AtomicUsize::new(0);
+        let slots: Vec<std::sync::Mutex<Option<Outcome>>> =
+            paths.iter().map(|_| std::sync::Mutex::new(None)).collect();
+        let bar = indicatif::ProgressBar::new(paths.len() as u64);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} missions {msg}")
+                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+        );
+        std::thread::scope(|scope| {
+            for _ in 0..workers {
+                scope.spawn(|| {
+                    loop {
+                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                        let Some(p) = paths.get(i) else { return };
+                        let o = Outcome {
+                            result: fly(p),
+                            file: p.clone(),
+                        };
+                        bar.set_message(p.display().to_string());
+                        bar.inc(1);
+                        if let Ok(mut slot) = slots[i].lock() {
+                            *slot = Some(o);
+                        }
+                    }
+                });
+            }
+        });
+        bar.finish_and_clear();
+        slots
+            .into_iter()
+            .filter_map(|m| m.into_inner().ok().flatten())
+            .collect()
+    };
+    let wall = started.elapsed().as_secs_f64();
+    let (mut failed, mut bad) = (0, 0);
+    for o in &outcomes {
+        match &o.result {
+            Ok((r, w)) => {
+                print_result(&o.file, seed, r, *w, json);
+                if !r.passed {
+                    failed += 1;
+                }
+                if let Some(dir) = &report {
+                    let name = o
+                        .file
+                        .file_stem()
+                        .and_then(|s| s.to_str())
+                        .unwrap_or("mission");
+                    match t3_daemon::report::write_mission(dir, name, r) {
+                        Ok(files) => {
+                            for f in files {
+                                eprintln!("t3d: wrote {}", f.display());
+                            }
+                        }
+                        Err(e) => {
+                            eprintln!("t3d: {e}");
+                            bad += 1;
+                        }
+                    }
+                }
+            }
+            Err(e) => {
+                eprintln!("t3d: {e}");
+                bad += 1;
+            }
+        }
+    }
+    if outcomes.len() > 1 && !json {
+        println!(
+            "{} missions in {wall:.2} s wall: {} passed, {failed} failed, {bad} not run",
+            outcomes.len(),
+            outcomes.len() - failed - bad
+        );
+    }
+    if let Some(path) = &junit_path
+        && let Err(e) = std::fs::write(path, junit(&outcomes, wall))
+    {
+        eprintln!("t3d: {}: {e}", path.display());
+        return ExitCode::from(2);
+    }
+    if bad > 0 {
+        ExitCode::from(2)
+    } else if failed > 0 {
         ExitCode::from(1)
+    } else {
+        ExitCode::SUCCESS
     }
 }
