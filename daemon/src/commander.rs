@@ -15,7 +15,7 @@ use std::sync::Arc;
 
 use nalgebra::{UnitQuaternion, Vector3};
 use t3_hal::geo::LocalFrame;
-use t3_mission::{Context, Executor, MissionItem, Nav, Progress, VehicleState};
+use t3_mission::{Context, Executor, Fence, MissionItem, Nav, Progress, VehicleState};
 
 use crate::core::Estimate;
 use crate::core::land_detector::{LandDetector, LandDetectorParams};
@@ -204,6 +204,10 @@ pub enum Request {
     Manual(ManualInput),
     /// A fuselage posture (gimbal protocol): applied by the flight thread.
     Fuselage(crate::core::FuselageMode),
+    /// A new fence list (validated).
+    Fence(Arc<[MissionItem]>),
+    /// A new rally list (validated): Return goes to the nearest of home and these.
+    Rally(Arc<[MissionItem]>),
     /// The ground-station link was lost or regained (heartbeats stopped or resumed).
     GroundStation {
         /// Heard again.
@@ -261,6 +265,11 @@ pub struct CommanderParams {
     pub manual_tilt: f64,
     /// Largest horizontal speed the sticks ask for, m/s.
     pub manual_speed: f64,
+    /// What a geofence breach does (GF_ACTION, PX4's numbers): 0 nothing, 1 warn, 2 hold,
+    /// 3 return, 5 land.
+    pub fence_action: i32,
+    /// Largest height above home, m; 0 for none (GF_MAX_VER_DIST).
+    pub fence_max_height: f64,
 }
 
 impl Default for CommanderParams {
@@ -273,6 +282,8 @@ impl Default for CommanderParams {
             manual_loss: 1.0,
             manual_tilt: 30f64.to_radians(),
             manual_speed: 5.0,
+            fence_action: 2,
+            fence_max_height: 0.0,
         }
     }
 }
@@ -391,6 +402,11 @@ pub struct Commander {
     landed: bool,
     gcs_connected: Option<bool>,
     posture: Option<(f64, f64)>,
+    fence_items: Arc<[MissionItem]>,
+    rally_items: Arc<[MissionItem]>,
+    /// The fence and the rally points in the local frame they were made for.
+    fence: Option<(LocalFrame, Fence, Vec<V3>)>,
+    breached: bool,
     now: f64,
     last_update: f64,
     event: (u32, &'static str),
@@ -435,6 +451,10 @@ impl Commander {
             landed: true,
             gcs_connected: None,
             posture: None,
+            fence_items: Arc::from(Vec::new()),
+            rally_items: Arc::from(Vec::new()),
+            fence: None,
+            breached: false,
             now: 0.0,
             last_update: 0.0,
             event: (0, ""),
@@ -454,6 +474,79 @@ impl Commander {
     /// The local frame (the estimator's origin), once known: missions need it.
     pub fn set_frame(&mut self, frame: Option<LocalFrame>) {
         self.frame = frame;
+        let stale = match (&self.fence, frame) {
+            (Some((f, _, _)), Some(now)) => *f != now,
+            (None, Some(_)) => true,
+            _ => false,
+        };
+        if stale && let Some(f) = frame {
+            self.rebuild_fence(f);
+        }
+    }
+
+    fn rebuild_fence(&mut self, f: LocalFrame) {
+        let fence = Fence::from_items(&self.fence_items, &f);
+        let rally = self
+            .rally_items
+            .iter()
+            .map(|r| {
+                let home_alt = self
+                    .home
+                    .map_or(f.origin().alt_m, |h| f.origin().alt_m - h[2]);
+                let alt = if t3_mission::frame::is_relative(r.frame) {
+                    home_alt + f64::from(r.z)
+                } else {
+                    f64::from(r.z)
+                };
+                let n = f.to_ned(&t3_hal::geo::GeoPoint {
+                    lat_deg: r.lat(),
+                    lon_deg: r.lon(),
+                    alt_m: alt,
+                });
+                V3::new(n[0], n[1], n[2])
+            })
+            .collect();
+        self.fence = Some((f, fence, rally));
+    }
+
+    fn fence_allows(&self, p: &V3) -> bool {
+        let height_ok = self.params.fence_max_height <= 0.0
+            || self
+                .home
+                .is_none_or(|h| h[2] - p[2] <= self.params.fence_max_height);
+        height_ok
+            && self
+                .fence
+                .as_ref()
+                .is_none_or(|(_, f, _)| f.allows(p[0], p[1]))
+    }
+
+    /// The first mission item outside the fence, if any (a pre-arm check).
+    fn mission_outside_fence(&self) -> Option<usize> {
+        let (frame, m) = (self.frame?, self.mission.as_ref()?);
+        let (_, fence, _) = self.fence.as_ref()?;
+        if fence.is_empty() {
+            return None;
+        }
+        m.items().iter().position(|it| {
+            let positional = matches!(
+                it.command,
+                t3_mission::cmd::NAV_WAYPOINT
+                    | t3_mission::cmd::NAV_LOITER_TIME
+                    | t3_mission::cmd::NAV_LOITER_UNLIM
+                    | t3_mission::cmd::NAV_LAND
+            ) && t3_mission::frame::is_global(it.frame)
+                && !(it.x == 0 && it.y == 0);
+            if !positional {
+                return false;
+            }
+            let n = frame.to_ned(&t3_hal::geo::GeoPoint {
+                lat_deg: it.lat(),
+                lon_deg: it.lon(),
+                alt_m: frame.origin().alt_m,
+            });
+            !fence.allows(n[0], n[1])
+        })
     }
 
     /// Armed.
@@ -528,6 +621,14 @@ impl Commander {
                     && self.manual_input().is_none()
                 {
                     return Outcome::Denied("Arming denied: no manual control input".into());
+                }
+                if !force && !self.fence_allows(&est.position) {
+                    return Outcome::Denied("Arming denied: outside the geofence".into());
+                }
+                if !force && let Some(i) = self.mission_outside_fence() {
+                    return Outcome::Denied(format!(
+                        "Arming denied: mission item {i} is outside the geofence"
+                    ));
                 }
                 self.armed = true;
                 self.arm_time = self.now;
@@ -658,6 +759,20 @@ impl Commander {
             }
             Request::Manual(input) => {
                 self.manual = Some((self.now, input));
+                Outcome::Accepted
+            }
+            Request::Fence(items) => {
+                self.fence_items = items;
+                if let Some(f) = self.frame {
+                    self.rebuild_fence(f);
+                }
+                Outcome::Accepted
+            }
+            Request::Rally(items) => {
+                self.rally_items = items;
+                if let Some(f) = self.frame {
+                    self.rebuild_fence(f);
+                }
                 Outcome::Accepted
             }
             Request::GroundStation { connected } => {
@@ -833,6 +948,7 @@ impl Commander {
             self.mode = FlightMode::Hold;
             self.leg = Some(Leg::new(est.position, est.position, now, 1.0));
         }
+        self.check_fence(now, est);
         let g = match self.mode {
             FlightMode::Takeoff => self.fly_takeoff(now, est),
             FlightMode::Land => self.fly_land(now, est, thrust),
@@ -857,6 +973,58 @@ impl Commander {
             self.sp = *sp;
         }
         g
+    }
+
+    /// A breach of the geofence (or of its height) does what GF_ACTION says, once per breach.
+    fn check_fence(&mut self, now: f64, est: &Estimate) {
+        let inside = self.fence_allows(&est.position);
+        if inside || self.landed {
+            self.breached = false;
+            return;
+        }
+        if self.breached {
+            return;
+        }
+        self.breached = true;
+        match self.params.fence_action {
+            1 => self.tell("Geofence breached"),
+            2 => {
+                self.tell("Geofence breached: holding");
+                self.mode = FlightMode::Hold;
+                self.leg = Some(Leg::new(self.sp.position, est.position, now, 1.0));
+            }
+            3 if self.home.is_some() => {
+                self.tell("Geofence breached: returning");
+                self.mode = FlightMode::Return;
+                self.ret = ReturnPhase::Climb;
+                self.leg = None;
+                self.land_from = None;
+            }
+            3..=5 => {
+                self.tell("Geofence breached: landing");
+                self.start_land(est);
+            }
+            _ => {}
+        }
+    }
+
+    /// Where Return goes: the nearest (horizontally) of home and the rally points.
+    fn return_point(&self, from: &V3) -> Option<V3> {
+        let home = self.home?;
+        let rally = self
+            .fence
+            .as_ref()
+            .map_or(&[][..], |(_, _, r)| r.as_slice());
+        Some(
+            std::iter::once(home)
+                .chain(rally.iter().copied())
+                .min_by(|a, b| {
+                    (a.xy() - from.xy())
+                        .norm()
+                        .total_cmp(&(b.xy() - from.xy()).norm())
+                })
+                .unwrap_or(home),
+        )
     }
 
     fn idle_on_ground(&self, p: V3) -> Guidance {
@@ -961,10 +1129,12 @@ impl Commander {
     }
 
     fn fly_return(&mut self, now: f64, est: &Estimate, thrust: f64) -> Guidance {
-        let Some(home) = self.home else {
+        let (Some(base), Some(target)) = (self.home, self.return_point(&est.position)) else {
             return self.fly_hold(now, est);
         };
-        let return_z = home[2] - self.params.return_altitude;
+        let home = target;
+        // The return height is above home, wherever it lands.
+        let return_z = base[2] - self.params.return_altitude;
         let p = self.sp.position;
         match self.ret {
             ReturnPhase::Climb => {

@@ -138,8 +138,24 @@ fn to_segment(p: &V3, a: &V3, b: &V3) -> f64 {
 
 /// The planned track: home, then every item with a position (take-off climbs above home; RTL
 /// climbs, flies home and lands), in the frame about `home`.
-fn planned_track(items: &[MissionItem], home: &GeoPoint, return_alt: f64) -> Vec<V3> {
+fn planned_track(
+    items: &[MissionItem],
+    home: &GeoPoint,
+    return_alt: f64,
+    rally: &[MissionItem],
+) -> Vec<V3> {
     let f = LocalFrame::new(*home);
+    let rally: Vec<V3> = rally
+        .iter()
+        .map(|r| {
+            let n = f.to_ned(&GeoPoint {
+                lat_deg: r.lat(),
+                lon_deg: r.lon(),
+                alt_m: home.alt_m,
+            });
+            V3::new(n[0], n[1], 0.0)
+        })
+        .collect();
     let mut pts = vec![V3::zeros()];
     for it in items {
         let last = *pts.last().unwrap_or(&V3::zeros());
@@ -174,10 +190,19 @@ fn planned_track(items: &[MissionItem], home: &GeoPoint, return_alt: f64) -> Vec
                 pts.push(V3::new(p[0], p[1], 0.0));
             }
             cmd::NAV_RETURN_TO_LAUNCH => {
+                // To the nearest of home and the rally points.
+                let to = std::iter::once(V3::zeros())
+                    .chain(rally.iter().copied())
+                    .min_by(|a, b| {
+                        (a.xy() - last.xy())
+                            .norm()
+                            .total_cmp(&(b.xy() - last.xy()).norm())
+                    })
+                    .unwrap_or_else(V3::zeros);
                 let z = last[2].min(-return_alt);
                 pts.push(V3::new(last[0], last[1], z));
-                pts.push(V3::new(0.0, 0.0, z));
-                pts.push(V3::zeros());
+                pts.push(V3::new(to[0], to[1], z));
+                pts.push(to);
             }
             _ => {}
         }
@@ -197,45 +222,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     });
     let frame_home = LocalFrame::new(home);
     let mut reasons = Vec::new();
-    // The mission must be flyable inside the fence (checked before arming, as a pre-arm check).
+    // The fence, for grading the flown track (the commander checks the mission against it
+    // before arming and acts on a breach in flight).
     let fence = Fence::from_items(&plan.fence, &frame_home);
-    for (i, it) in plan.mission.iter().enumerate() {
-        let positional = matches!(
-            it.command,
-            cmd::NAV_WAYPOINT | cmd::NAV_LOITER_TIME | cmd::NAV_LOITER_UNLIM | cmd::NAV_LAND
-        ) && frame::is_global(it.frame)
-            && !(it.x == 0 && it.y == 0);
-        if positional {
-            let n = frame_home.to_ned(&GeoPoint {
-                lat_deg: it.lat(),
-                lon_deg: it.lon(),
-                alt_m: home.alt_m,
-            });
-            if !fence.allows(n[0], n[1]) {
-                reasons.push(format!(
-                    "mission item {i} lies outside the geofence: not flown"
-                ));
-            }
-        }
-    }
     let return_alt = 10.0;
-    let planned = planned_track(&plan.mission, &home, return_alt);
-    if !reasons.is_empty() {
-        return Ok(RunResult {
-            passed: false,
-            reasons,
-            sim_time_s: 0.0,
-            waypoints: Vec::new(),
-            max_fuselage_tilt_deg: 0.0,
-            max_level_tilt_deg: 0.0,
-            max_tgp_tilt_deg: 0.0,
-            max_track_error_m: 0.0,
-            energy_wh: 0.0,
-            track: Vec::new(),
-            planned,
-            samples: Vec::new(),
-        });
-    }
+    let planned = planned_track(&plan.mission, &home, return_alt, &plan.rally);
     let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
     let mut world = t3_sim::world::WorldParams {
         seed: opts.seed,
@@ -331,10 +322,19 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         if !loaded && fl.core().estimate().healthy && fl.core().origin().is_some() {
             let items: Arc<[MissionItem]> = Arc::from(plan.mission.clone());
             fl.request(Request::Mission(items));
+            fl.request(Request::Fence(Arc::from(plan.fence.clone())));
+            fl.request(Request::Rally(Arc::from(plan.rally.clone())));
             let set = fl.request(Request::SetMode(FlightMode::Mission));
             let armed = fl.request(Request::Arm { force: false });
-            if set != Outcome::Accepted || armed != Outcome::Accepted {
-                reasons.push(format!("could not start: {set:?}, {armed:?}"));
+            let refused: Vec<String> = [set, armed]
+                .into_iter()
+                .filter_map(|o| match o {
+                    Outcome::Denied(why) => Some(why),
+                    Outcome::Accepted => None,
+                })
+                .collect();
+            if !refused.is_empty() {
+                reasons.push(format!("not flown: {}", refused.join("; ")));
                 break;
             }
             loaded = true;

@@ -125,6 +125,22 @@ pub const PARAMS: &[ParamDef] = &[
         description: "Offboard setpoints older than this: leave Offboard and hold",
     },
     ParamDef {
+        name: "GF_ACTION",
+        default: ParamValue::Int(2),
+        min: 0.0,
+        max: 5.0,
+        unit: "",
+        description: "Geofence breach: 0 nothing, 1 warn, 2 hold, 3 return, 5 land (4 is PX4's termination: treated as land)",
+    },
+    ParamDef {
+        name: "GF_MAX_VER_DIST",
+        default: ParamValue::Real(0.0),
+        min: 0.0,
+        max: 1000.0,
+        unit: "m",
+        description: "Largest height above home (0: no limit)",
+    },
+    ParamDef {
         name: "T3_FUSE_MODE",
         default: ParamValue::Int(0),
         min: 0.0,

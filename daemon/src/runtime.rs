@@ -184,6 +184,8 @@ fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usize, v
         "RTL_RETURN_ALT" => commander.params_mut().return_altitude = value,
         "MPC_XY_CRUISE" => commander.params_mut().cruise_speed = value,
         "COM_OF_LOSS_T" => commander.params_mut().offboard_loss = value,
+        "GF_ACTION" => commander.params_mut().fence_action = value as i32,
+        "GF_MAX_VER_DIST" => commander.params_mut().fence_max_height = value,
         "T3_FUSE_MODE" => core.set_fuselage_mode(if value >= 0.5 {
             FuselageMode::Follow
         } else {

@@ -59,7 +59,11 @@ fn the_example_missions_pass_or_fail_as_they_should() {
         "{:?}",
         r.reasons
     );
-    assert_eq!(r.sim_time_s, 0.0, "not flown");
+    assert!(
+        r.waypoints.iter().all(|w| w.reached_at.is_none()),
+        "not flown"
+    );
+    assert!(r.sim_time_s < 30.0, "refused at arming: {}", r.sim_time_s);
 }
 
 #[test]
@@ -101,4 +105,99 @@ fn a_corridor_too_narrow_fails_and_a_seed_replays() {
     )
     .unwrap();
     assert!(w.passed, "{:?}", w.reasons);
+}
+
+fn at(north: f64, east: f64) -> (f64, f64) {
+    let g = t3_hal::geo::LocalFrame::new(t3_hal::geo::GeoPoint {
+        lat_deg: 47.397742,
+        lon_deg: 8.545594,
+        alt_m: 488.0,
+    })
+    .to_geo(&[north, east, 0.0]);
+    (g.lat_deg, g.lon_deg)
+}
+
+fn plan_of(mission: Vec<t3_mission::MissionItem>) -> Plan {
+    Plan {
+        home: Some(t3_hal::geo::GeoPoint {
+            lat_deg: 47.397742,
+            lon_deg: 8.545594,
+            alt_m: 488.0,
+        }),
+        mission,
+        ..Plan::default()
+    }
+}
+
+fn wp(north: f64, east: f64, alt: f32) -> t3_mission::MissionItem {
+    let (lat, lon) = at(north, east);
+    t3_mission::MissionItem::waypoint(lat, lon, alt)
+}
+
+fn rtl() -> t3_mission::MissionItem {
+    t3_mission::MissionItem {
+        frame: t3_mission::frame::MISSION,
+        command: t3_mission::cmd::NAV_RETURN_TO_LAUNCH,
+        params: [0.0; 4],
+        x: 0,
+        y: 0,
+        z: 0.0,
+        ..wp(0.0, 0.0, 0.0)
+    }
+}
+
+#[test]
+fn an_exclusion_zone_on_the_way_holds_the_vehicle_and_the_mission_fails() {
+    // Waypoints outside an exclusion circle; the straight leg between them crosses it.
+    let mut plan = plan_of(vec![wp(0.0, 20.0, 6.0), wp(20.0, 0.0, 6.0), rtl()]);
+    let (lat, lon) = at(10.0, 10.0);
+    plan.fence = vec![t3_mission::MissionItem {
+        frame: t3_mission::frame::GLOBAL,
+        command: t3_mission::cmd::FENCE_CIRCLE_EXCLUSION,
+        params: [4.0, 0.0, 0.0, 0.0],
+        z: 0.0,
+        ..t3_mission::MissionItem::waypoint(lat, lon, 0.0)
+    }];
+    let r = run(
+        &plan,
+        &RunOptions {
+            timeout_s: Some(90.0),
+            ..RunOptions::default()
+        },
+    )
+    .unwrap();
+    println!("{:?}", r.reasons);
+    assert!(!r.passed);
+    assert!(
+        r.reasons
+            .iter()
+            .any(|w| w.contains("failsafe: Geofence breached: holding")),
+        "{:?}",
+        r.reasons
+    );
+    // It held where it met the fence: just inside the circle's edge, not beyond it.
+    let (_, last) = *r.track.last().unwrap();
+    let d = (last.xy() - nalgebra::Vector2::new(10.0, 10.0)).norm();
+    assert!(
+        (2.5..4.5).contains(&d),
+        "held {d:.2} m from the zone's centre"
+    );
+}
+
+#[test]
+fn return_goes_to_the_nearest_rally_point() {
+    let mut plan = plan_of(vec![wp(0.0, 30.0, 6.0), wp(30.0, 30.0, 6.0), rtl()]);
+    let (lat, lon) = at(30.0, 36.0);
+    plan.rally = vec![t3_mission::MissionItem {
+        frame: t3_mission::frame::GLOBAL_RELATIVE_ALT,
+        command: t3_mission::cmd::RALLY_POINT,
+        params: [0.0; 4],
+        ..t3_mission::MissionItem::waypoint(lat, lon, 5.0)
+    }];
+    let r = run(&plan, &RunOptions::default()).unwrap();
+    assert!(r.passed, "{:?}", r.reasons);
+    let (_, last) = *r.track.last().unwrap();
+    let d = (last.xy() - nalgebra::Vector2::new(30.0, 36.0)).norm();
+    println!("landed {d:.2} m from the rally point");
+    assert!(d < 1.0, "landed {d:.2} m from the rally point");
 }

@@ -229,17 +229,21 @@ async fn send_all(links: &[&Link], outs: Vec<Outgoing<Route>>, float: bool) {
 
 /// Hands a changed mission to the flight thread.
 async fn publish_changes(shared: &Shared) {
-    let changed = {
+    let changed: Vec<Request> = {
         let mut m = shared.missions.lock().unwrap_or_else(|e| e.into_inner());
         m.take_changed()
             .into_iter()
-            .any(|t| t == MissionType::Mission)
-            .then(|| m.list(MissionType::Mission))
+            .map(|t| match t {
+                MissionType::Mission => Request::Mission(m.list(t)),
+                MissionType::Fence => Request::Fence(m.list(t)),
+                MissionType::Rally => Request::Rally(m.list(t)),
+            })
+            .collect()
     };
-    if let Some(items) = changed {
-        let (result, _) = run_request(&shared.requests, Request::Mission(items)).await;
+    for r in changed {
+        let (result, _) = run_request(&shared.requests, r).await;
         if result != mav::MavResult::MAV_RESULT_ACCEPTED {
-            tracing::warn!("the flight thread did not take the new mission: {result:?}");
+            tracing::warn!("the flight thread did not take a new list: {result:?}");
         }
     }
 }
