@@ -177,14 +177,14 @@ fn a_batch_of_missions_gives_a_junit_report_and_plots() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     // fence-violation.plan must fail: the batch fails.
     assert_eq!(out.status.code(), Some(1), "{stdout}");
-    assert!(stdout.contains("5 missions in"), "{stdout}");
-    assert!(stdout.contains("4 passed, 1 failed"), "{stdout}");
+    assert!(stdout.contains("6 missions in"), "{stdout}");
+    assert!(stdout.contains("5 passed, 1 failed"), "{stdout}");
     let xml = std::fs::read_to_string(&junit).unwrap();
     assert!(
-        xml.contains("tests=\"5\" failures=\"1\" errors=\"0\""),
+        xml.contains("tests=\"6\" failures=\"1\" errors=\"0\""),
         "{xml}"
     );
-    assert_eq!(xml.matches("<testcase ").count(), 5);
+    assert_eq!(xml.matches("<testcase ").count(), 6);
     assert_eq!(xml.matches("<failure ").count(), 1);
     assert!(xml.contains("outside the geofence"));
     for f in [
