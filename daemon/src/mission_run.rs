@@ -35,6 +35,9 @@ pub struct RunOptions {
     pub level_tilt_deg: f64,
     /// Give up after this much simulated time, s (`None`: from the plan's length).
     pub timeout_s: Option<f64>,
+    /// The simulator's physics rate, Hz: a multiple of the flight core's 500 Hz (1000 by
+    /// default, the rate the simulator is validated at; 500 runs about 1.5× faster).
+    pub physics_hz: f64,
 }
 
 impl Default for RunOptions {
@@ -47,6 +50,7 @@ impl Default for RunOptions {
             corridor_m: 5.0,
             level_tilt_deg: 5.0,
             timeout_s: None,
+            physics_hz: 1000.0,
         }
     }
 }
@@ -232,6 +236,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         seed: opts.seed,
         ..Default::default()
     };
+    world.dt = 1.0 / opts.physics_hz;
     if let Some((speed, from_deg)) = opts.wind {
         // Blowing from `from_deg`: the air moves the other way.
         let d = from_deg.to_radians();

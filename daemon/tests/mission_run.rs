@@ -95,6 +95,19 @@ fn a_corridor_too_narrow_fails_and_a_seed_replays() {
     )
     .unwrap();
     assert_ne!(a.track, c.track);
+    // The physics at 500 Hz (the fast option) flies it the same way, within a few centimetres.
+    let fast = run(
+        &plan,
+        &RunOptions {
+            physics_hz: 500.0,
+            ..RunOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(fast.passed, "{:?}", fast.reasons);
+    for (w1, w2) in a.waypoints.iter().zip(&fast.waypoints) {
+        assert!((w1.error_m - w2.error_m).abs() < 0.1, "{w1:?} {w2:?}");
+    }
     // In a 4 m/s wind from the east it still passes.
     let w = run(
         &plan,

@@ -70,6 +70,9 @@ enum MissionCommand {
         /// Largest distance from the planned track, m.
         #[arg(long, default_value_t = 5.0)]
         corridor: f64,
+        /// The simulator's physics rate, Hz: 1000 (validated) or 500 (about 1.5× faster).
+        #[arg(long, default_value_t = 1000.0)]
+        physics_hz: f64,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -506,8 +509,13 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         wind,
         fuselage,
         corridor,
+        physics_hz,
         json,
     } = command;
+    if !(physics_hz == 500.0 || physics_hz == 1000.0 || physics_hz == 2000.0) {
+        eprintln!("t3d: --physics-hz must be 500, 1000 or 2000, got {physics_hz}");
+        return ExitCode::from(2);
+    }
     let mut paths = Vec::new();
     for f in &files {
         match expand(f) {
@@ -548,6 +556,7 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
             Fuselage::Follow => FuselageMode::Follow,
         },
         corridor_m: corridor,
+        physics_hz,
         ..Default::default()
     };
     let fly = |file: &std::path::Path| -> Result<(t3_daemon::mission_run::RunResult, f64), String> {
