@@ -354,7 +354,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         }
         // Items reached since the last look.
         if status.reached_count != seen_reached {
-            let new = (status.reached_count - seen_reached).min(16) as usize;
+            let new = status.reached_count.saturating_sub(seen_reached).min(16) as usize;
             for &seq in &status.reached[16 - new..] {
                 if let Some(k) = nav.iter().position(|(s, _)| *s == seq)
                     && reached_at[k].is_none()

@@ -331,11 +331,15 @@ pub(super) async fn handle_command(
         Err(r) => (r, None),
         Ok(r) => run_request(&shared.requests, r).await,
     };
-    *link.last_command.lock().unwrap_or_else(|e| e.into_inner()) = Some((key, now, result));
+    // Only a command that took effect is answered from memory when repeated: one refused had no
+    // effect, so its repetition is asked again (the reason may be gone).
+    *link.last_command.lock().unwrap_or_else(|e| e.into_inner()) =
+        (result == mav::MavResult::MAV_RESULT_ACCEPTED).then_some((key, now, result));
     ack(link, header, command, result, from).await;
     if let Some(why) = reason {
-        link.broadcast(&statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why))
-            .await;
+        for m in statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why) {
+            link.broadcast(&m).await;
+        }
     }
     if result == mav::MavResult::MAV_RESULT_ACCEPTED {
         announce(link, shared).await;

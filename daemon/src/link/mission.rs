@@ -356,11 +356,9 @@ async fn set_current(link: &Link, shared: &Shared, seq: u16, from: SocketAddr) {
         let m = current(shared, &rx.borrow());
         link.broadcast(&m).await;
     } else if let Some(why) = why {
-        link.send_to(
-            &statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why),
-            from,
-        )
-        .await;
+        for m in statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why) {
+            link.send_to(&m, from).await;
+        }
     }
 }
 

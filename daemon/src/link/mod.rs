@@ -315,7 +315,9 @@ async fn gcs_monitor(shared: Arc<Shared>, cancel: CancellationToken) {
             tracing::warn!("{text}");
             if let Some(links) = shared.links.get() {
                 for l in links {
-                    l.broadcast(&statustext(severity, text)).await;
+                    for m in statustext(severity, text) {
+                        l.broadcast(&m).await;
+                    }
                 }
             }
         }
@@ -867,11 +869,9 @@ async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr
             match result {
                 (mav::MavResult::MAV_RESULT_ACCEPTED, _) => announce(link, shared).await,
                 (_, Some(why)) => {
-                    link.send_to(
-                        &statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why),
-                        from,
-                    )
-                    .await
+                    for m in statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why) {
+                        link.send_to(&m, from).await;
+                    }
                 }
                 _ => {}
             }

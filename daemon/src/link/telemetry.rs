@@ -3,17 +3,49 @@
 
 use super::*;
 
-pub(super) fn statustext(severity: mav::MavSeverity, text: &str) -> MavMessage {
-    let mut t: String = text.chars().take(50).collect();
-    while t.len() > 50 {
-        t.pop();
+/// STATUSTEXT for `text`: one message when it fits in 50 bytes, else chunks of 50 with a
+/// shared non-zero `id` and `chunk_seq` 0, 1, … (MAVLink 2's long status texts; the last chunk
+/// is shorter than 50, or a NUL-terminated empty one follows a full last chunk).
+pub(super) fn statustext(severity: mav::MavSeverity, text: &str) -> Vec<MavMessage> {
+    static NEXT_ID: std::sync::atomic::AtomicU16 = std::sync::atomic::AtomicU16::new(1);
+    let bytes = text.as_bytes();
+    if bytes.len() <= 50 {
+        return vec![MavMessage::STATUSTEXT(mav::STATUSTEXT_DATA {
+            severity,
+            text: text.into(),
+            id: 0,
+            chunk_seq: 0,
+        })];
     }
-    MavMessage::STATUSTEXT(mav::STATUSTEXT_DATA {
-        severity,
-        text: t.as_str().into(),
-        id: 0,
-        chunk_seq: 0,
-    })
+    let id = NEXT_ID
+        .fetch_add(1, std::sync::atomic::Ordering::Relaxed)
+        .max(1);
+    // Split on character boundaries, at most 50 bytes a chunk.
+    let mut chunks: Vec<&str> = Vec::new();
+    let mut rest = text;
+    while !rest.is_empty() {
+        let mut cut = rest.len().min(50);
+        while !rest.is_char_boundary(cut) {
+            cut -= 1;
+        }
+        chunks.push(&rest[..cut]);
+        rest = &rest[cut..];
+    }
+    if chunks.last().is_some_and(|c| c.len() == 50) {
+        chunks.push("");
+    }
+    chunks
+        .into_iter()
+        .enumerate()
+        .map(|(i, c)| {
+            MavMessage::STATUSTEXT(mav::STATUSTEXT_DATA {
+                severity,
+                text: c.into(),
+                id,
+                chunk_seq: i as u8,
+            })
+        })
+        .collect()
 }
 
 pub(super) fn home_position(s: &Snapshot) -> Option<MavMessage> {
@@ -374,14 +406,18 @@ pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: Cancell
         let mut out = telemetry(&shared, &s, due);
         if s.event.0 != told_event {
             told_event = s.event.0;
-            out.push(statustext(
+            out.extend(statustext(
                 mav::MavSeverity::MAV_SEVERITY_WARNING,
                 s.event.1,
             ));
         }
         let m = &s.mission;
         if m.reached_count != told_reached {
-            // Every item reached since the last look (at most the 16 the snapshot keeps).
+            // Every item reached since the last look (at most the 16 the snapshot keeps); a new
+            // mission counts from zero again.
+            if m.reached_count < told_reached {
+                told_reached = 0;
+            }
             let new = (m.reached_count - told_reached).min(16) as usize;
             for &seq in &m.reached[16 - new..] {
                 out.push(MavMessage::MISSION_ITEM_REACHED(

@@ -1,0 +1,367 @@
+//! The mission protocol and the executor together over MAVLink (the `mavlink` crate as the
+//! ground station): MISSION_CURRENT's `mission_state` through upload (not started), Mission
+//! (active), Hold (paused), Mission again (active, at the same item), a re-upload while flying
+//! (the new mission from its item 0), the end (complete); a fence that the mission leaves refuses
+//! arming with the reason.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use mavlink::MavHeader;
+use mavlink::dialects::common::{self as mav, MavMessage};
+use t3_daemon::daemon::{DaemonConfig, start};
+use t3_daemon::link::{LinkKind, UdpLinkConfig};
+use t3_hal::geo::{GeoPoint, LocalFrame};
+use tokio::net::UdpSocket;
+use tokio_util::sync::CancellationToken;
+
+const SPEED: f64 = 5.0;
+
+struct Gcs {
+    socket: Arc<UdpSocket>,
+    to: SocketAddr,
+    inbox: tokio::sync::Mutex<tokio::sync::mpsc::UnboundedReceiver<MavMessage>>,
+}
+
+impl Gcs {
+    async fn send(&self, msg: &MavMessage) {
+        let mut buf = Vec::new();
+        mavlink::write_v2_msg(
+            &mut buf,
+            MavHeader {
+                system_id: 255,
+                component_id: 190,
+                sequence: 0,
+            },
+            msg,
+        )
+        .unwrap();
+        self.socket.send_to(&buf, self.to).await.unwrap();
+    }
+
+    async fn wait_for<T>(
+        &self,
+        secs: f64,
+        mut f: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+        let mut inbox = self.inbox.lock().await;
+        loop {
+            let Ok(Some(m)) = tokio::time::timeout_at(deadline, inbox.recv()).await else {
+                return None;
+            };
+            if let Some(t) = f(&m) {
+                return Some(t);
+            }
+        }
+    }
+
+    async fn drain(&self) {
+        let mut inbox = self.inbox.lock().await;
+        while inbox.try_recv().is_ok() {}
+    }
+
+    async fn command(
+        &self,
+        command: mav::MavCmd,
+        p1: f32,
+        p2: f32,
+        p3: f32,
+    ) -> Option<mav::MavResult> {
+        self.drain().await;
+        self.send(&MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
+            param1: p1,
+            param2: p2,
+            param3: p3,
+            param4: f32::NAN,
+            param5: f32::NAN,
+            param6: f32::NAN,
+            param7: f32::NAN,
+            command,
+            target_system: 1,
+            target_component: 1,
+            confirmation: 0,
+        }))
+        .await;
+        self.wait_for(1.0, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .await
+    }
+
+    /// Uploads `items` of `kind` as a ground station does; the final MISSION_ACK's result.
+    async fn upload(
+        &self,
+        kind: mav::MavMissionType,
+        items: &[mav::MISSION_ITEM_INT_DATA],
+    ) -> Option<mav::MavMissionResult> {
+        self.drain().await;
+        self.send(&MavMessage::MISSION_COUNT(mav::MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: kind,
+            opaque_id: 0,
+        }))
+        .await;
+        loop {
+            let m = self
+                .wait_for(2.0, |m| match m {
+                    MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
+                    MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
+                    _ => None,
+                })
+                .await?;
+            match m {
+                Ok(seq) => {
+                    let mut it = items[usize::from(seq)].clone();
+                    it.seq = seq;
+                    it.mission_type = kind;
+                    self.send(&MavMessage::MISSION_ITEM_INT(it)).await;
+                }
+                Err(result) => return Some(result),
+            }
+        }
+    }
+
+    /// The next MISSION_CURRENT: (seq, state).
+    async fn current(&self) -> Option<(u16, mav::MissionState)> {
+        self.drain().await;
+        self.wait_for(2.0, |m| match m {
+            MavMessage::MISSION_CURRENT(c) => Some((c.seq, c.mission_state)),
+            _ => None,
+        })
+        .await
+    }
+}
+
+fn item(
+    command: mav::MavCmd,
+    frame: mav::MavFrame,
+    north: f64,
+    east: f64,
+    alt: f32,
+) -> mav::MISSION_ITEM_INT_DATA {
+    let g = LocalFrame::new(GeoPoint {
+        lat_deg: 47.397742,
+        lon_deg: 8.545594,
+        alt_m: 488.0,
+    })
+    .to_geo(&[north, east, 0.0]);
+    mav::MISSION_ITEM_INT_DATA {
+        param1: 0.0,
+        param2: 1.0,
+        param3: 0.0,
+        param4: f32::NAN,
+        x: (g.lat_deg * 1e7).round() as i32,
+        y: (g.lon_deg * 1e7).round() as i32,
+        z: alt,
+        seq: 0,
+        command,
+        target_system: 1,
+        target_component: 1,
+        frame,
+        current: 0,
+        autocontinue: 1,
+        mission_type: mav::MavMissionType::MAV_MISSION_TYPE_MISSION,
+    }
+}
+
+#[allow(deprecated)] // MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: what ground stations send
+fn wp(north: f64, east: f64) -> mav::MISSION_ITEM_INT_DATA {
+    item(
+        mav::MavCmd::MAV_CMD_NAV_WAYPOINT,
+        mav::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        north,
+        east,
+        5.0,
+    )
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mission_state_through_pause_resume_reupload_and_the_end() {
+    let socket = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
+    let cancel = CancellationToken::new();
+    let cfg = DaemonConfig {
+        speed: SPEED,
+        seed: 13,
+        links: vec![UdpLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: Some(socket.local_addr().unwrap()),
+            kind: LinkKind::Gcs,
+        }],
+        tcp_servers: vec![],
+        ..DaemonConfig::default()
+    };
+    let running = start(cfg, cancel.clone()).await.unwrap();
+    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+    let reader_socket = socket.clone();
+    let reader_cancel = cancel.clone();
+    tokio::spawn(async move {
+        let mut buf = vec![0u8; 4096];
+        loop {
+            let n = tokio::select! {
+                _ = reader_cancel.cancelled() => return,
+                r = reader_socket.recv(&mut buf) => match r { Ok(n) => n, Err(_) => continue },
+            };
+            let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+            while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
+                let _ = tx.send(m);
+            }
+        }
+    });
+    let gcs = Gcs {
+        socket,
+        to: running.links[0],
+        inbox: tokio::sync::Mutex::new(rx),
+    };
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
+    while !running.snapshot().estimate.healthy || running.snapshot().home.is_none() {
+        assert!(tokio::time::Instant::now() < deadline, "never healthy");
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+    assert_eq!(
+        gcs.current().await.map(|c| c.1),
+        Some(mav::MissionState::MISSION_STATE_NO_MISSION)
+    );
+
+    // A fence (inclusion circle of 15 m) that the mission leaves: arming is refused, with why.
+    let mut circle = item(
+        mav::MavCmd::MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION,
+        mav::MavFrame::MAV_FRAME_GLOBAL,
+        0.0,
+        0.0,
+        0.0,
+    );
+    circle.param1 = 15.0;
+    let mission = [wp(10.0, 0.0), wp(10.0, 25.0), wp(0.0, 10.0)];
+    assert_eq!(
+        gcs.upload(mav::MavMissionType::MAV_MISSION_TYPE_FENCE, &[circle])
+            .await,
+        Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    assert_eq!(
+        gcs.upload(mav::MavMissionType::MAV_MISSION_TYPE_MISSION, &mission)
+            .await,
+        Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    assert_eq!(
+        gcs.current().await.map(|c| c.1),
+        Some(mav::MissionState::MISSION_STATE_NOT_STARTED)
+    );
+    assert_eq!(
+        gcs.command(
+            mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            1.0,
+            f32::NAN,
+            f32::NAN
+        )
+        .await,
+        Some(mav::MavResult::MAV_RESULT_DENIED)
+    );
+    // The reason is longer than one STATUSTEXT: chunks with one id, joined in order.
+    let mut why = String::new();
+    gcs.wait_for(1.0, |m| match m {
+        MavMessage::STATUSTEXT(t) => {
+            let part = t.text.to_str().unwrap_or("").trim_end_matches('\0');
+            why.push_str(part);
+            (t.id == 0 || part.len() < 50).then_some(())
+        }
+        _ => None,
+    })
+    .await;
+    assert!(
+        why.contains("mission item 1 is outside the geofence"),
+        "{why}"
+    );
+    // Cleared, the fence lets it arm.
+    assert_eq!(
+        gcs.upload(mav::MavMissionType::MAV_MISSION_TYPE_FENCE, &[])
+            .await,
+        Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    assert_eq!(
+        gcs.command(
+            mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            1.0,
+            f32::NAN,
+            f32::NAN
+        )
+        .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    // Mission: it takes off and the mission is active.
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_DO_SET_MODE, 129.0, 4.0, 4.0)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(30.0 / SPEED + 2.0);
+    loop {
+        let (seq, state) = gcs.current().await.unwrap();
+        assert_eq!(state, mav::MissionState::MISSION_STATE_ACTIVE);
+        if seq >= 1 {
+            break;
+        }
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "item 0 never reached"
+        );
+    }
+    // Hold: paused at the same item; Mission again: active at it.
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_DO_SET_MODE, 129.0, 4.0, 3.0)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let (paused_at, state) = gcs.current().await.unwrap();
+    assert_eq!(state, mav::MissionState::MISSION_STATE_PAUSED);
+    tokio::time::sleep(Duration::from_secs_f64(2.0 / SPEED)).await;
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_DO_SET_MODE, 129.0, 4.0, 4.0)
+            .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    let (resumed_at, state) = gcs.current().await.unwrap();
+    assert_eq!(state, mav::MissionState::MISSION_STATE_ACTIVE);
+    assert_eq!(resumed_at, paused_at, "resumed at the paused item");
+    // A new mission while flying: it flies the new one from its item 0.
+    let new = [wp(-10.0, 0.0), wp(-10.0, -10.0)];
+    assert_eq!(
+        gcs.upload(mav::MavMissionType::MAV_MISSION_TYPE_MISSION, &new)
+            .await,
+        Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    let (seq, _) = gcs.current().await.unwrap();
+    assert_eq!(seq, 0, "the new mission starts at item 0");
+    // To the end: both items reached, complete.
+    let mut reached = Vec::new();
+    let complete = gcs
+        .wait_for(60.0 / SPEED + 5.0, |m| match m {
+            MavMessage::MISSION_ITEM_REACHED(r) => {
+                reached.push(r.seq);
+                None
+            }
+            MavMessage::MISSION_CURRENT(c)
+                if c.mission_state == mav::MissionState::MISSION_STATE_COMPLETE =>
+            {
+                Some(c.seq)
+            }
+            _ => None,
+        })
+        .await;
+    assert!(complete.is_some(), "never complete; reached {reached:?}");
+    assert!(reached.ends_with(&[0, 1]), "reached {reached:?}");
+    let p = running.snapshot().estimate.position;
+    println!("complete at {p:?}, reached {reached:?}");
+    assert!(
+        (p.xy() - nalgebra::Vector2::new(-10.0, -10.0)).norm() < 1.5,
+        "{p}"
+    );
+    cancel.cancel();
+    running.stop().unwrap();
+}
