@@ -182,11 +182,7 @@ impl DaemonSettings {
     /// Loads a file over the default.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
-            file: path.to_owned(),
-            source,
-        })?;
-        Self::from_toml_str(&text, path)
+        Self::from_toml_str(&crate::error::read_file(path)?, path)
     }
 
     /// Parses TOML text over the default; `origin` names it in errors.

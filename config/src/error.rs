@@ -42,3 +42,11 @@ impl ConfigError {
         }
     }
 }
+
+/// Reads a configuration file, naming it in the error.
+pub(crate) fn read_file(path: &std::path::Path) -> Result<String, ConfigError> {
+    std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+        file: path.to_owned(),
+        source,
+    })
+}

@@ -6,93 +6,29 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
-use std::net::SocketAddr;
-use std::sync::Arc;
+mod common;
+
 use std::time::Duration;
 
-use mavlink::MavHeader;
+use common::Gcs;
 use mavlink::dialects::common::{self as mav, MavMessage};
-use t3_daemon::daemon::{DaemonConfig, start};
-use t3_daemon::link::{LinkKind, UdpLinkConfig};
+use t3_daemon::link::LinkKind;
 use t3_hal::geo::{GeoPoint, LocalFrame};
-use tokio::net::UdpSocket;
 use tokio_util::sync::CancellationToken;
 
 const SPEED: f64 = 5.0;
 
-struct Gcs {
-    socket: Arc<UdpSocket>,
-    to: SocketAddr,
-    inbox: tokio::sync::Mutex<tokio::sync::mpsc::UnboundedReceiver<MavMessage>>,
+/// The mission protocol, as a ground station runs it.
+trait MissionClient {
+    async fn upload(
+        &self,
+        kind: mav::MavMissionType,
+        items: &[mav::MISSION_ITEM_INT_DATA],
+    ) -> Option<mav::MavMissionResult>;
+    async fn current(&self) -> Option<(u16, mav::MissionState)>;
 }
 
-impl Gcs {
-    async fn send(&self, msg: &MavMessage) {
-        let mut buf = Vec::new();
-        mavlink::write_v2_msg(
-            &mut buf,
-            MavHeader {
-                system_id: 255,
-                component_id: 190,
-                sequence: 0,
-            },
-            msg,
-        )
-        .unwrap();
-        self.socket.send_to(&buf, self.to).await.unwrap();
-    }
-
-    async fn wait_for<T>(
-        &self,
-        secs: f64,
-        mut f: impl FnMut(&MavMessage) -> Option<T>,
-    ) -> Option<T> {
-        let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
-        let mut inbox = self.inbox.lock().await;
-        loop {
-            let Ok(Some(m)) = tokio::time::timeout_at(deadline, inbox.recv()).await else {
-                return None;
-            };
-            if let Some(t) = f(&m) {
-                return Some(t);
-            }
-        }
-    }
-
-    async fn drain(&self) {
-        let mut inbox = self.inbox.lock().await;
-        while inbox.try_recv().is_ok() {}
-    }
-
-    async fn command(
-        &self,
-        command: mav::MavCmd,
-        p1: f32,
-        p2: f32,
-        p3: f32,
-    ) -> Option<mav::MavResult> {
-        self.drain().await;
-        self.send(&MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
-            param1: p1,
-            param2: p2,
-            param3: p3,
-            param4: f32::NAN,
-            param5: f32::NAN,
-            param6: f32::NAN,
-            param7: f32::NAN,
-            command,
-            target_system: 1,
-            target_component: 1,
-            confirmation: 0,
-        }))
-        .await;
-        self.wait_for(1.0, |m| match m {
-            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
-            _ => None,
-        })
-        .await
-    }
-
+impl MissionClient for Gcs {
     /// Uploads `items` of `kind` as a ground station does; the final MISSION_ACK's result.
     async fn upload(
         &self,
@@ -182,43 +118,15 @@ fn wp(north: f64, east: f64) -> mav::MISSION_ITEM_INT_DATA {
     )
 }
 
+fn arm() -> [f32; 7] {
+    let nan = f32::NAN;
+    [1.0, nan, nan, nan, nan, nan, nan]
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn mission_state_through_pause_resume_reupload_and_the_end() {
-    let socket = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
     let cancel = CancellationToken::new();
-    let cfg = DaemonConfig {
-        speed: SPEED,
-        seed: 13,
-        links: vec![UdpLinkConfig {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            peer: Some(socket.local_addr().unwrap()),
-            kind: LinkKind::Gcs,
-        }],
-        tcp_servers: vec![],
-        ..DaemonConfig::default()
-    };
-    let running = start(cfg, cancel.clone()).await.unwrap();
-    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
-    let reader_socket = socket.clone();
-    let reader_cancel = cancel.clone();
-    tokio::spawn(async move {
-        let mut buf = vec![0u8; 4096];
-        loop {
-            let n = tokio::select! {
-                _ = reader_cancel.cancelled() => return,
-                r = reader_socket.recv(&mut buf) => match r { Ok(n) => n, Err(_) => continue },
-            };
-            let mut r = mavlink::MavlinkReader::new(&buf[..n]);
-            while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
-                let _ = tx.send(m);
-            }
-        }
-    });
-    let gcs = Gcs {
-        socket,
-        to: running.links[0],
-        inbox: tokio::sync::Mutex::new(rx),
-    };
+    let (running, gcs) = common::daemon(SPEED, 13, LinkKind::Gcs, &cancel).await;
     let deadline = tokio::time::Instant::now() + Duration::from_secs(20);
     while !running.snapshot().estimate.healthy || running.snapshot().home.is_none() {
         assert!(tokio::time::Instant::now() < deadline, "never healthy");
@@ -254,13 +162,8 @@ async fn mission_state_through_pause_resume_reupload_and_the_end() {
         Some(mav::MissionState::MISSION_STATE_NOT_STARTED)
     );
     assert_eq!(
-        gcs.command(
-            mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            1.0,
-            f32::NAN,
-            f32::NAN
-        )
-        .await,
+        gcs.command(mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm())
+            .await,
         Some(mav::MavResult::MAV_RESULT_DENIED)
     );
     // The reason is longer than one STATUSTEXT: chunks with one id, joined in order.
@@ -285,19 +188,13 @@ async fn mission_state_through_pause_resume_reupload_and_the_end() {
         Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED)
     );
     assert_eq!(
-        gcs.command(
-            mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
-            1.0,
-            f32::NAN,
-            f32::NAN
-        )
-        .await,
+        gcs.command(mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm())
+            .await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     // Mission: it takes off and the mission is active.
     assert_eq!(
-        gcs.command(mav::MavCmd::MAV_CMD_DO_SET_MODE, 129.0, 4.0, 4.0)
-            .await,
+        gcs.mode(4.0, 4.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(30.0 / SPEED + 2.0);
@@ -314,16 +211,14 @@ async fn mission_state_through_pause_resume_reupload_and_the_end() {
     }
     // Hold: paused at the same item; Mission again: active at it.
     assert_eq!(
-        gcs.command(mav::MavCmd::MAV_CMD_DO_SET_MODE, 129.0, 4.0, 3.0)
-            .await,
+        gcs.mode(4.0, 3.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     let (paused_at, state) = gcs.current().await.unwrap();
     assert_eq!(state, mav::MissionState::MISSION_STATE_PAUSED);
     tokio::time::sleep(Duration::from_secs_f64(2.0 / SPEED)).await;
     assert_eq!(
-        gcs.command(mav::MavCmd::MAV_CMD_DO_SET_MODE, 129.0, 4.0, 4.0)
-            .await,
+        gcs.mode(4.0, 4.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     let (resumed_at, state) = gcs.current().await.unwrap();

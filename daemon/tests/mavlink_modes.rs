@@ -6,34 +6,21 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
+mod common;
+
 use std::net::SocketAddr;
 use std::sync::Arc;
 use std::time::Duration;
 
-use mavlink::MavHeader;
+use common::frame;
 use mavlink::dialects::common::{self as mav, MavMessage};
 use t3_daemon::commander::FlightMode;
-use t3_daemon::daemon::{DaemonConfig, Running, start};
-use t3_daemon::link::{LinkKind, UdpLinkConfig};
+use t3_daemon::daemon::Running;
+use t3_daemon::link::LinkKind;
 use tokio::net::UdpSocket;
 use tokio_util::sync::CancellationToken;
 
 const SPEED: f64 = 4.0;
-
-fn frame(msg: &MavMessage) -> Vec<u8> {
-    let mut buf = Vec::new();
-    mavlink::write_v2_msg(
-        &mut buf,
-        MavHeader {
-            system_id: 255,
-            component_id: 190,
-            sequence: 0,
-        },
-        msg,
-    )
-    .unwrap();
-    buf
-}
 
 /// What the background sender streams.
 #[derive(Clone, Copy, PartialEq)]
@@ -41,100 +28,6 @@ enum Stream {
     Nothing,
     Sticks([i16; 4]),
     Attitude { pitch_deg: f64, thrust: f32 },
-}
-
-struct Gcs {
-    socket: Arc<UdpSocket>,
-    to: SocketAddr,
-    stream: tokio::sync::watch::Sender<Stream>,
-    heartbeats: tokio::sync::watch::Sender<bool>,
-    /// Everything received, read off the socket as it arrives (as a ground station does: a
-    /// socket left unread fills its buffer and drops what comes next).
-    inbox: tokio::sync::Mutex<tokio::sync::mpsc::UnboundedReceiver<MavMessage>>,
-}
-
-/// Reads the socket continuously into a queue.
-fn reader(
-    socket: Arc<UdpSocket>,
-    cancel: CancellationToken,
-) -> tokio::sync::mpsc::UnboundedReceiver<MavMessage> {
-    let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
-    tokio::spawn(async move {
-        let mut buf = vec![0u8; 4096];
-        loop {
-            let n = tokio::select! {
-                _ = cancel.cancelled() => return,
-                r = socket.recv(&mut buf) => match r { Ok(n) => n, Err(_) => continue },
-            };
-            let mut r = mavlink::MavlinkReader::new(&buf[..n]);
-            while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
-                if tx.send(m).is_err() {
-                    return;
-                }
-            }
-        }
-    });
-    rx
-}
-
-impl Gcs {
-    async fn send(&self, msg: &MavMessage) {
-        self.socket.send_to(&frame(msg), self.to).await.unwrap();
-    }
-
-    async fn command(&self, command: mav::MavCmd, p: [f32; 7]) -> Option<mav::MavResult> {
-        // Only an answer to this command counts.
-        {
-            let mut inbox = self.inbox.lock().await;
-            while inbox.try_recv().is_ok() {}
-        }
-        self.send(&MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
-            param1: p[0],
-            param2: p[1],
-            param3: p[2],
-            param4: p[3],
-            param5: p[4],
-            param6: p[5],
-            param7: p[6],
-            command,
-            target_system: 1,
-            target_component: 1,
-            confirmation: 0,
-        }))
-        .await;
-        self.wait_for(1.0, |m| match m {
-            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
-            _ => None,
-        })
-        .await
-    }
-
-    async fn mode(&self, main: f32, sub: f32) -> Option<mav::MavResult> {
-        let nan = f32::NAN;
-        self.command(
-            mav::MavCmd::MAV_CMD_DO_SET_MODE,
-            [1.0, main, sub, nan, nan, nan, nan],
-        )
-        .await
-    }
-
-    async fn wait_for<T>(
-        &self,
-        secs: f64,
-        mut f: impl FnMut(&MavMessage) -> Option<T>,
-    ) -> Option<T> {
-        let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
-        let mut inbox = self.inbox.lock().await;
-        while tokio::time::Instant::now() < deadline {
-            let Ok(Some(m)) = tokio::time::timeout_at(deadline, inbox.recv()).await else {
-                return None;
-            };
-            if let Some(t) = f(&m) {
-                return Some(t);
-            }
-        }
-        None
-    }
 }
 
 /// Streams sticks or attitude targets at 20 Hz and a heartbeat at 1 Hz, as a ground station does.
@@ -224,30 +117,11 @@ async fn fly(secs: f64) {
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stick_and_attitude_modes_fly_and_time_out() {
-    let socket = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
     let cancel = CancellationToken::new();
-    let cfg = DaemonConfig {
-        speed: SPEED,
-        seed: 11,
-        links: vec![UdpLinkConfig {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            peer: Some(socket.local_addr().unwrap()),
-            kind: LinkKind::Gcs,
-        }],
-        tcp_servers: vec![],
-        ..DaemonConfig::default()
-    };
-    let running = start(cfg, cancel.clone()).await.unwrap();
+    let (running, gcs) = common::daemon(SPEED, 11, LinkKind::Gcs, &cancel).await;
     let (stream, stream_rx) = tokio::sync::watch::channel(Stream::Nothing);
     let (heartbeats, hb_rx) = tokio::sync::watch::channel(true);
-    let gcs = Gcs {
-        socket: socket.clone(),
-        to: running.links[0],
-        stream,
-        heartbeats,
-        inbox: tokio::sync::Mutex::new(reader(socket.clone(), cancel.clone())),
-    };
-    sender(socket, gcs.to, stream_rx, hb_rx, cancel.clone());
+    sender(gcs.socket.clone(), gcs.to, stream_rx, hb_rx, cancel.clone());
     assert!(
         wait_until(&running, 60.0, |s| s.estimate.healthy && s.home.is_some()).await,
         "never healthy"
@@ -259,7 +133,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         gcs.mode(7.0, 0.0).await,
         Some(mav::MavResult::MAV_RESULT_DENIED)
     );
-    gcs.stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
+    stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
     fly(0.5).await;
 
     // Position: arm, full throttle takes off and climbs, centred holds.
@@ -276,12 +150,12 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         .await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
-    gcs.stream.send_replace(Stream::Sticks([0, 0, 1000, 0]));
+    stream.send_replace(Stream::Sticks([0, 0, 1000, 0]));
     assert!(
         wait_until(&running, 20.0, |s| s.estimate.position[2] < z0 - 4.0).await,
         "position mode: full throttle did not climb 4 m"
     );
-    gcs.stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
+    stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
     fly(3.0).await;
     let a = running.snapshot().estimate;
     fly(3.0).await;
@@ -290,7 +164,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     println!("position mode, sticks centred: {drift:.3} m in 3 s");
     assert!(drift < 0.3, "position mode drifted {drift:.2} m");
     // Full forward stick: 5 m/s north (MPC's manual speed here).
-    gcs.stream.send_replace(Stream::Sticks([1000, 0, 500, 0]));
+    stream.send_replace(Stream::Sticks([1000, 0, 500, 0]));
     fly(4.0).await;
     let v = running.snapshot().estimate.velocity;
     println!(
@@ -298,7 +172,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         v[0], v[1], v[2]
     );
     assert!((v[0] - 5.0).abs() < 0.5 && v[1].abs() < 0.5, "{v}");
-    gcs.stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
+    stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
     fly(4.0).await;
     let v = running.snapshot().estimate.velocity;
     assert!(v.norm() < 0.3, "stopped: {v}");
@@ -308,7 +182,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         gcs.mode(2.0, 0.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
-    gcs.stream.send_replace(Stream::Sticks([0, 500, 750, 0]));
+    stream.send_replace(Stream::Sticks([0, 500, 750, 0]));
     fly(2.0).await;
     let e = running.snapshot().estimate;
     println!(
@@ -317,9 +191,9 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     );
     assert!(-e.velocity[2] > 0.5, "climb rate {}", -e.velocity[2]);
     assert!(e.velocity[1] > 1.0, "east speed {}", e.velocity[1]);
-    gcs.stream.send_replace(Stream::Sticks([0, -500, 500, 0]));
+    stream.send_replace(Stream::Sticks([0, -500, 500, 0]));
     fly(2.0).await;
-    gcs.stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
+    stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
 
     // Stabilized: mid throttle is about the weight (the height changes slowly).
     assert_eq!(
@@ -332,25 +206,15 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     assert!(vz.abs() < 1.0, "{vz}");
 
     // Losing the sticks in the air: Hold, and the ground station is told.
-    gcs.stream.send_replace(Stream::Nothing);
-    let told = gcs
-        .wait_for(2.0, |m| match m {
-            MavMessage::STATUSTEXT(t) => t
-                .text
-                .to_str()
-                .ok()
-                .filter(|s| s.contains("Manual control lost"))
-                .map(str::to_owned),
-            _ => None,
-        })
-        .await;
+    stream.send_replace(Stream::Nothing);
+    let told = gcs.status_text(2.0, "Manual control lost").await;
     assert!(told.is_some(), "no STATUSTEXT on stick loss");
     assert!(wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
 
     // Offboard attitude: pitch 8° nose down at the hover collective accelerates north.
     let v = t3_config::Vehicle::default();
     let hover = (v.total_mass() * v.gravity / (4.0 * v.rotors.max_thrust)) as f32;
-    gcs.stream.send_replace(Stream::Attitude {
+    stream.send_replace(Stream::Attitude {
         pitch_deg: -8.0,
         thrust: hover / 8f32.to_radians().cos(),
     });
@@ -369,18 +233,8 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         v1[2]
     );
     assert!(accel > 0.6, "north acceleration {accel}");
-    gcs.stream.send_replace(Stream::Nothing);
-    let told = gcs
-        .wait_for(2.0, |m| match m {
-            MavMessage::STATUSTEXT(t) => t
-                .text
-                .to_str()
-                .ok()
-                .filter(|s| s.contains("Offboard setpoints lost"))
-                .map(str::to_owned),
-            _ => None,
-        })
-        .await;
+    stream.send_replace(Stream::Nothing);
+    let told = gcs.status_text(2.0, "Offboard setpoints lost").await;
     assert!(told.is_some(), "no STATUSTEXT on setpoint loss");
     assert!(wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
     fly(6.0).await;
@@ -426,18 +280,8 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         gcs.command(mav::MavCmd::MAV_CMD_NAV_LAND, [nan; 7]).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
-    gcs.heartbeats.send_replace(false);
-    let lost = gcs
-        .wait_for(13.0, |m| match m {
-            MavMessage::STATUSTEXT(t) => t
-                .text
-                .to_str()
-                .ok()
-                .filter(|s| s.contains("Ground station link lost"))
-                .map(str::to_owned),
-            _ => None,
-        })
-        .await;
+    heartbeats.send_replace(false);
+    let lost = gcs.status_text(13.0, "Ground station link lost").await;
     assert!(lost.is_some(), "ground station loss not reported");
     assert!(
         wait_until(&running, 1.0, |s| s.gcs_connected == Some(false)).await,

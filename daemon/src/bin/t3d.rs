@@ -32,6 +32,20 @@ enum Fuselage {
     Follow,
 }
 
+impl Fuselage {
+    /// The flight core's mode (`hold`: 10° nose up, level in roll).
+    fn mode(self) -> FuselageMode {
+        match self {
+            Fuselage::Level => FuselageMode::Level,
+            Fuselage::Hold => FuselageMode::Hold {
+                roll: 0.0,
+                pitch: 10f64.to_radians(),
+            },
+            Fuselage::Follow => FuselageMode::Follow,
+        }
+    }
+}
+
 #[derive(Clone, Copy, ValueEnum)]
 enum ServoArg {
     Torque,
@@ -219,14 +233,7 @@ fn main() -> ExitCode {
         return ExitCode::from(2);
     };
     let opts = ScenarioOptions {
-        fuselage: match fuselage {
-            Fuselage::Level => FuselageMode::Level,
-            Fuselage::Hold => FuselageMode::Hold {
-                roll: 0.0,
-                pitch: 10f64.to_radians(),
-            },
-            Fuselage::Follow => FuselageMode::Follow,
-        },
+        fuselage: fuselage.mode(),
         servo_mode: match servo_mode {
             ServoArg::Torque => ServoMode::Torque,
             ServoArg::Position => ServoMode::Position,
@@ -547,14 +554,7 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         seed,
         speed,
         wind,
-        fuselage: match fuselage {
-            Fuselage::Level => FuselageMode::Level,
-            Fuselage::Hold => FuselageMode::Hold {
-                roll: 0.0,
-                pitch: 10f64.to_radians(),
-            },
-            Fuselage::Follow => FuselageMode::Follow,
-        },
+        fuselage: fuselage.mode(),
         corridor_m: corridor,
         physics_hz,
         ..Default::default()

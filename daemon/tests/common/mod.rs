@@ -1,0 +1,174 @@
+//! A small MAVLink ground station for the daemon's tests (the `mavlink` crate over UDP): it
+//! reads its socket continuously into a queue (a socket left unread fills its buffer and drops
+//! what comes next, an ACK among it), sends as system 255 / component 190, and starts `t3d` with
+//! one link whose peer it is.
+#![allow(dead_code, clippy::unwrap_used, clippy::expect_used)]
+
+use std::net::SocketAddr;
+use std::sync::Arc;
+use std::time::Duration;
+
+use mavlink::MavHeader;
+use mavlink::dialects::common::{self as mav, MavMessage};
+use t3_daemon::daemon::{DaemonConfig, Running, start};
+use t3_daemon::link::{LinkKind, UdpLinkConfig};
+use tokio::net::UdpSocket;
+use tokio_util::sync::CancellationToken;
+
+/// A frame from the ground station (255/190).
+pub fn frame(msg: &MavMessage) -> Vec<u8> {
+    let mut buf = Vec::new();
+    mavlink::write_v2_msg(
+        &mut buf,
+        MavHeader {
+            system_id: 255,
+            component_id: 190,
+            sequence: 0,
+        },
+        msg,
+    )
+    .unwrap();
+    buf
+}
+
+/// COMMAND_LONG to the autopilot.
+pub fn command_long(command: mav::MavCmd, p: [f32; 7]) -> MavMessage {
+    MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
+        param1: p[0],
+        param2: p[1],
+        param3: p[2],
+        param4: p[3],
+        param5: p[4],
+        param6: p[5],
+        param7: p[6],
+        command,
+        target_system: 1,
+        target_component: 1,
+        confirmation: 0,
+    })
+}
+
+/// The ground station.
+pub struct Gcs {
+    /// Its socket (shared with the reader task).
+    pub socket: Arc<UdpSocket>,
+    /// The daemon's address.
+    pub to: SocketAddr,
+    inbox: tokio::sync::Mutex<tokio::sync::mpsc::UnboundedReceiver<MavMessage>>,
+}
+
+/// `t3d` at `speed` with one UDP link of `kind` whose peer is the returned ground station.
+pub async fn daemon(
+    speed: f64,
+    seed: u64,
+    kind: LinkKind,
+    cancel: &CancellationToken,
+) -> (Running, Gcs) {
+    let socket = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
+    let cfg = DaemonConfig {
+        speed,
+        seed,
+        links: vec![UdpLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: Some(socket.local_addr().unwrap()),
+            kind,
+        }],
+        tcp_servers: vec![],
+        ..DaemonConfig::default()
+    };
+    let running = start(cfg, cancel.clone()).await.unwrap();
+    let to = running.links[0];
+    (running, Gcs::new(socket, to, cancel))
+}
+
+impl Gcs {
+    /// A ground station on `socket` talking to `to`; its reader stops with `cancel`.
+    pub fn new(socket: Arc<UdpSocket>, to: SocketAddr, cancel: &CancellationToken) -> Self {
+        let (tx, rx) = tokio::sync::mpsc::unbounded_channel();
+        let (reader, cancel) = (socket.clone(), cancel.clone());
+        tokio::spawn(async move {
+            let mut buf = vec![0u8; 4096];
+            loop {
+                let n = tokio::select! {
+                    _ = cancel.cancelled() => return,
+                    r = reader.recv(&mut buf) => match r { Ok(n) => n, Err(_) => continue },
+                };
+                let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+                while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
+                    if tx.send(m).is_err() {
+                        return;
+                    }
+                }
+            }
+        });
+        Self {
+            socket,
+            to,
+            inbox: tokio::sync::Mutex::new(rx),
+        }
+    }
+
+    /// Sends a message.
+    pub async fn send(&self, msg: &MavMessage) {
+        self.socket.send_to(&frame(msg), self.to).await.unwrap();
+    }
+
+    /// Forgets what arrived so far.
+    pub async fn drain(&self) {
+        let mut inbox = self.inbox.lock().await;
+        while inbox.try_recv().is_ok() {}
+    }
+
+    /// Waits up to `secs` for a message `f` accepts.
+    pub async fn wait_for<T>(
+        &self,
+        secs: f64,
+        mut f: impl FnMut(&MavMessage) -> Option<T>,
+    ) -> Option<T> {
+        let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+        let mut inbox = self.inbox.lock().await;
+        loop {
+            let Ok(Some(m)) = tokio::time::timeout_at(deadline, inbox.recv()).await else {
+                return None;
+            };
+            if let Some(t) = f(&m) {
+                return Some(t);
+            }
+        }
+    }
+
+    /// A command and its ACK (only an answer to this command counts).
+    pub async fn command(&self, command: mav::MavCmd, p: [f32; 7]) -> Option<mav::MavResult> {
+        self.drain().await;
+        self.send(&command_long(command, p)).await;
+        self.wait_for(1.0, |m| match m {
+            MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
+            _ => None,
+        })
+        .await
+    }
+
+    /// DO_SET_MODE with PX4's main and sub mode.
+    pub async fn mode(&self, main: f32, sub: f32) -> Option<mav::MavResult> {
+        let nan = f32::NAN;
+        self.command(
+            mav::MavCmd::MAV_CMD_DO_SET_MODE,
+            [1.0, main, sub, nan, nan, nan, nan],
+        )
+        .await
+    }
+
+    /// Waits up to `secs` for a STATUSTEXT that contains `text`.
+    pub async fn status_text(&self, secs: f64, text: &str) -> Option<String> {
+        self.wait_for(secs, |m| match m {
+            MavMessage::STATUSTEXT(t) => t
+                .text
+                .to_str()
+                .ok()
+                .filter(|s| s.contains(text))
+                .map(str::to_owned),
+            _ => None,
+        })
+        .await
+    }
+}
