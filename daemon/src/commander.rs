@@ -1188,6 +1188,16 @@ impl Commander {
         if let Some(p) = exec.take_posture() {
             self.posture = Some(p);
         }
+        if let Some(h) = exec.take_home() {
+            self.home = Some(h);
+        }
+        // Facing a region of interest: the heading towards it (not when on top of it).
+        if let Some(roi) = exec.roi() {
+            let d = roi.xy() - est.position.xy();
+            if d.norm() > 1.0 {
+                self.yaw = d[1].atan2(d[0]);
+            }
+        }
         self.mission_started = true;
         if let Some(s) = exec.speed() {
             self.speed = Some(s);

@@ -77,6 +77,8 @@ pub struct RunSample {
     pub position: V3,
     /// FP roll and pitch, rad.
     pub fp: [f64; 2],
+    /// FP heading, rad.
+    pub yaw: f64,
     /// TGP roll and pitch, rad.
     pub tgp: [f64; 2],
     /// Motor commands, 0–1.
@@ -415,6 +417,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
                 t,
                 position: p,
                 fp: [truth.fp.euler[0], truth.fp.euler[1]],
+                yaw: truth.fp.euler[2],
                 tgp: [truth.tgp.euler[0], truth.tgp.euler[1]],
                 motors: cmd.motors(),
                 servos,

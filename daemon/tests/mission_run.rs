@@ -214,3 +214,40 @@ fn return_goes_to_the_nearest_rally_point() {
     println!("landed {d:.2} m from the rally point");
     assert!(d < 1.0, "landed {d:.2} m from the rally point");
 }
+
+#[test]
+fn a_region_of_interest_turns_the_vehicle_to_face_it() {
+    let (lat, lon) = at(40.0, 0.0);
+    let roi = t3_mission::MissionItem {
+        frame: t3_mission::frame::GLOBAL_RELATIVE_ALT,
+        command: t3_mission::cmd::DO_SET_ROI_LOCATION,
+        params: [0.0; 4],
+        ..t3_mission::MissionItem::waypoint(lat, lon, 0.0)
+    };
+    // Face a point 40 m north while flying east, then hold at the end of the leg.
+    let mut loiter = wp(0.0, 20.0, 6.0);
+    loiter.command = t3_mission::cmd::NAV_LOITER_TIME;
+    loiter.params = [5.0, 0.0, 0.0, 0.0];
+    let plan = plan_of(vec![roi, wp(0.0, 0.0, 6.0), loiter]);
+    let r = run(&plan, &RunOptions::default()).unwrap();
+    assert!(r.passed, "{:?}", r.reasons);
+    // While loitering at (0, 20): the bearing to (40, 0) is atan2(-20, 40).
+    let want = (-20.0f64).atan2(40.0);
+    let loitering: Vec<f64> = r
+        .samples
+        .iter()
+        .filter(|s| {
+            (s.position.xy() - nalgebra::Vector2::new(0.0, 20.0)).norm() < 1.0
+                && s.position[2] < -4.0
+        })
+        .map(|s| s.yaw)
+        .collect();
+    assert!(!loitering.is_empty());
+    let last = *loitering.last().unwrap();
+    println!(
+        "heading at the loiter point {:.1}°, the ROI's bearing {:.1}°",
+        last.to_degrees(),
+        want.to_degrees()
+    );
+    assert!((last - want).abs() < 5f64.to_radians(), "{last} vs {want}");
+}

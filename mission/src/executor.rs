@@ -131,6 +131,8 @@ pub struct Executor {
     reached: [u16; 16],
     reached_count: u64,
     posture: Option<(f64, f64)>,
+    roi: Option<V3>,
+    new_home: Option<V3>,
 }
 
 /// Acceptance radius when an item gives none, m.
@@ -163,6 +165,8 @@ impl Executor {
             reached: [0; 16],
             reached_count: 0,
             posture: None,
+            roi: None,
+            new_home: None,
         }
     }
 
@@ -200,6 +204,17 @@ impl Executor {
     /// the last call: (roll, pitch), rad.
     pub fn take_posture(&mut self) -> Option<(f64, f64)> {
         self.posture.take()
+    }
+
+    /// The region of interest the vehicle faces (DO_SET_ROI_LOCATION; DO_SET_ROI_NONE clears
+    /// it), local NED.
+    pub fn roi(&self) -> Option<V3> {
+        self.roi
+    }
+
+    /// A new home a DO_SET_HOME item set since the last call, local NED.
+    pub fn take_home(&mut self) -> Option<V3> {
+        self.new_home.take()
     }
 
     /// Makes `seq` the current item (MISSION_SET_CURRENT); `false` when there is no such item.
@@ -347,6 +362,23 @@ impl Executor {
                         continue;
                     }
                     return self.nav;
+                }
+                cmd::DO_SET_ROI_LOCATION => {
+                    self.roi = ctx.position_of(&item, &here);
+                    self.advance();
+                }
+                cmd::DO_SET_ROI_NONE => {
+                    self.roi = None;
+                    self.advance();
+                }
+                // Param 1 = 1: here; otherwise the item's position.
+                cmd::DO_SET_HOME => {
+                    self.new_home = if p[0] >= 0.5 {
+                        Some(v.position)
+                    } else {
+                        ctx.position_of(&item, &here)
+                    };
+                    self.advance();
                 }
                 // The fuselage is the gimbal: pitch (param 1, degrees; NaN keeps it).
                 cmd::DO_GIMBAL_MANAGER_PITCHYAW => {

@@ -127,3 +127,38 @@ fn set_current_skips_ahead() {
     let (_, order, _) = fly(&mut ex, 30.0);
     assert_eq!(order, vec![1]);
 }
+
+#[test]
+fn roi_and_home_items() {
+    let mut roi = wp_at(50.0, 50.0, 0.0);
+    roi.command = cmd::DO_SET_ROI_LOCATION;
+    let mut home_here = do_item(cmd::DO_SET_HOME, [1.0, 0.0, 0.0, 0.0]);
+    home_here.frame = frame::MISSION;
+    let items: Arc<[MissionItem]> = Arc::from(vec![
+        roi,
+        wp_at(10.0, 0.0, 5.0),
+        home_here,
+        do_item(cmd::DO_SET_ROI_NONE, [0.0; 4]),
+    ]);
+    let mut ex = Executor::new(items);
+    let c = ctx();
+    let v = VehicleState {
+        position: V3::new(0.0, 0.0, -5.0),
+        landed: false,
+    };
+    ex.update(0.0, &c, &v);
+    let r = ex.roi().expect("an ROI");
+    assert!(
+        (r.xy() - nalgebra::Vector2::new(50.0, 50.0)).norm() < 0.01,
+        "{r}"
+    );
+    let at_wp = VehicleState {
+        position: V3::new(10.0, 0.0, -5.0),
+        landed: false,
+    };
+    ex.update(1.0, &c, &at_wp);
+    assert_eq!(ex.take_home(), Some(at_wp.position), "DO_SET_HOME 1: here");
+    assert_eq!(ex.take_home(), None);
+    assert_eq!(ex.roi(), None, "cleared");
+    assert_eq!(ex.progress(), Progress::Complete);
+}
