@@ -484,7 +484,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     }
     if max_track > opts.corridor_m {
         reasons.push(format!(
-            "left the {:.1} m corridor: {max_track:.2} m from the planned track",
+            "left the {:.2} m corridor: {max_track:.2} m from the planned track",
             opts.corridor_m
         ));
     }

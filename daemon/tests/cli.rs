@@ -228,3 +228,41 @@ fn a_batch_of_missions_gives_a_junit_report_and_plots() {
         .unwrap();
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn a_plans_companion_toml_sets_its_criteria_and_a_flag_wins() {
+    let examples =
+        std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/missions");
+    let dir = std::env::temp_dir().join(format!("t3d-criteria-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let plan = dir.join("square.plan");
+    std::fs::copy(examples.join("square.plan"), &plan).unwrap();
+    let run = |args: &[&str], toml: &str| {
+        std::fs::write(dir.join("square.toml"), toml).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_t3d"))
+            .args(["mission", "run"])
+            .arg(&plan)
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stdout).into_owned()
+                + &String::from_utf8_lossy(&out.stderr),
+        )
+    };
+    let (code, out) = run(&[], "corridor_m = 0.05\n");
+    assert_eq!(code, Some(1), "{out}");
+    assert!(out.contains("left the 0.05 m corridor"), "{out}");
+    let (code, out) = run(&["--corridor", "5"], "corridor_m = 0.05\n");
+    assert_eq!(code, Some(0), "{out}");
+    let (code, out) = run(&[], "corridor = 1\n");
+    assert_eq!(code, Some(2), "{out}");
+    assert!(
+        out.contains("square.toml") && out.contains("corridor"),
+        "{out}"
+    );
+    let (code, out) = run(&[], "timeout_s = -3\n");
+    assert_eq!(code, Some(2), "{out}");
+    assert!(out.contains("timeout_s"), "{out}");
+}

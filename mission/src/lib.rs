@@ -19,5 +19,5 @@ pub mod transfer;
 pub use executor::{Context, Executor, Nav, Progress, VehicleState};
 pub use fence::Fence;
 pub use item::{ItemError, MissionItem, MissionType, cmd, frame, validate, validate_item};
-pub use plan::{Plan, PlanError};
+pub use plan::{Criteria, Plan, PlanError};
 pub use transfer::{MissionServer, Outgoing, Partner, TransferResult};

@@ -635,3 +635,62 @@ struct RallyJson {
     #[serde(default)]
     points: Vec<[f64; 3]>,
 }
+
+/// Pass criteria of a scripted mission, from the plan's companion TOML (`NAME.toml` beside
+/// `NAME.plan`): every key optional; flags given on the command line win.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Criteria {
+    /// Largest distance from the planned track, m.
+    pub corridor_m: Option<f64>,
+    /// Largest fuselage tilt while it is to be level, degrees.
+    pub level_tilt_deg: Option<f64>,
+    /// Give up after this much simulated time, s.
+    pub timeout_s: Option<f64>,
+}
+
+impl Criteria {
+    /// The companion file of `plan` (same name, `.toml`), if there is one.
+    pub fn beside(plan: &Path) -> Result<Option<Self>, PlanError> {
+        let path = plan.with_extension("toml");
+        if !path.is_file() {
+            return Ok(None);
+        }
+        let text = std::fs::read_to_string(&path).map_err(|source| PlanError::Io {
+            file: path.clone(),
+            source,
+        })?;
+        let err = |p: String, reason: String| PlanError::Json {
+            file: path.clone(),
+            path: p,
+            reason,
+        };
+        let table: toml::Table = toml::from_str(&text)
+            .map_err(|e| err("syntax".into(), e.to_string().trim().to_owned()))?;
+        let c: Criteria =
+            serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
+                let p = e.path().to_string();
+                err(
+                    p,
+                    e.into_inner()
+                        .to_string()
+                        .lines()
+                        .next()
+                        .unwrap_or("")
+                        .to_owned(),
+                )
+            })?;
+        for (key, v, positive) in [
+            ("corridor_m", c.corridor_m, true),
+            ("level_tilt_deg", c.level_tilt_deg, true),
+            ("timeout_s", c.timeout_s, true),
+        ] {
+            if let Some(v) = v
+                && !(v.is_finite() && (!positive || v > 0.0))
+            {
+                return Err(err(key.into(), format!("{v} must be a positive number")));
+            }
+        }
+        Ok(Some(c))
+    }
+}

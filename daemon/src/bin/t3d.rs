@@ -81,9 +81,10 @@ enum MissionCommand {
         /// Fuselage mode.
         #[arg(long, value_enum, default_value_t = Fuselage::Level)]
         fuselage: Fuselage,
-        /// Largest distance from the planned track, m.
-        #[arg(long, default_value_t = 5.0)]
-        corridor: f64,
+        /// Largest distance from the planned track, m (default 5, or the plan's companion
+        /// NAME.toml `corridor_m`).
+        #[arg(long)]
+        corridor: Option<f64>,
         /// The simulator's physics rate, Hz: 1000 (validated) or 500 (about 1.5× faster).
         #[arg(long, default_value_t = 1000.0)]
         physics_hz: f64,
@@ -546,8 +547,10 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         eprintln!("t3d: --speed must be a positive number, got {s}");
         return ExitCode::from(2);
     }
-    if !(corridor.is_finite() && corridor > 0.0) {
-        eprintln!("t3d: --corridor must be a positive distance, got {corridor}");
+    if let Some(c) = corridor
+        && !(c.is_finite() && c > 0.0)
+    {
+        eprintln!("t3d: --corridor must be a positive distance, got {c}");
         return ExitCode::from(2);
     }
     let opts = t3_daemon::mission_run::RunOptions {
@@ -555,12 +558,21 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         speed,
         wind,
         fuselage: fuselage.mode(),
-        corridor_m: corridor,
         physics_hz,
         ..Default::default()
     };
     let fly = |file: &std::path::Path| -> Result<(t3_daemon::mission_run::RunResult, f64), String> {
         let plan = t3_mission::Plan::load(file).map_err(|e| e.to_string())?;
+        // Criteria: the flags, else the plan's companion file, else the defaults.
+        let mut opts = opts.clone();
+        if let Some(c) = t3_mission::Criteria::beside(file).map_err(|e| e.to_string())? {
+            opts.corridor_m = c.corridor_m.unwrap_or(opts.corridor_m);
+            opts.level_tilt_deg = c.level_tilt_deg.unwrap_or(opts.level_tilt_deg);
+            opts.timeout_s = c.timeout_s.or(opts.timeout_s);
+        }
+        if let Some(c) = corridor {
+            opts.corridor_m = c;
+        }
         let start = std::time::Instant::now();
         let r = t3_daemon::mission_run::run(&plan, &opts)
             .map_err(|e| format!("{}: {e}", file.display()))?;
