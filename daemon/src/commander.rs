@@ -297,17 +297,25 @@ const VZ_DOWN: f64 = 1.0;
 /// Largest heading rate of a setpoint, rad/s.
 const YAW_RATE: f64 = 0.8;
 
-/// A straight move from `from` to `to` with a trapezoidal speed profile.
+/// A straight move from `from` to `to` with a trapezoidal speed profile: it starts at `v0` and
+/// ends at `v1` along the line (zero for a stop; more when the next leg carries on, so a
+/// pass-through waypoint is not a stop).
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Leg {
     from: V3,
     to: V3,
     t0: f64,
     speed: f64,
+    v0: f64,
+    v1: f64,
 }
 
 impl Leg {
     fn new(from: V3, to: V3, t0: f64, cruise: f64) -> Self {
+        Self::with_speeds(from, to, t0, cruise, 0.0, 0.0)
+    }
+
+    fn with_speeds(from: V3, to: V3, t0: f64, cruise: f64, v0: f64, v1: f64) -> Self {
         let d = to - from;
         let len = d.norm();
         let mut speed = cruise.max(0.1);
@@ -317,13 +325,19 @@ impl Leg {
             if dz > 1e-6 {
                 speed = speed.min(vz_max / dz);
             }
-            // Horizontal part no faster than the cruise speed.
         }
+        let v0 = v0.clamp(0.0, speed);
+        // No faster at the end than the leg lets it accelerate to.
+        let v1 = v1
+            .clamp(0.0, speed)
+            .min((v0 * v0 + 2.0 * ACCEL * len).sqrt());
         Self {
             from,
             to,
             t0,
             speed,
+            v0,
+            v1,
         }
     }
 
@@ -335,32 +349,39 @@ impl Leg {
             return (self.to, V3::zeros(), V3::zeros(), true);
         }
         let u = d / len;
-        let (v, a) = (self.speed, ACCEL);
-        // Accelerate for t_a, cruise, decelerate; a triangle when the leg is short.
-        let (t_a, v_peak) = if v * v / a > len {
-            let vp = (len * a).sqrt();
-            (vp / a, vp)
+        let (v, v0, v1, a) = (self.speed, self.v0, self.v1, ACCEL);
+        // Braking harder than ACCEL only when the leg is too short to stop from v0.
+        let a_d = a.max((v0 * v0 - v1 * v1) / (2.0 * len));
+        // Accelerate v0 → vp, cruise, decelerate vp → v1.
+        let full = (v * v - v0 * v0) / (2.0 * a) + (v * v - v1 * v1) / (2.0 * a_d);
+        let vp = if full <= len {
+            v
         } else {
-            (v / a, v)
+            ((2.0 * len * a * a_d + a_d * v0 * v0 + a * v1 * v1) / (a + a_d))
+                .sqrt()
+                .max(v0.max(v1))
         };
-        let s_a = 0.5 * a * t_a * t_a;
-        let t_c = (len - 2.0 * s_a) / v_peak;
+        let t1 = (vp - v0) / a;
+        let s1 = 0.5 * (v0 + vp) * t1;
+        let t3 = (vp - v1) / a_d;
+        let s3 = 0.5 * (vp + v1) * t3;
+        let t2 = ((len - s1 - s3) / vp).max(0.0);
         let t = (now - self.t0).max(0.0);
-        let (s, sv, sa) = if t < t_a {
-            (0.5 * a * t * t, a * t, a)
-        } else if t < t_a + t_c {
-            (s_a + v_peak * (t - t_a), v_peak, 0.0)
-        } else if t < 2.0 * t_a + t_c {
-            let td = t - t_a - t_c;
+        let (s, sv, sa) = if t < t1 {
+            (v0 * t + 0.5 * a * t * t, v0 + a * t, a)
+        } else if t < t1 + t2 {
+            (s1 + vp * (t - t1), vp, 0.0)
+        } else if t < t1 + t2 + t3 {
+            let td = t - t1 - t2;
             (
-                s_a + v_peak * t_c + v_peak * td - 0.5 * a * td * td,
-                v_peak - a * td,
-                -a,
+                s1 + vp * t2 + vp * td - 0.5 * a_d * td * td,
+                vp - a_d * td,
+                -a_d,
             )
         } else {
             return (self.to, V3::zeros(), V3::zeros(), true);
         };
-        (self.from + u * s, u * sv, u * sa, false)
+        (self.from + u * s.min(len), u * sv, u * sa, false)
     }
 }
 
@@ -1117,9 +1138,33 @@ impl Commander {
 
     /// Moves along a leg to `target`, starting a new leg when the target changes.
     fn go_to(&mut self, now: f64, target: V3) -> Guidance {
+        self.go_through(now, target, None)
+    }
+
+    /// As [`Self::go_to`]; with `next`, the waypoint is passed through towards it: the leg
+    /// ends at a speed that falls with the turn (full for straight on, a quarter at 90°, none
+    /// for a reversal), and every leg starts at the speed the setpoint has along it.
+    fn go_through(&mut self, now: f64, target: V3, next: Option<V3>) -> Guidance {
         let new = self.leg.is_none_or(|l| (l.to - target).norm() > 1e-3);
         if new {
-            self.leg = Some(Leg::new(self.sp.position, target, now, self.cruise()));
+            let from = self.sp.position;
+            let d = target - from;
+            let cruise = self.cruise();
+            let (v0, v1) = if d.norm() > 1e-6 {
+                let u = d / d.norm();
+                let v0 = self.sp.velocity.dot(&u).max(0.0);
+                let v1 = next
+                    .map(|n| n - target)
+                    .filter(|e| e.norm() > 1e-6)
+                    .map_or(0.0, |e| {
+                        let c = u.dot(&(e / e.norm()));
+                        cruise * (0.5 * (1.0 + c)).powi(2)
+                    });
+                (v0, v1)
+            } else {
+                (0.0, 0.0)
+            };
+            self.leg = Some(Leg::with_speeds(from, target, now, cruise, v0, v1));
         }
         let (sp, _) = self.follow_leg(now);
         Guidance {
@@ -1216,12 +1261,20 @@ impl Commander {
             return g;
         }
         match nav {
-            Nav::Takeoff { position } | Nav::Goto { position, .. } => {
-                if let Nav::Goto { yaw: Some(y), .. } = nav {
+            Nav::Takeoff { position } => {
+                self.land_from = None;
+                self.go_to(now, position)
+            }
+            Nav::Goto {
+                position,
+                yaw,
+                next,
+            } => {
+                if let Some(y) = yaw {
                     self.yaw = y;
                 }
                 self.land_from = None;
-                self.go_to(now, position)
+                self.go_through(now, position, next)
             }
             Nav::Land { position } => {
                 if self.land_from.is_some() {

@@ -86,12 +86,15 @@ pub enum Nav {
         /// Target, local NED.
         position: V3,
     },
-    /// Fly to `position` and stay there.
+    /// Fly to `position` and stay there — or, with `next`, pass through it towards `next` (a
+    /// waypoint without hold time whose following navigation item is another waypoint).
     Goto {
         /// Target, local NED.
         position: V3,
         /// Heading, rad (`None`: keep).
         yaw: Option<f64>,
+        /// Where the vehicle goes after `position`, when it is not to stop there.
+        next: Option<V3>,
     },
     /// Land at `position` (its z is ignored).
     Land {
@@ -235,6 +238,22 @@ impl Executor {
         *self = Self::new(self.items.clone());
     }
 
+    /// The position of the next navigation item after the current one when it is a waypoint or
+    /// a loiter, passing over DO_ and CONDITION_ items; `None` at a jump, a landing, the end.
+    fn next_waypoint(&self, ctx: &Context, here: &V3) -> Option<V3> {
+        for it in self.items.iter().skip(self.current + 1) {
+            match it.command {
+                cmd::NAV_WAYPOINT | cmd::NAV_LOITER_TIME | cmd::NAV_LOITER_UNLIM => {
+                    return ctx.position_of(it, here);
+                }
+                cmd::DO_JUMP => return None,
+                c if cmd::is_nav(c) => return None,
+                _ => {}
+            }
+        }
+        None
+    }
+
     fn mark_reached(&mut self, seq: usize) {
         self.reached.copy_within(1.., 0);
         self.reached[15] = seq as u16;
@@ -264,6 +283,12 @@ impl Executor {
                     Nav::Takeoff { position } => Nav::Goto {
                         position,
                         yaw: None,
+                        next: None,
+                    },
+                    Nav::Goto { position, yaw, .. } => Nav::Goto {
+                        position,
+                        yaw,
+                        next: None,
                     },
                     n => n,
                 };
@@ -322,9 +347,17 @@ impl Executor {
                     } else {
                         None
                     };
+                    let holds =
+                        item.command != cmd::NAV_WAYPOINT || (p[0].is_finite() && p[0] > 0.0);
+                    let next = if holds {
+                        None
+                    } else {
+                        self.next_waypoint(ctx, &here)
+                    };
                     self.nav = Nav::Goto {
                         position: target,
                         yaw,
+                        next,
                     };
                     let radius =
                         if item.command == cmd::NAV_WAYPOINT && p[1].is_finite() && p[1] > 0.0 {
