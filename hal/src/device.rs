@@ -1,6 +1,6 @@
 //! Narrow device traits, null devices for absent hardware, and [`DeviceHal`]: the aggregate that
 //! paces ticks on the primary IMU. The serial backend implements these traits per driver; the
-//! flight core sees only [`Hal`](crate::Hal).
+//! flight core sees only [`Hal`].
 
 use crate::types::{
     ActuatorCommand, BaroSample, BatterySample, GnssSample, ImuSample, MagSample, RcInput,

@@ -10,7 +10,7 @@
 //! - [`sim`]: [`sim::SimHal`], the lockstep backend over `t3-sim`.
 //!
 //! **The HAL owns the clock.** [`Hal::wait_tick`] waits for the next IMU-paced tick on hardware
-//! and *steps the physics* in simulation; the [`Tick`](types::Tick) it returns carries `now` and
+//! and *steps the physics* in simulation; the [`Tick`] it returns carries `now` and
 //! every sample that arrived since the previous tick. Nothing outside the HAL reads a wall clock,
 //! so a flight core driven through this trait is deterministic and runs faster than real time in
 //! simulation.

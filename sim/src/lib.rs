@@ -11,7 +11,7 @@
 //! - [`environment`]: ground plane with contact and friction, wind;
 //! - [`power`], [`sensors`], [`rng`]: battery, seeded sensor models, the noise generator;
 //! - [`world`]: [`World`], everything together, stepped in lockstep; [`truth`]: what it reports;
-//! - [`replay`]: the open-loop replay of the `t3-sim` binary; [`bench`]: its step-cost workload.
+//! - [`replay`]: the open-loop replay of the `t3-sim` binary; [`bench`](mod@bench): its step-cost workload.
 //!
 //! Two ways in. A researcher studying the paper's dynamics takes the raw model:
 //!

@@ -1,6 +1,6 @@
 //! [`World`]: the whole simulated vehicle and its surroundings, stepped in lockstep.
 //!
-//! The raw pipeline ([`Model`](crate::dynamics::Model) + [`rk4_step`]) knows only rigid bodies
+//! The raw pipeline ([`Model`] + [`rk4_step`]) knows only rigid bodies
 //! and applied wrenches; `World` adds everything a flight stack meets: motor lag and thrust
 //! limits, the servo actuators and linkage, the joint's hard stops, ground contact on a sloped
 //! plane, drag and wind, the battery, and the sensors. It costs about a quarter more per step

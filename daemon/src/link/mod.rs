@@ -2,9 +2,9 @@
 //! ground station's or the API's well-known port) and to every address that has sent to it — a
 //! table of peers, so several ground stations are served at once (rust-mavlink's `udpin` answers
 //! only the last one). A TCP server makes each connection a peer. MAVLink is translated here and
-//! nowhere else: [`command`] (the command protocol), [`param`], [`mission`] (the transfer protocol
-//! of `t3-mission` on the wire), [`gimbal`] (the fuselage as a gimbal), [`setpoint`] (offboard and
-//! manual control), [`telemetry`] (streams and identity).
+//! nowhere else: `command` (the command protocol), `param`, `mission` (the transfer protocol of
+//! `t3-mission` on the wire), `gimbal` (the fuselage as a gimbal), `setpoint` (offboard and manual
+//! control), `telemetry` (streams and identity).
 
 mod command;
 mod gimbal;
