@@ -162,3 +162,108 @@ fn roi_and_home_items() {
     assert_eq!(ex.roi(), None, "cleared");
     assert_eq!(ex.progress(), Progress::Complete);
 }
+
+fn step(ex: &mut Executor, t: f64, p: V3, landed: bool) -> Nav {
+    ex.update(
+        t,
+        &ctx(),
+        &VehicleState {
+            position: p,
+            landed,
+        },
+    )
+}
+
+#[test]
+fn takeoff_delays_posture_loiter_and_return() {
+    let mut takeoff = wp_at(0.0, 0.0, 6.0);
+    takeoff.command = cmd::NAV_TAKEOFF;
+    takeoff.x = 0;
+    takeoff.y = 0;
+    let mut unlim = wp_at(5.0, 0.0, 6.0);
+    unlim.command = cmd::NAV_LOITER_UNLIM;
+    let items: Arc<[MissionItem]> = Arc::from(vec![
+        takeoff,
+        do_item(cmd::NAV_DELAY, [2.0, -1.0, -1.0, -1.0]),
+        do_item(
+            cmd::DO_GIMBAL_MANAGER_PITCHYAW,
+            [-20.0, 0.0, f32::NAN, f32::NAN],
+        ),
+        do_item(cmd::CONDITION_DELAY, [1.0, 0.0, 0.0, 0.0]),
+        do_item(cmd::DO_MOUNT_CONTROL, [-10.0, 5.0, 0.0, 0.0]),
+        do_item(cmd::NAV_RETURN_TO_LAUNCH, [0.0; 4]),
+        unlim,
+    ]);
+    let mut ex = Executor::new(items);
+    let ground = V3::new(0.0, 0.0, 0.0);
+    // Take-off from the ground to 6 m above home, here (0/0 means "here").
+    match step(&mut ex, 0.0, ground, true) {
+        Nav::Takeoff { position } => assert!(
+            (position - V3::new(0.0, 0.0, -6.0)).norm() < 1e-6,
+            "{position}"
+        ),
+        n => panic!("{n:?}"),
+    }
+    let up = V3::new(0.0, 0.0, -6.0);
+    // Reached at height: the delay holds for 2 s.
+    assert_eq!(
+        step(&mut ex, 10.0, up, false),
+        Nav::Takeoff { position: up }
+    );
+    assert_eq!(ex.current(), 1);
+    step(&mut ex, 11.0, up, false);
+    assert_eq!(ex.current(), 1, "still delaying");
+    // After the delay: the gimbal item, then the condition delay holds 1 s more.
+    step(&mut ex, 12.1, up, false);
+    assert_eq!(ex.current(), 3);
+    let (roll, pitch) = ex.take_posture().expect("a posture");
+    assert!(roll.abs() < 1e-9 && (pitch - (-20f64).to_radians()).abs() < 1e-9);
+    // The mount item, then Return until landed.
+    assert_eq!(step(&mut ex, 13.2, up, false), Nav::ReturnToLaunch);
+    let (roll, pitch) = ex.take_posture().expect("the mount's posture");
+    assert!((roll - 5f64.to_radians()).abs() < 1e-9 && (pitch + 10f64.to_radians()).abs() < 1e-9);
+    assert_eq!(step(&mut ex, 20.0, up, false), Nav::ReturnToLaunch);
+    // Landed (a second on the ground): the loiter item, which never ends.
+    let nav = step(&mut ex, 40.0, ground, true);
+    assert!(matches!(nav, Nav::Goto { next: None, .. }), "{nav:?}");
+    let at = V3::new(5.0, 0.0, -6.0);
+    for k in 0..100 {
+        step(&mut ex, 41.0 + f64::from(k), at, false);
+    }
+    assert_eq!(ex.progress(), Progress::Active, "an unlimited loiter");
+    assert_eq!(ex.current(), 6);
+}
+
+#[test]
+fn a_waypoint_without_hold_is_passed_through_towards_the_next() {
+    let mut held = wp_at(20.0, 20.0, 5.0);
+    held.params[0] = 2.0;
+    let items: Arc<[MissionItem]> = Arc::from(vec![
+        wp_at(20.0, 0.0, 5.0),
+        do_item(cmd::DO_CHANGE_SPEED, [1.0, 3.0, -1.0, 0.0]),
+        held,
+        wp_at(0.0, 0.0, 5.0),
+    ]);
+    let mut ex = Executor::new(items);
+    let start = V3::new(0.0, 0.0, -5.0);
+    match step(&mut ex, 0.0, start, false) {
+        // Through item 0 towards item 2 (past the speed item).
+        Nav::Goto { next: Some(n), .. } => {
+            assert!((n - V3::new(20.0, 20.0, -5.0)).norm() < 0.01, "{n}")
+        }
+        n => panic!("{n:?}"),
+    }
+    // Item 2 holds 2 s: no pass-through there; the last item has none to pass to.
+    step(&mut ex, 1.0, V3::new(20.0, 0.0, -5.0), false);
+    assert!(matches!(
+        step(&mut ex, 1.1, V3::new(20.0, 0.0, -5.0), false),
+        Nav::Goto { next: None, .. }
+    ));
+    step(&mut ex, 2.0, V3::new(20.0, 20.0, -5.0), false);
+    step(&mut ex, 4.5, V3::new(20.0, 20.0, -5.0), false);
+    assert_eq!(ex.current(), 3);
+    assert!(matches!(
+        step(&mut ex, 4.6, V3::new(20.0, 20.0, -5.0), false),
+        Nav::Goto { next: None, .. }
+    ));
+}
