@@ -4,11 +4,13 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::time::Duration;
 
+use mavlink::Message;
 use mavlink::dialects::common::{self as mav, MavMessage};
-use mavlink::{MavHeader, Message};
 use t3_daemon::daemon::{DaemonConfig, start};
 use t3_daemon::link::{GCS_INTERVALS, LinkKind, ONBOARD_INTERVALS, UdpLinkConfig};
 use tokio::net::UdpSocket;
@@ -37,30 +39,11 @@ async fn count(socket: &UdpSocket, secs: f64) -> BTreeMap<u32, usize> {
 }
 
 fn set_interval(id: u32, us: f32) -> Vec<u8> {
-    let mut buf = Vec::new();
-    mavlink::write_v2_msg(
-        &mut buf,
-        MavHeader {
-            system_id: 255,
-            component_id: 190,
-            sequence: 0,
-        },
-        &MavMessage::COMMAND_LONG(mav::COMMAND_LONG_DATA {
-            param1: id as f32,
-            param2: us,
-            param3: f32::NAN,
-            param4: f32::NAN,
-            param5: f32::NAN,
-            param6: f32::NAN,
-            param7: f32::NAN,
-            command: mav::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
-            target_system: 1,
-            target_component: 1,
-            confirmation: 0,
-        }),
-    )
-    .unwrap();
-    buf
+    let nan = f32::NAN;
+    common::frame(&common::command_long(
+        mav::MavCmd::MAV_CMD_SET_MESSAGE_INTERVAL,
+        [id as f32, us, nan, nan, nan, nan, nan],
+    ))
 }
 
 fn check(what: &str, expected: &[(u32, f64)], counts: &BTreeMap<u32, usize>, secs: f64) -> f64 {

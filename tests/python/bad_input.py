@@ -5,56 +5,21 @@ the NACK the protocol asks for, or silence; nothing panics and the vehicle keeps
 
 argv: the UDP port this ground station listens on, t3d's port, the simulator's speed factor.
 """
-import math
-import os
 import random
 import struct
 import sys
 import time
 
-os.environ["MAVLINK20"] = "1"
-os.environ["MAVLINK_DIALECT"] = "common"
-from pymavlink import mavutil  # noqa: E402
+from gcs import Gcs, M, NAN, fail
 
 listen_port, daemon_port, speed = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
-M = mavutil.mavlink
-NAN = float("nan")
 rng = random.Random(7)
-
-
-def fail(msg):
-    print("FAIL:", msg, flush=True)
-    sys.exit(1)
-
-
-gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{listen_port}", source_system=255, source_component=190)
-
-
-def recv(types, timeout):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        m = gcs.recv_match(type=types, blocking=True, timeout=0.1)
-        if m is not None:
-            return m
-    return None
-
-
-def drain():
-    """Reads what queued up (a socket left unread drops what arrives when its buffer is full)."""
-    while gcs.recv_match(blocking=False) is not None:
-        pass
+gcs = Gcs(listen_port)
+recv, drain = gcs.recv, gcs.drain
 
 
 def command(cmd, *p, target=(1, 1), timeout=1.0):
-    drain()
-    p = list(p) + [NAN] * (7 - len(p))
-    gcs.mav.command_long_send(target[0], target[1], cmd, 0, *p)
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        ack = recv("COMMAND_ACK", 0.1)
-        if ack is not None and ack.command == cmd:
-            return ack.result
-    return None
+    return gcs.command(cmd, *p, target=target, timeout=timeout)
 
 
 def rel_alt():

@@ -8,73 +8,25 @@ pause, the mission by SET_MODE to its end, Return, landing and auto-disarm.
 argv: the UDP port this ground station listens on, t3d's port, the simulator's speed factor.
 """
 import math
-import os
 import struct
 import sys
 import time
 
-# MAVLink 2 and the common dialect (QGroundControl speaks both).
-os.environ["MAVLINK20"] = "1"
-os.environ["MAVLINK_DIALECT"] = "common"
-from pymavlink import mavutil  # noqa: E402
+from gcs import Gcs, M, NAN, fail
 
 listen_port, daemon_port, speed = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
-M = mavutil.mavlink
-NAN = float("nan")
 R = 6378137.0
 PX4 = {"hold": (4 << 16) | (3 << 24), "mission": (4 << 16) | (4 << 24), "rtl": (4 << 16) | (5 << 24),
        "takeoff": (4 << 16) | (2 << 24)}
-
-
-def fail(msg):
-    print("FAIL:", msg, flush=True)
-    sys.exit(1)
 
 
 def offset(lat, lon, north, east):
     return (lat + math.degrees(north / R), lon + math.degrees(east / (R * math.cos(math.radians(lat)))))
 
 
-gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{listen_port}", source_system=255, source_component=190)
-# QGC sends its own heartbeat at 1 Hz.
-last_hb = [0.0]
-
-
-def tick():
-    if time.time() - last_hb[0] > 1.0:
-        gcs.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE)
-        last_hb[0] = time.time()
-
-
-def recv(types, timeout):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        tick()
-        m = gcs.recv_match(type=types, blocking=True, timeout=0.1)
-        if m is not None:
-            return m
-    return None
-
-
-def command(cmd, *p, timeout=1.5):
-    p = list(p) + [NAN] * (7 - len(p))
-    gcs.mav.command_long_send(1, 1, cmd, 0, *p)
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        ack = recv("COMMAND_ACK", 0.2)
-        if ack is not None and ack.command == cmd:
-            return ack.result
-    return None
-
-
-def command_int(cmd, frame, p1, p2, p3, p4, x, y, z, timeout=1.5):
-    gcs.mav.command_int_send(1, 1, frame, cmd, 0, 0, p1, p2, p3, p4, x, y, z)
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        ack = recv("COMMAND_ACK", 0.2)
-        if ack is not None and ack.command == cmd:
-            return ack.result
-    return None
+# QGroundControl sends its own heartbeat at 1 Hz.
+gcs = Gcs(listen_port, heartbeat=True)
+recv, command, command_int = gcs.recv, gcs.command, gcs.command_int
 
 
 hb = recv("HEARTBEAT", 5)
