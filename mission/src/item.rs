@@ -183,16 +183,63 @@ impl PartialEq for MissionItem {
 impl MissionItem {
     /// A waypoint at `lat`, `lon` (degrees), `alt` m above home.
     pub fn waypoint(lat: f64, lon: f64, alt: f32) -> Self {
+        Self::from_float_xy(
+            cmd::NAV_WAYPOINT,
+            frame::GLOBAL_RELATIVE_ALT_INT,
+            [0.0, 1.0, 0.0, f32::NAN],
+            lat,
+            lon,
+            alt,
+        )
+    }
+
+    /// The scale of the integer x and y: degrees·1e7 in global frames, metres·1e4 in LOCAL_NED,
+    /// the value itself otherwise (parameters 5 and 6 of a DO_ item).
+    fn xy_scale(f: u8) -> f64 {
+        if frame::is_global(f) {
+            1e7
+        } else if f == frame::LOCAL_NED {
+            1e4
+        } else {
+            1.0
+        }
+    }
+
+    /// An item whose x and y are given as the floats MISSION_ITEM, `.plan` and `QGC WPL 110`
+    /// carry (degrees, metres or the value), rounded to the integer form; not finite: 0.
+    pub fn from_float_xy(
+        command: u16,
+        frame: u8,
+        params: [f32; 4],
+        x: f64,
+        y: f64,
+        z: f32,
+    ) -> Self {
+        let scale = Self::xy_scale(frame);
+        let int = |v: f64| {
+            let v = v * scale;
+            if v.is_finite() {
+                v.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
+            } else {
+                0
+            }
+        };
         Self {
-            frame: frame::GLOBAL_RELATIVE_ALT_INT,
-            command: cmd::NAV_WAYPOINT,
+            frame,
+            command,
             current: false,
             autocontinue: true,
-            params: [0.0, 1.0, 0.0, f32::NAN],
-            x: (lat * 1e7).round() as i32,
-            y: (lon * 1e7).round() as i32,
-            z: alt,
+            params,
+            x: int(x),
+            y: int(y),
+            z,
         }
+    }
+
+    /// x and y as those floats: degrees, metres or the value.
+    pub fn float_xy(&self) -> (f64, f64) {
+        let scale = Self::xy_scale(self.frame);
+        (f64::from(self.x) / scale, f64::from(self.y) / scale)
     }
 
     /// Latitude, degrees (global frames).

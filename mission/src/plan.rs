@@ -216,7 +216,7 @@ impl Plan {
                     cmd::FENCE_POLYGON_VERTEX_EXCLUSION
                 };
                 for v in &poly.polygon {
-                    fence.push(point_item(
+                    fence.push(MissionItem::from_float_xy(
                         command,
                         frame::GLOBAL,
                         [n as f32, 0.0, 0.0, 0.0],
@@ -233,7 +233,7 @@ impl Plan {
                     cmd::FENCE_CIRCLE_EXCLUSION
                 };
                 let [lat, lon] = c.circle.center;
-                fence.push(point_item(
+                fence.push(MissionItem::from_float_xy(
                     command,
                     frame::GLOBAL,
                     [c.circle.radius as f32, 0.0, 0.0, 0.0],
@@ -250,7 +250,7 @@ impl Plan {
                 r.points
                     .iter()
                     .map(|p| {
-                        point_item(
+                        MissionItem::from_float_xy(
                             cmd::RALLY_POINT,
                             frame::GLOBAL_RELATIVE_ALT,
                             [0.0; 4],
@@ -291,14 +291,8 @@ impl Plan {
             .iter()
             .enumerate()
             .map(|(i, it)| {
-                let global = frame::is_global(it.frame);
-                let (x, y) = if global {
-                    (json!(it.lat()), json!(it.lon()))
-                } else if it.frame == frame::LOCAL_NED {
-                    (json!(f64::from(it.x) * 1e-4), json!(f64::from(it.y) * 1e-4))
-                } else {
-                    (json!(it.x), json!(it.y))
-                };
+                let (x, y) = it.float_xy();
+                let (x, y) = (json!(x), json!(y));
                 let mut p0 = num(it.params[0]);
                 if it.command == cmd::DO_JUMP {
                     p0 = json!(it.params[0] as u32 + 1); // doJumpId of the target
@@ -437,11 +431,7 @@ impl Plan {
                 });
                 continue;
             }
-            let mut it = point_item(command, fr, p, x, y, z as f32);
-            if !frame::is_global(fr) && fr != frame::LOCAL_NED {
-                it.x = x.round() as i32;
-                it.y = y.round() as i32;
-            }
+            let mut it = MissionItem::from_float_xy(command, fr, p, x, y, z as f32);
             it.autocontinue = autocontinue;
             if command == cmd::DO_JUMP {
                 // Indices in the file count the home line; the vehicle's do not.
@@ -465,16 +455,16 @@ impl Plan {
             h.lat_deg, h.lon_deg, h.alt_m
         ));
         for (i, it) in self.mission.iter().enumerate() {
-            let (x, y) = if frame::is_global(it.frame) {
-                (format!("{:.8}", it.lat()), format!("{:.8}", it.lon()))
+            // As many decimals as the integer form holds: 7 (degrees), 4 (metres), none.
+            let (x, y) = it.float_xy();
+            let places = if frame::is_global(it.frame) {
+                8
             } else if it.frame == frame::LOCAL_NED {
-                (
-                    format!("{:.4}", f64::from(it.x) * 1e-4),
-                    format!("{:.4}", f64::from(it.y) * 1e-4),
-                )
+                4
             } else {
-                (it.x.to_string(), it.y.to_string())
+                0
             };
+            let (x, y) = (format!("{x:.places$}"), format!("{y:.places$}"));
             let mut p = it.params;
             if it.command == cmd::DO_JUMP {
                 p[0] += 1.0;
@@ -503,34 +493,6 @@ impl Plan {
     }
 }
 
-fn point_item(command: u16, fr: u8, params: [f32; 4], lat: f64, lon: f64, z: f32) -> MissionItem {
-    let scale = if frame::is_global(fr) {
-        1e7
-    } else if fr == frame::LOCAL_NED {
-        1e4
-    } else {
-        1.0
-    };
-    let int = |v: f64| {
-        let x = v * scale;
-        if x.is_finite() {
-            x.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
-        } else {
-            0
-        }
-    };
-    MissionItem {
-        frame: fr,
-        command,
-        current: false,
-        autocontinue: true,
-        params,
-        x: int(lat),
-        y: int(lon),
-        z,
-    }
-}
-
 fn simple_item(
     v: &Value,
     path: &str,
@@ -542,7 +504,7 @@ fn simple_item(
         reason: e.into_inner().to_string(),
     })?;
     let p = s.params.map(|v| v.unwrap_or(f64::NAN));
-    let mut it = point_item(
+    let mut it = MissionItem::from_float_xy(
         s.command,
         s.frame,
         [p[0] as f32, p[1] as f32, p[2] as f32, p[3] as f32],
@@ -550,18 +512,6 @@ fn simple_item(
         p[5],
         p[6] as f32,
     );
-    if !frame::is_global(s.frame) && s.frame != frame::LOCAL_NED {
-        it.x = if p[4].is_finite() {
-            p[4].round() as i32
-        } else {
-            0
-        };
-        it.y = if p[5].is_finite() {
-            p[5].round() as i32
-        } else {
-            0
-        };
-    }
     it.autocontinue = s.auto_continue;
     Ok((it, s.do_jump_id))
 }

@@ -7,7 +7,7 @@
 #![allow(deprecated)]
 
 use num_traits::FromPrimitive;
-use t3_mission::{MissionItem, MissionType, Outgoing, Partner, TransferResult, frame};
+use t3_mission::{MissionItem, MissionType, Outgoing, Partner, TransferResult};
 
 use super::*;
 
@@ -54,35 +54,20 @@ fn from_int(d: &mav::MISSION_ITEM_INT_DATA) -> MissionItem {
     }
 }
 
-/// MISSION_ITEM (float x, y) to the integer form: degrees·1e7 in global frames, m·1e4 in local
-/// ones, the value itself (parameters 5 and 6) otherwise.
+/// MISSION_ITEM (float x, y) to the integer form.
 #[allow(deprecated)]
 fn from_float(d: &mav::MISSION_ITEM_DATA) -> MissionItem {
-    let f = d.frame as u8;
-    let scale = if frame::is_global(f) {
-        1e7
-    } else if f == frame::LOCAL_NED {
-        1e4
-    } else {
-        1.0
-    };
-    let int = |v: f32| {
-        let x = f64::from(v) * scale;
-        if x.is_finite() {
-            x.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
-        } else {
-            0
-        }
-    };
     MissionItem {
-        frame: f,
-        command: d.command as u16,
         current: d.current != 0,
         autocontinue: d.autocontinue != 0,
-        params: [d.param1, d.param2, d.param3, d.param4],
-        x: int(d.x),
-        y: int(d.y),
-        z: d.z,
+        ..MissionItem::from_float_xy(
+            d.command as u16,
+            d.frame as u8,
+            [d.param1, d.param2, d.param3, d.param4],
+            f64::from(d.x),
+            f64::from(d.y),
+            d.z,
+        )
     }
 }
 
@@ -114,20 +99,14 @@ fn to_message(out: Outgoing<Route>, float: bool) -> Option<(Route, MavMessage)> 
             let command = mav::MavCmd::from_u16(item.command)?;
             let fr = mav::MavFrame::from_u8(item.frame)?;
             let msg = if float {
-                let scale = if frame::is_global(item.frame) {
-                    1e-7
-                } else if item.frame == frame::LOCAL_NED {
-                    1e-4
-                } else {
-                    1.0
-                };
+                let (x, y) = item.float_xy();
                 MavMessage::MISSION_ITEM(mav::MISSION_ITEM_DATA {
                     param1: item.params[0],
                     param2: item.params[1],
                     param3: item.params[2],
                     param4: item.params[3],
-                    x: (f64::from(item.x) * scale) as f32,
-                    y: (f64::from(item.y) * scale) as f32,
+                    x: x as f32,
+                    y: y as f32,
                     z: item.z,
                     seq,
                     command,
