@@ -217,8 +217,8 @@ pub struct FlightLoop {
     /// Home is set once the estimate is good (as PX4 does), and again at each arming.
     home_pre_arm: Option<nalgebra::Vector3<f64>>,
     now: f64,
-    /// Joint travel less a margin (roll, pitch), rad: the range of a fuselage posture.
-    posture_limit: [f64; 2],
+    /// Joint travel (roll, pitch), rad: bounds a fuselage posture.
+    joint_travel: [f64; 2],
 }
 
 impl FlightLoop {
@@ -239,9 +239,9 @@ impl FlightLoop {
             last: [f64::NEG_INFINITY; 4],
             home_pre_arm: None,
             now: 0.0,
-            posture_limit: [
-                (vehicle.joint.roll_travel_deg - 2.0).max(0.0).to_radians(),
-                (vehicle.joint.pitch_travel_deg - 2.0).max(0.0).to_radians(),
+            joint_travel: [
+                vehicle.joint.roll_travel_deg.to_radians(),
+                vehicle.joint.pitch_travel_deg.to_radians(),
             ],
         }
     }
@@ -307,14 +307,8 @@ impl FlightLoop {
             .update(self.now, &est, self.core.status().thrust);
         self.core.set_thrust_limit(guidance.thrust_limit);
         if let Some((roll, pitch)) = self.commander.take_posture() {
-            let [r, p] = self.posture_limit;
-            let (roll, pitch) = (roll.clamp(-r, r), pitch.clamp(-p, p));
             self.core
-                .set_fuselage_mode(if roll.abs() < 1e-4 && pitch.abs() < 1e-4 {
-                    FuselageMode::Level
-                } else {
-                    FuselageMode::Hold { roll, pitch }
-                });
+                .set_fuselage_mode(FuselageMode::posture(roll, pitch, self.joint_travel));
         }
         let cmd = self.core.update(tick, guidance.setpoint.as_ref());
         let est_now = self.core.estimate();

@@ -33,6 +33,28 @@ pub enum FuselageMode {
     Follow,
 }
 
+/// Margin a fuselage posture keeps from the joint's hard stops, rad (2°).
+pub const POSTURE_MARGIN: f64 = 2.0 * std::f64::consts::PI / 180.0;
+
+impl FuselageMode {
+    /// The range a posture may use: the joint `travel` (roll, pitch, rad) less the margin.
+    pub fn posture_limits(travel: [f64; 2]) -> [f64; 2] {
+        travel.map(|t| (t - POSTURE_MARGIN).max(0.0))
+    }
+
+    /// The posture `roll`, `pitch` (rad) clamped to [`Self::posture_limits`] of `travel`;
+    /// level when both are zero.
+    pub fn posture(roll: f64, pitch: f64, travel: [f64; 2]) -> Self {
+        let [r, p] = Self::posture_limits(travel);
+        let (roll, pitch) = (roll.clamp(-r, r), pitch.clamp(-p, p));
+        if roll.abs() < 1e-4 && pitch.abs() < 1e-4 {
+            FuselageMode::Level
+        } else {
+            FuselageMode::Hold { roll, pitch }
+        }
+    }
+}
+
 /// How the servos are driven.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ServoMode {

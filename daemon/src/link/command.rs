@@ -58,15 +58,6 @@ pub(super) fn local_target(
     Some(V3::new(n, e, origin.alt_m - amsl))
 }
 
-/// The fuselage posture for a roll and pitch, rad: level when both are zero.
-pub(super) fn fuselage_for(roll: f64, pitch: f64) -> FuselageMode {
-    if roll.abs() < 1e-4 && pitch.abs() < 1e-4 {
-        FuselageMode::Level
-    } else {
-        FuselageMode::Hold { roll, pitch }
-    }
-}
-
 /// The request a command asks for: `Err` with the immediate answer when it is not one.
 fn command_request(
     shared: &Shared,

@@ -14,17 +14,13 @@ pub(super) struct GimbalControl {
 
 /// Our gimbal device id: a device inside the manager.
 const DEVICE_ID: u8 = 1;
-/// Margin kept from the hard stops, rad.
-const MARGIN: f64 = 0.035;
-
 fn limits(shared: &Shared) -> [f64; 2] {
-    shared.joint_travel.map(|t| (t - MARGIN).max(0.0))
+    FuselageMode::posture_limits(shared.joint_travel)
 }
 
 /// The posture for a roll and pitch, clamped to the joint travel.
 pub(super) fn clamp(shared: &Shared, roll: f64, pitch: f64) -> FuselageMode {
-    let [r, p] = limits(shared);
-    command::fuselage_for(roll.clamp(-r, r), pitch.clamp(-p, p))
+    FuselageMode::posture(roll, pitch, shared.joint_travel)
 }
 
 /// DO_GIMBAL_MANAGER_CONFIGURE: params 1–4 the primary and secondary sysid/compid (−1: leave,
