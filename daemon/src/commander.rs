@@ -417,7 +417,6 @@ pub struct Commander {
     /// The heading actually given (slewed towards `yaw`).
     yaw_out: f64,
     mission: Option<Executor>,
-    mission_started: bool,
     offboard: Option<(f64, OffboardSetpoint)>,
     manual: Option<(f64, ManualInput)>,
     landed: bool,
@@ -466,7 +465,6 @@ impl Commander {
             yaw: 0.0,
             yaw_out: 0.0,
             mission: None,
-            mission_started: false,
             offboard: None,
             manual: None,
             landed: true,
@@ -485,11 +483,6 @@ impl Commander {
     /// The navigation tunables, to change between ticks.
     pub fn params_mut(&mut self) -> &mut CommanderParams {
         &mut self.params
-    }
-
-    /// The take-off altitude used when a command gives none, m.
-    pub fn set_default_takeoff_altitude(&mut self, alt: f64) {
-        self.params.takeoff_altitude = alt;
     }
 
     /// The local frame (the estimator's origin), once known: missions need it.
@@ -764,7 +757,6 @@ impl Commander {
             }
             Request::Mission(items) => {
                 self.mission = Some(Executor::new(items));
-                self.mission_started = false;
                 Outcome::Accepted
             }
             Request::MissionSetCurrent(seq) => {
@@ -1243,7 +1235,6 @@ impl Commander {
                 self.yaw = d[1].atan2(d[0]);
             }
         }
-        self.mission_started = true;
         if let Some(s) = exec.speed() {
             self.speed = Some(s);
         }
