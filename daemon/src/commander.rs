@@ -500,27 +500,21 @@ impl Commander {
 
     fn rebuild_fence(&mut self, f: LocalFrame) {
         let fence = Fence::from_items(&self.fence_items, &f);
+        let ctx = self.context(f);
         let rally = self
             .rally_items
             .iter()
-            .map(|r| {
-                let home_alt = self
-                    .home
-                    .map_or(f.origin().alt_m, |h| f.origin().alt_m - h[2]);
-                let alt = if t3_mission::frame::is_relative(r.frame) {
-                    home_alt + f64::from(r.z)
-                } else {
-                    f64::from(r.z)
-                };
-                let n = f.to_ned(&t3_hal::geo::GeoPoint {
-                    lat_deg: r.lat(),
-                    lon_deg: r.lon(),
-                    alt_m: alt,
-                });
-                V3::new(n[0], n[1], n[2])
-            })
+            .filter_map(|r| ctx.position_of(r, &V3::zeros()))
             .collect();
         self.fence = Some((f, fence, rally));
+    }
+
+    /// The frame mission items are placed in: `f`, with home (or the origin before arming).
+    fn context(&self, f: LocalFrame) -> Context {
+        Context {
+            frame: f,
+            home: self.home.unwrap_or_else(V3::zeros),
+        }
     }
 
     fn fence_allows(&self, p: &V3) -> bool {
@@ -551,15 +545,11 @@ impl Commander {
                     | t3_mission::cmd::NAV_LAND
             ) && t3_mission::frame::is_global(it.frame)
                 && !(it.x == 0 && it.y == 0);
-            if !positional {
-                return false;
-            }
-            let n = frame.to_ned(&t3_hal::geo::GeoPoint {
-                lat_deg: it.lat(),
-                lon_deg: it.lon(),
-                alt_m: frame.origin().alt_m,
-            });
-            !fence.allows(n[0], n[1])
+            positional
+                && self
+                    .context(frame)
+                    .position_of(it, &V3::zeros())
+                    .is_some_and(|n| !fence.allows(n[0], n[1]))
         })
     }
 
