@@ -592,33 +592,38 @@ async fn tcp_accept(
 }
 
 /// A frame as received (CRC-valid): a message of the dialect, or a command whose id the dialect
-/// lacks (answered UNSUPPORTED, as the command protocol asks); with its bytes, for routing.
-// Lives briefly on the stack of the receive loop: boxing the message would allocate per frame.
+/// lacks (answered UNSUPPORTED, as the command protocol asks); with the frame as it came, for
+/// routing.
+// Lives briefly on the stack of the receive loop: boxing would allocate per frame.
 #[allow(clippy::large_enum_variant)]
 enum Inbound {
-    Message(MavHeader, MavMessage, Vec<u8>),
+    Message(MavHeader, MavMessage, mavlink::MAVLinkMessageRaw),
     UnknownCommand {
         header: MavHeader,
         command: u16,
         target: (u8, u8),
-        bytes: Vec<u8>,
+        raw: mavlink::MAVLinkMessageRaw,
     },
 }
 
-fn decode(raw: &mavlink::MAVLinkMessageRaw) -> Option<Inbound> {
+/// The bytes of a received frame.
+fn frame_bytes(raw: &mavlink::MAVLinkMessageRaw) -> &[u8] {
+    match raw {
+        mavlink::MAVLinkMessageRaw::V1(r) => r.raw_bytes(),
+        mavlink::MAVLinkMessageRaw::V2(r) => r.raw_bytes(),
+    }
+}
+
+fn decode(raw: mavlink::MAVLinkMessageRaw) -> Option<Inbound> {
     use mavlink::Message as _;
     let header = MavHeader {
         system_id: raw.system_id(),
         component_id: raw.component_id(),
         sequence: raw.sequence(),
     };
-    let bytes = match raw {
-        mavlink::MAVLinkMessageRaw::V1(r) => r.raw_bytes().to_vec(),
-        mavlink::MAVLinkMessageRaw::V2(r) => r.raw_bytes().to_vec(),
-    };
     let id = raw.message_id();
     match MavMessage::parse(raw.version(), id, raw.payload()) {
-        Ok(m) => Some(Inbound::Message(header, m, bytes)),
+        Ok(m) => Some(Inbound::Message(header, m, raw)),
         // COMMAND_INT (75) and COMMAND_LONG (76): the command id is at payload bytes 28–29 and
         // the target at 30–31 in both (trailing zeros are truncated on the wire).
         Err(_) if id == 75 || id == 76 => {
@@ -629,7 +634,7 @@ fn decode(raw: &mavlink::MAVLinkMessageRaw) -> Option<Inbound> {
                 header,
                 command: u16::from_le_bytes([p[28], p[29]]),
                 target: (p[30], p[31]),
-                bytes,
+                raw,
             })
         }
         Err(_) => None,
@@ -681,7 +686,7 @@ fn next_frame(buf: &mut Vec<u8>) -> Option<Inbound> {
         let parsed = mavlink::MavlinkReader::new(&buf[..total])
             .read_any_raw_message::<MavMessage>()
             .ok()
-            .and_then(|raw| decode(&raw));
+            .and_then(decode);
         match parsed {
             Some(m) => {
                 buf.drain(..total);
@@ -712,7 +717,7 @@ async fn receive(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken
         let mut reader = mavlink::MavlinkReader::new(&buf[..n]);
         // Every CRC-valid frame of the datagram; garbage and unknown ids are skipped by the reader.
         while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
-            if let Some(inbound) = decode(&raw) {
+            if let Some(inbound) = decode(raw) {
                 handle(&link, &shared, inbound, from).await;
             }
         }
@@ -795,14 +800,14 @@ async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr
             header,
             command,
             target,
-            bytes,
+            raw,
         } => {
             route(
                 link,
                 shared,
                 &header,
                 (Some(target.0), Some(target.1)),
-                &bytes,
+                frame_bytes(&raw),
                 from,
             )
             .await;
@@ -811,9 +816,9 @@ async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr
             }
             return;
         }
-        Inbound::Message(header, msg, bytes) => {
+        Inbound::Message(header, msg, raw) => {
             let target = (msg.target_system_id(), msg.target_component_id());
-            route(link, shared, &header, target, &bytes, from).await;
+            route(link, shared, &header, target, frame_bytes(&raw), from).await;
             (header, msg)
         }
     };
