@@ -5,20 +5,16 @@ It reads what queued up before each command (a socket left unread drops what arr
 buffer is full — an ACK among it), and can send its own heartbeat at 1 Hz while it waits, as
 QGroundControl does."""
 import os
-import sys
 import time
 
 os.environ["MAVLINK20"] = "1"
 os.environ["MAVLINK_DIALECT"] = "common"
 from pymavlink import mavutil  # noqa: E402
 
+from common import fail  # noqa: E402,F401 (the scripts import it from here)
+
 M = mavutil.mavlink
 NAN = float("nan")
-
-
-def fail(msg):
-    print("FAIL:", msg, flush=True)
-    sys.exit(1)
 
 
 class Gcs:

@@ -5,7 +5,6 @@ offboard velocity for 5 s, RTL, landing and auto-disarm. argv: the UDP port MAVS
 (t3d's configured peer), t3d's port (unused), the simulator's speed factor. Prints one line per
 measured figure."""
 import asyncio
-import math
 import sys
 import time
 
@@ -18,34 +17,7 @@ from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState, FlightMode
 from mavsdk.plugins.gimbal import GimbalMode, SendMode, ControlMode
 
-R = 6378137.0
-
-
-def fail(msg):
-    print("FAIL:", msg, flush=True)
-    sys.exit(1)
-
-
-def offset(lat, lon, north, east):
-    return (lat + math.degrees(north / R),
-            lon + math.degrees(east / (R * math.cos(math.radians(lat)))))
-
-
-def distance(lat1, lon1, lat2, lon2):
-    n = math.radians(lat2 - lat1) * R
-    e = math.radians(lon2 - lon1) * R * math.cos(math.radians(lat1))
-    return math.hypot(n, e)
-
-
-async def wait_for(pred, timeout, what):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        v = await pred()
-        if v:
-            return v
-        await asyncio.sleep(0.1)
-    fail("timed out waiting for " + what)
-
+from common import distance, fail, offset, wait_for
 
 def item(lat, lon, alt, speed):
     return MissionItem(

@@ -8,14 +8,11 @@ import time
 
 from pymavlink import mavutil
 
+from common import fail
+
 listen_port, daemon_port = int(sys.argv[1]), int(sys.argv[2])
 PX4_HOLD = (4 << 16) | (3 << 24)
 PX4_POSCTL = 3 << 16
-
-
-def fail(msg):
-    print("FAIL:", msg, flush=True)
-    sys.exit(1)
 
 
 def command(m, cmd, p1=0.0, p7=0.0, timeout=1.5):

@@ -12,16 +12,12 @@ import struct
 import sys
 import time
 
+from common import R, offset
 from gcs import Gcs, M, NAN, fail
 
 listen_port, daemon_port, speed = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
-R = 6378137.0
 PX4 = {"hold": (4 << 16) | (3 << 24), "mission": (4 << 16) | (4 << 24), "rtl": (4 << 16) | (5 << 24),
        "takeoff": (4 << 16) | (2 << 24)}
-
-
-def offset(lat, lon, north, east):
-    return (lat + math.degrees(north / R), lon + math.degrees(east / (R * math.cos(math.radians(lat)))))
 
 
 # QGroundControl sends its own heartbeat at 1 Hz.
