@@ -2,43 +2,23 @@
 //! a counting global allocator watches 3000 ticks of flight.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
-#![allow(unsafe_code)] // a global allocator is unsafe by definition; it only counts and forwards
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
+#[path = "../../sim/tests/alloc/mod.rs"]
+mod alloc;
 
+use alloc::{Counting, assert_installed, counting};
 use t3_daemon::core::position_control::PositionSetpoint;
 use t3_daemon::core::{FlightCore, FuselageMode, ServoMode};
 use t3_daemon::scenario::{GnssGrade, scenario_vehicle};
 use t3_hal::Hal;
 use t3_hal::sim::{SimHal, SimHalConfig};
 
-struct Counting;
-static ALLOCS: AtomicUsize = AtomicUsize::new(0);
-
-// SAFETY: forwards every call unchanged to the system allocator.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: same contract as the caller's.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCS.fetch_add(1, Ordering::Relaxed);
-        // SAFETY: same contract as the caller's.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
 static GLOBAL: Counting = Counting;
 
 #[test]
 fn flying_allocates_nothing_per_tick() {
+    assert_installed();
     let v = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
     let mut hal = SimHal::new(&v, SimHalConfig::default()).unwrap();
     let mut core = FlightCore::new(&v, FuselageMode::Level, ServoMode::Torque);
@@ -62,11 +42,6 @@ fn flying_allocates_nothing_per_tick() {
         };
     fly(2500, &mut hal, &mut core, &mut sp); // past arming, climbing
     assert!(sp.is_some(), "armed and flying");
-    let before = ALLOCS.load(Ordering::Relaxed);
-    fly(3000, &mut hal, &mut core, &mut sp);
-    assert_eq!(
-        ALLOCS.load(Ordering::Relaxed) - before,
-        0,
-        "a tick allocated"
-    );
+    let (n, ()) = counting(|| fly(3000, &mut hal, &mut core, &mut sp));
+    assert_eq!(n, 0, "a tick allocated");
 }
