@@ -988,11 +988,21 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
         .find(|s| s.t < duration)
         .map(|s| s.height_agl)
         .unwrap_or(0.0);
+    // Not sliding: with RTK the position hold keeps the feet within 0.15 m until 0.5 m up; a
+    // standard receiver (σ 0.5 m) lets the estimate, and so the hold, wander more — up to 0.35 m
+    // over 30 seeds — so its limit is 1.5 σ.
+    let drift_limit = match opts.gnss {
+        GnssGrade::Rtk => 0.15,
+        GnssGrade::Standard => 0.75,
+    };
     let checks = if follow {
         vec![]
     } else {
         vec![
-            (format!("liftoff_drift_m {drift:.3} < 0.15"), drift < 0.15),
+            (
+                format!("liftoff_drift_m {drift:.3} < {drift_limit}"),
+                drift < drift_limit,
+            ),
             ("tipped_over false".to_string(), !tipped),
             (
                 format!("reached 2 m: FP {final_height:.2} m above the ground"),

@@ -19,9 +19,9 @@
 //! related by virtual work through the Jacobian `J = ∂(roll, pitch)/∂(β_roll, β_pitch)`:
 //! `Q = J⁻ᵀ·τ_β`.
 
-use nalgebra::{Matrix2, Vector2};
+use nalgebra::{Matrix2, Matrix3, Vector2};
 
-use crate::math::{Vec3, rot_x, rot_y};
+use crate::math::Vec3;
 
 /// Why a linkage configuration cannot be solved.
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
@@ -57,6 +57,36 @@ pub struct Linkage {
 
 /// A pair of values in (roll, pitch) order: servo angles, joint angles or torques.
 pub type Pair = Vector2<f64>;
+
+/// The joint's rotations `R_y(pitch)`, `R_x(roll)` and their derivatives.
+struct JointTrig {
+    rx: Matrix3<f64>,
+    ry: Matrix3<f64>,
+    drx: Matrix3<f64>,
+    dry: Matrix3<f64>,
+}
+
+impl JointTrig {
+    #[inline]
+    fn new(joint: &Pair) -> Self {
+        let (sr, cr) = joint[0].sin_cos();
+        let (sp, cp) = joint[1].sin_cos();
+        Self {
+            ry: Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp),
+            rx: Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr),
+            drx: Matrix3::new(0.0, 0.0, 0.0, 0.0, -sr, -cr, 0.0, cr, -sr),
+            dry: Matrix3::new(-sp, 0.0, cp, 0.0, 0.0, 0.0, -cp, 0.0, -sp),
+        }
+    }
+}
+
+/// A horn angle with its sine and cosine.
+#[derive(Debug, Clone, Copy, Default)]
+struct Horn {
+    beta: f64,
+    sin: f64,
+    cos: f64,
+}
 
 impl Linkage {
     /// The linkage of a vehicle description.
@@ -103,33 +133,43 @@ impl Linkage {
     }
 
     #[inline]
-    fn horn_tip(&self, servo: usize, beta: f64) -> Vec3 {
-        let (a, b) = Self::horn_dirs(servo);
-        let (s, c) = beta.sin_cos();
-        self.shaft(servo) + (a * c + b * s) * self.h
-    }
-
-    #[inline]
-    fn attach(&self, servo: usize, joint: &Pair) -> Vec3 {
-        let a = if servo == 0 {
+    fn attach_tgp(&self, servo: usize) -> Vec3 {
+        if servo == 0 {
             self.a_roll_tgp
         } else {
             self.a_pitch_tgp
-        };
-        rot_y(joint[1]) * rot_x(joint[0]) * a
+        }
     }
 
     /// Joint angles (roll, pitch) → servo angles (β_roll, β_pitch), closed form: each horn tip
     /// lies on a circle that meets the sphere of radius `l` about its attach point.
     pub fn inverse(&self, joint: &Pair) -> Result<Pair, LinkageError> {
-        let mut beta = Pair::zeros();
-        for servo in 0..2 {
-            let d = self.shaft(servo) - self.attach(servo, joint);
+        let horns = self.solve(&JointTrig::new(joint), joint)?;
+        Ok(Pair::new(horns[0].beta, horns[1].beta))
+    }
+
+    /// [`inverse`](Self::inverse) and [`jacobian`](Self::jacobian) at once, as the simulator
+    /// needs them at every evaluation: the trigonometry of the joint and of the horns is computed
+    /// once for both (the horns' sine and cosine follow from the closed form, no `sin_cos`).
+    pub fn inverse_and_jacobian(&self, joint: &Pair) -> Result<(Pair, Matrix2<f64>), LinkageError> {
+        let trig = JointTrig::new(joint);
+        let horns = self.solve(&trig, joint)?;
+        let (_, dg_dbeta, dg_dx) = self.residual_at(&trig, &horns);
+        let jac = -(dg_dx.try_inverse().unwrap_or_else(Matrix2::zeros)) * dg_dbeta;
+        Ok((Pair::new(horns[0].beta, horns[1].beta), jac))
+    }
+
+    fn solve(&self, trig: &JointTrig, joint: &Pair) -> Result<[Horn; 2], LinkageError> {
+        use std::f64::consts::{PI, TAU};
+        let rot = trig.ry * trig.rx;
+        let mut horns = [Horn::default(); 2];
+        for (servo, horn) in horns.iter_mut().enumerate() {
+            let d = self.shaft(servo) - rot * self.attach_tgp(servo);
             let (a, b) = Self::horn_dirs(servo);
             // |d + h·e(β)|² = l²  ⇒  e(β)·d = k
             let k = (self.l * self.l - self.h * self.h - d.norm_squared()) / (2.0 * self.h);
             let (p, q) = (a.dot(&d), b.dot(&d));
-            let r = p.hypot(q);
+            let r = (p * p + q * q).sqrt(); // p, q are lengths of the linkage: no overflow
             if r.is_nan() || r <= 0.0 || (k / r).abs() > 1.0 || !k.is_finite() {
                 return Err(LinkageError::OutOfReach {
                     roll: joint[0],
@@ -138,47 +178,65 @@ impl Linkage {
             }
             let gamma = q.atan2(p);
             let delta = (k / r).acos();
+            // γ ∈ [−π, π] and δ ∈ [0, π]: one turn at most brings γ ± δ into (−π, π].
             let wrap = |x: f64| {
-                let w = (x + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU)
-                    - std::f64::consts::PI;
-                if w <= -std::f64::consts::PI {
-                    w + std::f64::consts::TAU
+                if x > PI {
+                    x - TAU
+                } else if x <= -PI {
+                    x + TAU
                 } else {
-                    w
+                    x
                 }
             };
             let (b1, b2) = (wrap(gamma + delta), wrap(gamma - delta));
-            beta[servo] = if b1.abs() <= b2.abs() { b1 } else { b2 };
+            // cos γ = p/r, sin γ = q/r, cos δ = k/r, sin δ ≥ 0.
+            let (cg, sg, cd) = (p / r, q / r, k / r);
+            let sd = (1.0 - cd * cd).max(0.0).sqrt();
+            *horn = if b1.abs() <= b2.abs() {
+                Horn {
+                    beta: b1,
+                    sin: sg * cd + cg * sd,
+                    cos: cg * cd - sg * sd,
+                }
+            } else {
+                Horn {
+                    beta: b2,
+                    sin: sg * cd - cg * sd,
+                    cos: cg * cd + sg * sd,
+                }
+            };
         }
-        Ok(beta)
+        Ok(horns)
     }
 
     /// Residuals `|H − A|² − l²` and their derivatives with respect to servo and joint angles.
     fn residual(&self, beta: &Pair, joint: &Pair) -> (Pair, Matrix2<f64>, Matrix2<f64>) {
+        let horns = [0, 1].map(|i| {
+            let (sin, cos) = beta[i].sin_cos();
+            Horn {
+                beta: beta[i],
+                sin,
+                cos,
+            }
+        });
+        self.residual_at(&JointTrig::new(joint), &horns)
+    }
+
+    fn residual_at(&self, t: &JointTrig, horns: &[Horn; 2]) -> (Pair, Matrix2<f64>, Matrix2<f64>) {
         let mut g = Pair::zeros();
         let mut dg_dbeta = Matrix2::zeros();
         let mut dg_dx = Matrix2::zeros();
-        let (sr, cr) = joint[0].sin_cos();
-        let (sp, cp) = joint[1].sin_cos();
-        let ry = nalgebra::Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp);
-        let rx = nalgebra::Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr);
-        let drx = nalgebra::Matrix3::new(0.0, 0.0, 0.0, 0.0, -sr, -cr, 0.0, cr, -sr);
-        let dry = nalgebra::Matrix3::new(-sp, 0.0, cp, 0.0, 0.0, 0.0, -cp, 0.0, -sp);
-        for servo in 0..2 {
-            let a_t = if servo == 0 {
-                self.a_roll_tgp
-            } else {
-                self.a_pitch_tgp
-            };
-            let hpt = self.horn_tip(servo, beta[servo]);
-            let att = ry * rx * a_t;
+        for (servo, horn) in horns.iter().enumerate() {
+            let a_t = self.attach_tgp(servo);
+            let (a, b) = Self::horn_dirs(servo);
+            let (s, c) = (horn.sin, horn.cos);
+            let hpt = self.shaft(servo) + (a * c + b * s) * self.h;
+            let att = t.ry * t.rx * a_t;
             let e = hpt - att;
             g[servo] = e.norm_squared() - self.l * self.l;
-            let (a, b) = Self::horn_dirs(servo);
-            let (s, c) = beta[servo].sin_cos();
             dg_dbeta[(servo, servo)] = 2.0 * e.dot(&((b * c - a * s) * self.h));
-            dg_dx[(servo, 0)] = -2.0 * e.dot(&(ry * drx * a_t));
-            dg_dx[(servo, 1)] = -2.0 * e.dot(&(dry * rx * a_t));
+            dg_dx[(servo, 0)] = -2.0 * e.dot(&(t.ry * t.drx * a_t));
+            dg_dx[(servo, 1)] = -2.0 * e.dot(&(t.dry * t.rx * a_t));
         }
         (g, dg_dbeta, dg_dx)
     }
@@ -325,6 +383,10 @@ mod tests {
                     j.column(k)
                 );
             }
+            // The combined form gives the same servo angles and Jacobian.
+            let (beta2, j2) = lk.inverse_and_jacobian(&x).unwrap();
+            assert_eq!(beta2, beta, "at {x:?}");
+            assert!((j2 - j).amax() < 1e-12, "at {x:?}: {j2} vs {j}");
         }
     }
 

@@ -1,6 +1,8 @@
 //! Seeded, portable random numbers for noise and gusts.
 //!
-//! xoshiro256++ seeded through SplitMix64, with Box–Muller normals. Written here rather than
+//! xoshiro256++ seeded through SplitMix64, with Marsaglia's polar-method normals (no
+//! trigonometry: only `ln` and `sqrt`, so cheaper than Box–Muller and less dependent on the
+//! platform's libm). Written here rather than
 //! taken from a crate so that a dependency update can never change the noise streams: the same
 //! seed gives the same bits on every platform and every version, which replays and golden files
 //! rely on. Each consumer draws from its own stream ([`Rng::stream`]), so adding a sensor does not
@@ -61,18 +63,23 @@ impl Rng {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
-    /// Standard normal.
+    /// Standard normal (Marsaglia's polar method; the second normal of each pair is kept for the
+    /// next call).
     pub fn normal(&mut self) -> f64 {
         if let Some(z) = self.spare.take() {
             return z;
         }
-        // u1 in (0, 1] so ln is finite.
-        let u1 = 1.0 - self.uniform();
-        let u2 = self.uniform();
-        let r = (-2.0 * u1.ln()).sqrt();
-        let (s, c) = (std::f64::consts::TAU * u2).sin_cos();
-        self.spare = Some(r * s);
-        r * c
+        loop {
+            let u = 2.0 * self.uniform() - 1.0;
+            let v = 2.0 * self.uniform() - 1.0;
+            let s = u * u + v * v;
+            // Accepted with probability π/4; s > 0 keeps ln finite.
+            if s > 0.0 && s < 1.0 {
+                let m = (-2.0 * s.ln() / s).sqrt();
+                self.spare = Some(v * m);
+                return u * m;
+            }
+        }
     }
 }
 
@@ -95,5 +102,14 @@ mod tests {
             mean.abs() < 0.01 && (var - 1.0).abs() < 0.01,
             "mean {mean}, var {var}"
         );
+        // The shape, not only two moments: the tail masses of the standard normal.
+        let beyond = |k: f64| xs.iter().filter(|x| x.abs() > k).count() as f64 / n as f64;
+        for (k, p) in [(1.0, 0.3173), (2.0, 0.0455), (3.0, 0.0027)] {
+            let got = beyond(k);
+            assert!(
+                (got - p).abs() < 4.0 * (p * (1.0 - p) / n as f64).sqrt(),
+                "P(|z| > {k}) = {got}, not {p}"
+            );
+        }
     }
 }

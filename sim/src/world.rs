@@ -7,9 +7,9 @@
 //! than the raw model (one extra evaluation for the accelerations the IMUs measure and the joint
 //! reaction force). Same parameters and seed → the same bits.
 
-use crate::dynamics::{JointModel, Model, UkSolver, Wrenches};
+use crate::dynamics::{Accelerations, JointModel, Model, UkSolver, Wrenches};
 use crate::environment::{ContactParams, Contacts, GroundPlane, Wind, WindParams};
-use crate::integrator::{evaluate, rk4_step};
+use crate::integrator::{evaluate, rk4_step, rk4_step_from};
 use crate::linkage::{Linkage, Pair};
 use crate::math::{Mat3, Vec3, euler_zyx};
 use crate::power::Battery;
@@ -203,9 +203,8 @@ impl Plant {
         });
         let servo_q = match input.servo {
             ServoCommand::JointTorque(tau_on_fp) => -tau_on_fp,
-            ref cmd => match self.linkage.inverse(&x) {
-                Ok(beta) => {
-                    let jac = self.linkage.jacobian(&beta, &x);
+            ref cmd => match self.linkage.inverse_and_jacobian(&x) {
+                Ok((beta, jac)) => {
                     let beta_dot = jac
                         .try_inverse()
                         .map(|m| m * xd)
@@ -248,6 +247,11 @@ pub struct World {
     t: f64,
     truth: Truth,
     outputs: SensorOutputs,
+    /// The accelerations that [`compute_truth`](Self::compute_truth) evaluated at the current
+    /// state, with the servo command they were evaluated under: the first RK4 stage of the next
+    /// step when that step's servo command is the same (the thrust at τ = 0 is the lagged thrust,
+    /// whatever the command). Saves one evaluation in five whenever the command holds.
+    k1: Option<(ServoCommand, Accelerations)>,
 }
 
 impl World {
@@ -319,12 +323,13 @@ impl World {
             t: 0.0,
             truth: placeholder_truth(),
             outputs: SensorOutputs::default(),
+            k1: None,
             params,
         };
         if let Some(c) = world.contacts.as_mut() {
             c.update_anchors(&Kinematics::new(&world.state));
         }
-        world.truth = world.compute_truth(&Input::default());
+        (world.truth, world.k1) = world.compute_truth(&Input::default());
         Ok(world)
     }
 
@@ -345,17 +350,26 @@ impl World {
             if tc <= 0.0 {
                 return cmd;
             }
+            if tau == 0.0 {
+                return f0; // exactly the thrust compute_truth saw, so its k1 can be reused
+            }
             let e = (-tau / tc).exp();
             [0, 1, 2, 3].map(|i| cmd[i] + (f0[i] - cmd[i]) * e)
         };
         let wind = self.wind.velocity();
         let plant = &self.plant;
         let contacts = self.contacts.as_ref();
-        let next = rk4_step(&plant.model, &self.state, dt, |tau, _, kin| {
+        let forces = |tau, _: &State, kin: &Kinematics| {
             plant
                 .wrenches(kin, &thrust_at(tau), input, &wind, contacts)
                 .0
-        });
+        };
+        let next = match self.k1.take() {
+            Some((servo, k1)) if servo == input.servo && tc > 0.0 => {
+                rk4_step_from(&plant.model, &self.state, &k1, dt, forces)
+            }
+            _ => rk4_step(&plant.model, &self.state, dt, forces),
+        };
         self.thrust = thrust_at(dt);
         self.state = next;
         self.step += 1;
@@ -367,7 +381,7 @@ impl World {
         }
         self.wind.step(dt);
         self.battery.step(&self.thrust, dt);
-        self.truth = self.compute_truth(input);
+        (self.truth, self.k1) = self.compute_truth(input);
         self.outputs = self.sensors.sample(self.step, &self.truth);
         Ok(&self.outputs)
     }
@@ -399,7 +413,7 @@ impl World {
         Ok(())
     }
 
-    fn compute_truth(&self, input: &Input) -> Truth {
+    fn compute_truth(&self, input: &Input) -> (Truth, Option<(ServoCommand, Accelerations)>) {
         let plant = &self.plant;
         let wind = self.wind.velocity();
         let contacts = self.contacts.as_ref();
@@ -431,7 +445,7 @@ impl World {
             }
         };
         let c = plant.model.constraint(&kin);
-        Truth {
+        let truth = Truth {
             t: self.t,
             tgp: body(Part::Tgp),
             fp: body(Part::Fp),
@@ -449,7 +463,8 @@ impl World {
             residual_point: c.fixed_rows::<3>(0).norm(),
             residual_rotation: c[3],
             ground_load: contacts.map(|c| c.load(&kin)).unwrap_or((0.0, 0)),
-        }
+        };
+        (truth, Some((input.servo, acc)))
     }
 
     /// Simulation time, s.
@@ -486,6 +501,7 @@ impl World {
     }
     /// The wind, to change it while flying (gusts in scenarios).
     pub fn wind_mut(&mut self) -> &mut Wind {
+        self.k1 = None; // the wind enters the forces
         &mut self.wind
     }
     /// The sensor models (their hidden state, e.g. IMU biases, for estimator tests).

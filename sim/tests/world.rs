@@ -259,7 +259,10 @@ fn imus_measure_gravity_at_rest_and_gps_arrives_after_its_latency() {
     }
 }
 
-fn record(seed: u64) -> Vec<u64> {
+/// The bits of a run: state, IMU, GPS, baro, mag and servo samples. The servo command changes every
+/// other step, as a 500 Hz controller's does under 1 kHz physics. `fresh_k1` makes every step
+/// evaluate its first RK4 stage itself (touching the wind drops the one kept from the truth).
+fn record_with(seed: u64, fresh_k1: bool) -> Vec<u64> {
     let v = vehicle();
     let params = WorldParams {
         seed,
@@ -271,10 +274,14 @@ fn record(seed: u64) -> Vec<u64> {
     let mut bits = Vec::new();
     for k in 0..2000 {
         let f = if k < 500 { 0.0 } else { 1.05 * h };
+        let wiggle = 0.01 * ((k / 2) % 3) as f64;
+        if fresh_k1 {
+            w.wind_mut();
+        }
         let out = *w
             .step(&Input {
                 thrust: [f; 4],
-                servo: ServoCommand::ShaftAngle(Pair::new(0.05, -0.05)),
+                servo: ServoCommand::ShaftAngle(Pair::new(0.05 + wiggle, -0.05)),
             })
             .unwrap();
         bits.extend(w.state().q.iter().map(|x| x.to_bits()));
@@ -300,6 +307,15 @@ fn record(seed: u64) -> Vec<u64> {
         }
     }
     bits
+}
+
+fn record(seed: u64) -> Vec<u64> {
+    record_with(seed, false)
+}
+
+#[test]
+fn reusing_the_truth_evaluation_as_the_next_first_stage_changes_no_bit() {
+    assert!(record(11) == record_with(11, true));
 }
 
 #[test]
