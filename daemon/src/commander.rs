@@ -296,10 +296,21 @@ const VZ_UP: f64 = 1.5;
 const VZ_DOWN: f64 = 1.0;
 /// Largest heading rate of a setpoint, rad/s.
 const YAW_RATE: f64 = 0.8;
+/// Largest extra acceleration of the blend that carries the setpoint's velocity into a new
+/// leg, m/s².
+const BLEND_ACCEL: f64 = 2.0;
 
 /// A straight move from `from` to `to` with a trapezoidal speed profile: it starts at `v0` and
 /// ends at `v1` along the line (zero for a stop; more when the next leg carries on, so a
 /// pass-through waypoint is not a stop).
+///
+/// A leg that starts while the setpoint moves across it (a corner, a new target in flight) carries
+/// the difference `Δv` between the setpoint's velocity and the profile's through a blend
+/// `e(t) = Δv·t·(1 − t/T)³` added to the profile: position, velocity and acceleration join the old
+/// motion without a jump in velocity, and `e`, `ė` and `ë` are all zero at `T`. `T` is chosen so
+/// that the blend's acceleration stays under [`BLEND_ACCEL`] (its largest, `6|Δv|/T`, is at the
+/// start), and is never longer than the leg — except for a leg of no length, a stop, which lasts
+/// as long as its blend: the setpoint brakes, overshoots by `0.1·|Δv|·T` at most and comes back.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct Leg {
     from: V3,
@@ -308,6 +319,7 @@ struct Leg {
     speed: f64,
     v0: f64,
     v1: f64,
+    blend: Option<(V3, f64)>,
 }
 
 impl Leg {
@@ -338,20 +350,49 @@ impl Leg {
             speed,
             v0,
             v1,
+            blend: None,
         }
     }
 
-    /// Position, velocity, acceleration at `now`, and whether the profile has ended.
-    fn eval(&self, now: f64) -> (V3, V3, V3, bool) {
+    /// This leg, joined to a setpoint moving at `velocity` when it starts (see the type's docs).
+    fn joining(mut self, velocity: V3) -> Self {
         let d = self.to - self.from;
         let len = d.norm();
-        if len < 1e-6 {
-            return (self.to, V3::zeros(), V3::zeros(), true);
+        let profile_v0 = if len > 1e-6 {
+            d / len * self.v0
+        } else {
+            V3::zeros()
+        };
+        let dv = velocity - profile_v0;
+        if dv.norm() > 0.05 && dv.iter().all(|x| x.is_finite()) {
+            // A leg of no length (a stop) lasts as long as its blend: it brakes and comes back.
+            let cap = if len > 1e-6 {
+                self.duration()
+            } else {
+                f64::INFINITY
+            };
+            let t = (6.0 * dv.norm() / BLEND_ACCEL).min(cap);
+            if t > 0.05 {
+                self.blend = Some((dv, t));
+            }
         }
-        let u = d / len;
+        self
+    }
+
+    /// How long the profile lasts, s.
+    fn duration(&self) -> f64 {
+        self.timing().map_or(0.0, |(_, t1, t2, t3)| t1 + t2 + t3)
+    }
+
+    /// The profile's peak speed and the durations of its three phases (none for a leg of no
+    /// length).
+    fn timing(&self) -> Option<(f64, f64, f64, f64)> {
+        let len = (self.to - self.from).norm();
+        if len < 1e-6 {
+            return None;
+        }
         let (v, v0, v1, a) = (self.speed, self.v0, self.v1, ACCEL);
-        // Braking harder than ACCEL only when the leg is too short to stop from v0.
-        let a_d = a.max((v0 * v0 - v1 * v1) / (2.0 * len));
+        let a_d = self.decel(len);
         // Accelerate v0 → vp, cruise, decelerate vp → v1.
         let full = (v * v - v0 * v0) / (2.0 * a) + (v * v - v1 * v1) / (2.0 * a_d);
         let vp = if full <= len {
@@ -366,7 +407,44 @@ impl Leg {
         let t3 = (vp - v1) / a_d;
         let s3 = 0.5 * (vp + v1) * t3;
         let t2 = ((len - s1 - s3) / vp).max(0.0);
+        Some((vp, t1, t2, t3))
+    }
+
+    /// Braking harder than ACCEL only when the leg is too short to stop from v0.
+    fn decel(&self, len: f64) -> f64 {
+        ACCEL.max((self.v0 * self.v0 - self.v1 * self.v1) / (2.0 * len))
+    }
+
+    /// Position, velocity, acceleration at `now`, and whether the profile has ended.
+    fn eval(&self, now: f64) -> (V3, V3, V3, bool) {
         let t = (now - self.t0).max(0.0);
+        let (p, v, a, done) = self.eval_profile(t);
+        match self.blend {
+            Some((dv, tb)) if t < tb => {
+                let tau = t / tb;
+                let r = 1.0 - tau;
+                (
+                    p + dv * (t * r * r * r),
+                    v + dv * (r * r * r - 3.0 * tau * r * r),
+                    a + dv * ((-6.0 * r * r + 6.0 * tau * r) / tb),
+                    false,
+                )
+            }
+            _ => (p, v, a, done),
+        }
+    }
+
+    /// The straight profile `t` s after its start.
+    fn eval_profile(&self, t: f64) -> (V3, V3, V3, bool) {
+        let Some((vp, t1, t2, t3)) = self.timing() else {
+            return (self.to, V3::zeros(), V3::zeros(), true);
+        };
+        let d = self.to - self.from;
+        let len = d.norm();
+        let u = d / len;
+        let (v0, a) = (self.v0, ACCEL);
+        let a_d = self.decel(len);
+        let s1 = 0.5 * (v0 + vp) * t1;
         let (s, sv, sa) = if t < t1 {
             (v0 * t + 0.5 * a * t * t, v0 + a * t, a)
         } else if t < t1 + t2 {
@@ -388,7 +466,8 @@ impl Leg {
 /// The phases of Return.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum ReturnPhase {
-    Climb,
+    /// To the return height, from where the setpoint brakes to a stop (fixed when it starts).
+    Climb(Option<V3>),
     Cruise,
     Land,
 }
@@ -432,6 +511,15 @@ pub struct Commander {
     event: (u32, &'static str),
 }
 
+/// How far a setpoint moving at `v` goes while braking to a stop at [`ACCEL`].
+fn stopping_offset(v: &V3) -> V3 {
+    if v.iter().all(|x| x.is_finite()) {
+        v * (v.norm() / (2.0 * ACCEL))
+    } else {
+        V3::zeros()
+    }
+}
+
 fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
     PositionSetpoint {
         position: p,
@@ -455,7 +543,7 @@ impl Commander {
             leg: None,
             takeoff_from: None,
             land_from: None,
-            ret: ReturnPhase::Climb,
+            ret: ReturnPhase::Climb(None),
             ground_contact: false,
             detector: LandDetector::new(LandDetectorParams::default()),
             weight,
@@ -731,7 +819,8 @@ impl Commander {
                 } else {
                     t
                 };
-                self.leg = Some(Leg::new(here, target, self.now, self.cruise()));
+                self.leg =
+                    Some(Leg::new(here, target, self.now, self.cruise()).joining(self.sp.velocity));
                 Outcome::Accepted
             }
             Request::ChangeSpeed(v) => {
@@ -741,7 +830,17 @@ impl Commander {
                 self.speed = Some(v);
                 // The leg in progress goes on at the new speed.
                 if let Some(l) = self.leg {
-                    self.leg = Some(Leg::new(self.sp.position, l.to, self.now, v));
+                    let from = self.sp.position;
+                    let d = l.to - from;
+                    let v0 = if d.norm() > 1e-6 {
+                        self.sp.velocity.dot(&(d / d.norm())).max(0.0)
+                    } else {
+                        0.0
+                    };
+                    self.leg = Some(
+                        Leg::with_speeds(from, l.to, self.now, v, v0, l.v1)
+                            .joining(self.sp.velocity),
+                    );
                 }
                 Outcome::Accepted
             }
@@ -821,7 +920,7 @@ impl Commander {
                 return self.handle(Request::Takeoff { altitude: f64::NAN }, est);
             }
             FlightMode::Hold => {
-                self.leg = Some(Leg::new(self.sp.position, self.sp.position, self.now, 1.0));
+                self.leg = Some(self.stop_at(self.sp.position, self.sp.position, self.now));
                 if !self.armed || self.landed {
                     self.leg = None;
                 }
@@ -834,7 +933,7 @@ impl Commander {
                 if self.home.is_none() {
                     return Outcome::Denied("Return denied: no home position".into());
                 }
-                self.ret = ReturnPhase::Climb;
+                self.ret = ReturnPhase::Climb(None);
                 self.leg = None;
                 self.land_from = None;
                 self.mode = mode;
@@ -939,7 +1038,7 @@ impl Commander {
         if self.mode == FlightMode::Offboard && self.offboard_setpoint().is_none() {
             self.tell("Offboard setpoints lost: holding");
             self.mode = FlightMode::Hold;
-            self.leg = Some(Leg::new(self.sp.position, est.position, now, 1.0));
+            self.leg = Some(self.stop_at(self.sp.position, est.position, now));
         }
         if self.mode.is_manual()
             && self.manual.is_some()
@@ -949,7 +1048,7 @@ impl Commander {
             self.tell("Manual control lost: holding");
             self.manual = None;
             self.mode = FlightMode::Hold;
-            self.leg = Some(Leg::new(est.position, est.position, now, 1.0));
+            self.leg = Some(self.stop_at(est.position, est.position, now));
         }
         self.check_fence(now, est);
         let g = match self.mode {
@@ -994,12 +1093,14 @@ impl Commander {
             2 => {
                 self.tell("Geofence breached: holding");
                 self.mode = FlightMode::Hold;
+                // At once, where it is: the position loop brakes as hard as the tilt limit lets
+                // it, not at the gentle ACCEL of a hold, which would carry it through a zone.
                 self.leg = Some(Leg::new(self.sp.position, est.position, now, 1.0));
             }
             3 if self.home.is_some() => {
                 self.tell("Geofence breached: returning");
                 self.mode = FlightMode::Return;
-                self.ret = ReturnPhase::Climb;
+                self.ret = ReturnPhase::Climb(None);
                 self.leg = None;
                 self.land_from = None;
             }
@@ -1118,6 +1219,21 @@ impl Commander {
         }
     }
 
+    /// A leg that stops the setpoint and holds (a hold, a pause, a failsafe): from `from` to `to`,
+    /// or, while moving, to where braking at [`ACCEL`] from the setpoint's velocity ends beyond
+    /// `to` — as PX4 holds where the vehicle comes to a stop, not where the command found it.
+    fn stop_at(&self, from: V3, to: V3, now: f64) -> Leg {
+        let v = self.sp.velocity;
+        let to = to + stopping_offset(&v);
+        let d = to - from;
+        let v0 = if d.norm() > 1e-6 {
+            v.dot(&(d / d.norm())).max(0.0)
+        } else {
+            0.0
+        };
+        Leg::with_speeds(from, to, now, v.norm().max(1.0), v0, 0.0).joining(v)
+    }
+
     /// Moves along a leg to `target`, starting a new leg when the target changes.
     fn go_to(&mut self, now: f64, target: V3) -> Guidance {
         self.go_through(now, target, None)
@@ -1146,7 +1262,8 @@ impl Commander {
             } else {
                 (0.0, 0.0)
             };
-            self.leg = Some(Leg::with_speeds(from, target, now, cruise, v0, v1));
+            self.leg =
+                Some(Leg::with_speeds(from, target, now, cruise, v0, v1).joining(self.sp.velocity));
         }
         let (sp, _) = self.follow_leg(now);
         Guidance {
@@ -1164,8 +1281,13 @@ impl Commander {
         let return_z = base[2] - self.params.return_altitude;
         let p = self.sp.position;
         match self.ret {
-            ReturnPhase::Climb => {
-                let target = V3::new(p[0], p[1], p[2].min(return_z));
+            ReturnPhase::Climb(from) => {
+                let stop = from.unwrap_or_else(|| {
+                    let v = V3::new(self.sp.velocity[0], self.sp.velocity[1], 0.0);
+                    p + stopping_offset(&v)
+                });
+                self.ret = ReturnPhase::Climb(Some(stop));
+                let target = V3::new(stop[0], stop[1], stop[2].min(return_z));
                 let g = self.go_to(now, target);
                 if self.leg.is_some_and(|l| l.eval(now).3) {
                     self.ret = ReturnPhase::Cruise;
@@ -1272,7 +1394,7 @@ impl Commander {
             }
             Nav::ReturnToLaunch => {
                 if self.ret == ReturnPhase::Land && self.land_from.is_none() {
-                    self.ret = ReturnPhase::Climb;
+                    self.ret = ReturnPhase::Climb(None);
                 }
                 let g = self.fly_return(now, est, thrust);
                 if self.armed {
@@ -1467,5 +1589,77 @@ impl Commander {
             setpoint: Some(sp),
             thrust_limit: None,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+    use super::*;
+
+    /// Samples a leg every 2 ms to its end: (largest velocity step, largest acceleration, end).
+    fn sample(leg: &Leg) -> (f64, f64, V3, f64) {
+        let dt = 0.002;
+        let (mut last_v, mut max_dv, mut max_a) = (leg.eval(leg.t0).1, 0.0f64, 0.0f64);
+        let mut t = leg.t0;
+        loop {
+            let (p, v, a, done) = leg.eval(t);
+            max_dv = max_dv.max((v - last_v).norm());
+            max_a = max_a.max(a.norm());
+            last_v = v;
+            if done {
+                return (max_dv, max_a, p, t - leg.t0);
+            }
+            t += dt;
+            assert!(t < leg.t0 + 100.0, "never done");
+        }
+    }
+
+    #[test]
+    fn a_leg_joins_the_motion_it_starts_from_without_a_jump() {
+        // A 90° corner taken at 1.25 m/s: the new leg starts at rest along itself.
+        let v_in = V3::new(1.25, 0.0, 0.0);
+        let from = V3::new(10.0, 0.0, -5.0);
+        let to = from + V3::new(0.0, 20.0, 0.0);
+        let leg = Leg::with_speeds(from, to, 3.0, 5.0, 0.0, 0.0).joining(v_in);
+        let (p0, v0, a0, _) = leg.eval(3.0);
+        assert!(
+            (p0 - from).norm() < 1e-12 && (v0 - v_in).norm() < 1e-12,
+            "{p0} {v0}"
+        );
+        // The blend's own acceleration is at most BLEND_ACCEL, on top of the profile's ACCEL.
+        assert!(
+            a0.norm() <= (ACCEL * ACCEL + BLEND_ACCEL * BLEND_ACCEL).sqrt() + 1e-9,
+            "{a0}"
+        );
+        let (max_dv, max_a, end, _) = sample(&leg);
+        assert!(
+            max_dv <= (ACCEL + BLEND_ACCEL) * 0.002 + 1e-9,
+            "velocity step {max_dv}"
+        );
+        assert!(max_a <= ACCEL + BLEND_ACCEL, "acceleration {max_a}");
+        assert!((end - to).norm() < 1e-9, "ends at the target: {end}");
+        // Without the blend the velocity jumps by the whole 1.25 m/s.
+        let plain = Leg::with_speeds(from, to, 3.0, 5.0, 0.0, 0.0);
+        assert!((plain.eval(3.0).1 - v_in).norm() > 1.2);
+    }
+
+    #[test]
+    fn a_stop_brakes_at_accel_and_holds_where_braking_ends() {
+        let v = V3::new(4.0, -3.0, 0.0); // 5 m/s
+        let from = V3::new(0.0, 0.0, -10.0);
+        let to = from + stopping_offset(&v);
+        assert!((to - from).norm() - 25.0 / (2.0 * ACCEL) < 1e-9);
+        let leg = Leg::with_speeds(from, to, 0.0, 5.0, 5.0, 0.0).joining(v);
+        assert!(leg.blend.is_none(), "the velocity lies along the stop");
+        let (max_dv, max_a, end, took) = sample(&leg);
+        assert!(max_dv <= ACCEL * 0.002 + 1e-9 && max_a <= ACCEL + 1e-9);
+        assert!((end - to).norm() < 1e-9);
+        assert!((took - 5.0 / ACCEL).abs() < 0.01, "braked in {took} s");
+        // A stop of no length while moving brakes and comes back, never jumping.
+        let back = Leg::new(from, from, 0.0, 1.0).joining(V3::new(1.0, 0.0, 0.0));
+        let (max_dv, _, end, took) = sample(&back);
+        assert!(max_dv <= BLEND_ACCEL * 0.002 + 1e-9, "{max_dv}");
+        assert!((end - from).norm() < 1e-9 && (took - 6.0 / BLEND_ACCEL).abs() < 0.01);
     }
 }

@@ -42,6 +42,13 @@ fn the_example_missions_pass_or_fail_as_they_should() {
         assert!(r.passed, "{name}: {:?}", r.reasons);
         assert!(r.waypoints.iter().all(|w| w.reached_at.is_some()));
         assert!(r.max_track_error_m < 5.0);
+        // Corners are blended, not jumped: the TGP tilts less than 30° (square 21°, survey 27°;
+        // 37° and 40°, at the 40° limit, when the setpoint's velocity jumped at each corner).
+        assert!(
+            r.max_tgp_tilt_deg < 30.0,
+            "{name}: TGP tilt {:.1}°",
+            r.max_tgp_tilt_deg
+        );
     }
     // The posture items pitch the fuselage 15° down and back.
     let r = run(&example("posture.plan"), &RunOptions::default()).unwrap();
