@@ -84,6 +84,9 @@ pub struct Contacts {
     normal: Vec3,
     params: ContactParams,
     points: Vec<ContactPoint>,
+    /// The farthest contact point of each part from its origin (TGP, FP), m: a part whose origin
+    /// is higher than that above the ground touches nowhere, and its points are not looked at.
+    reach: [f64; 2],
 }
 
 /// The force of one point this evaluation.
@@ -101,19 +104,40 @@ impl Contacts {
         params: ContactParams,
         points: impl IntoIterator<Item = (Part, Vec3)>,
     ) -> Self {
+        let points: Vec<ContactPoint> = points
+            .into_iter()
+            .map(|(part, r)| ContactPoint {
+                part,
+                r,
+                anchor: None,
+            })
+            .collect();
+        let mut reach = [0.0f64; 2];
+        for c in &points {
+            let i = Self::slot(c.part);
+            reach[i] = reach[i].max(c.r.norm());
+        }
         Self {
             normal: ground.normal(),
             ground,
             params,
-            points: points
-                .into_iter()
-                .map(|(part, r)| ContactPoint {
-                    part,
-                    r,
-                    anchor: None,
-                })
-                .collect(),
+            points,
+            reach,
         }
+    }
+
+    #[inline]
+    fn slot(part: Part) -> usize {
+        match part {
+            Part::Tgp => 0,
+            Part::Fp => 1,
+        }
+    }
+
+    /// Whether `part` is so high above the ground that none of its points can touch.
+    #[inline]
+    fn clear(&self, kin: &Kinematics, part: Part) -> bool {
+        self.ground.height(&kin.part(part).p, &self.normal) > self.reach[Self::slot(part)] + 1e-6
     }
 
     /// The contact points.
@@ -156,7 +180,11 @@ impl Contacts {
 
     /// Adds the contact forces in `kin` to `wrenches`.
     pub fn add_forces(&self, kin: &Kinematics, wrenches: &mut Wrenches) {
+        let clear = [Part::Tgp, Part::Fp].map(|part| self.clear(kin, part));
         for c in &self.points {
+            if clear[Self::slot(c.part)] {
+                continue;
+            }
             if let Some(f) = self.point_force(kin, c) {
                 wrenches.add_force_at(kin, c.part, &c.r, &f.force);
             }

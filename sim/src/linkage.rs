@@ -231,12 +231,13 @@ impl Linkage {
             let (a, b) = Self::horn_dirs(servo);
             let (s, c) = (horn.sin, horn.cos);
             let hpt = self.shaft(servo) + (a * c + b * s) * self.h;
-            let att = t.ry * t.rx * a_t;
+            let rx_a = t.rx * a_t;
+            let att = t.ry * rx_a;
             let e = hpt - att;
             g[servo] = e.norm_squared() - self.l * self.l;
             dg_dbeta[(servo, servo)] = 2.0 * e.dot(&((b * c - a * s) * self.h));
-            dg_dx[(servo, 0)] = -2.0 * e.dot(&(t.ry * t.drx * a_t));
-            dg_dx[(servo, 1)] = -2.0 * e.dot(&(t.dry * t.rx * a_t));
+            dg_dx[(servo, 0)] = -2.0 * e.dot(&(t.ry * (t.drx * a_t)));
+            dg_dx[(servo, 1)] = -2.0 * e.dot(&(t.dry * rx_a));
         }
         (g, dg_dbeta, dg_dx)
     }
