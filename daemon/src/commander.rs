@@ -509,6 +509,7 @@ pub struct Commander {
     now: f64,
     last_update: f64,
     event: (u32, &'static str),
+    utc_at_zero: Option<f64>,
 }
 
 /// How far a setpoint moving at `v` goes while braking to a stop at [`ACCEL`].
@@ -565,6 +566,7 @@ impl Commander {
             now: 0.0,
             last_update: 0.0,
             event: (0, ""),
+            utc_at_zero: None,
         }
     }
 
@@ -597,11 +599,23 @@ impl Commander {
         self.fence = Some((f, fence, rally));
     }
 
+    /// Sets the clock: UTC (Unix seconds) at flight time zero. Flight time is simulated time in
+    /// simulation, so the clock runs at the simulator's speed.
+    pub fn set_utc_at_zero(&mut self, utc: f64) {
+        self.utc_at_zero = utc.is_finite().then_some(utc);
+    }
+
+    /// UTC now, Unix seconds, when the clock is set.
+    pub fn utc(&self) -> Option<f64> {
+        self.utc_at_zero.map(|u| u + self.now)
+    }
+
     /// The frame mission items are placed in: `f`, with home (or the origin before arming).
     fn context(&self, f: LocalFrame) -> Context {
         Context {
             frame: f,
             home: self.home.unwrap_or_else(V3::zeros),
+            utc: self.utc(),
         }
     }
 
@@ -1328,7 +1342,11 @@ impl Commander {
         let Some(mut exec) = self.mission.take() else {
             return self.fly_hold(now, est);
         };
-        let ctx = Context { frame, home };
+        let ctx = Context {
+            frame,
+            home,
+            utc: self.utc(),
+        };
         let vehicle = VehicleState {
             position: est.position,
             landed: self.landed,
@@ -1427,6 +1445,7 @@ impl Commander {
     /// The landing of a NAV_LAND or NAV_RETURN_TO_LAUNCH item ended in the auto-disarm: the
     /// executor sees the vehicle on the ground and completes the item (and so the mission).
     fn landed_in_mission(&mut self, now: f64, est: &Estimate) {
+        let utc = self.utc();
         let (Some(frame), Some(home), Some(exec)) = (self.frame, self.home, self.mission.as_mut())
         else {
             return;
@@ -1435,7 +1454,8 @@ impl Commander {
             position: est.position,
             landed: true,
         };
-        exec.update(now, &Context { frame, home }, &vehicle);
+        let ctx = Context { frame, home, utc };
+        exec.update(now, &ctx, &vehicle);
     }
 
     /// A velocity setpoint flown as a moving position setpoint kept near the vehicle (so an

@@ -218,9 +218,15 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     };
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flight = stop.clone();
+    // The vehicle's clock starts at the system's; in simulation it then runs at the sim's speed.
+    #[allow(clippy::disallowed_methods)] // the daemon's one reading of the calendar clock
+    let utc = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .ok()
+        .map(|d| d.as_secs_f64());
     let flight = std::thread::Builder::new()
         .name("flight".into())
-        .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight))?;
+        .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight, utc))?;
     let links = serve(
         cfg.links,
         cfg.tcp_servers,

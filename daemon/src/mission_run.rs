@@ -38,6 +38,9 @@ pub struct RunOptions {
     /// The simulator's physics rate, Hz: a multiple of the flight core's 500 Hz (1000 by
     /// default, the rate the simulator is validated at; 500 runs about 1.5× faster).
     pub physics_hz: f64,
+    /// UTC at the start of the run, Unix seconds: the vehicle's clock, which NAV_DELAY's
+    /// time-of-day form waits for. 0 (midnight) by default, so a run is the same every day.
+    pub utc_start: f64,
 }
 
 impl Default for RunOptions {
@@ -51,6 +54,7 @@ impl Default for RunOptions {
             level_tilt_deg: 5.0,
             timeout_s: None,
             physics_hz: 1000.0,
+            utc_start: 0.0,
         }
     }
 }
@@ -257,6 +261,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         },
     )?;
     let mut fl = FlightLoop::new(&vehicle);
+    fl.set_utc_at_zero(opts.utc_start);
     if opts.fuselage != FuselageMode::Level {
         fl.request(Request::Fuselage(opts.fuselage));
     }
@@ -270,7 +275,15 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
                 cmd::NAV_LOITER_TIME | cmd::NAV_DELAY | cmd::CONDITION_DELAY
             ) || i.command == cmd::NAV_WAYPOINT
         })
-        .map(|i| f64::from(i.params[0]).max(0.0))
+        .map(|i| {
+            let p = i.params.map(f64::from);
+            if i.command == cmd::NAV_DELAY && p[0] < 0.0 {
+                // Until a time of day: at most this long after the start (unless reached late).
+                t3_mission::executor::seconds_until(opts.utc_start, p[1], p[2], p[3])
+            } else {
+                p[0].max(0.0)
+            }
+        })
         .filter(|v| v.is_finite())
         .sum();
     let timeout = opts.timeout_s.unwrap_or(60.0 + length / 1.0 + holds * 4.0);

@@ -256,6 +256,12 @@ impl FlightLoop {
         &self.commander
     }
 
+    /// Sets the vehicle's clock: UTC (Unix seconds) at flight time zero (see
+    /// [`Commander::set_utc_at_zero`]).
+    pub fn set_utc_at_zero(&mut self, utc: f64) {
+        self.commander.set_utc_at_zero(utc);
+    }
+
     /// Handles a request between ticks (parameters and the fuselage go to the core).
     pub fn request(&mut self, request: Request) -> Outcome {
         match request {
@@ -362,14 +368,19 @@ impl FlightLoop {
     }
 }
 
-/// Runs the flight loop on `hal` until `stop` is set or the HAL fails.
+/// Runs the flight loop on `hal` until `stop` is set or the HAL fails. `utc_at_zero` sets the
+/// vehicle's clock (UTC, Unix seconds, at flight time zero).
 pub fn run_flight<H: Hal>(
     vehicle: &t3_config::Vehicle,
     mut hal: H,
     ch: FlightChannels,
     stop: Arc<AtomicBool>,
+    utc_at_zero: Option<f64>,
 ) -> Result<(), t3_hal::HalError> {
     let mut fl = FlightLoop::new(vehicle);
+    if let Some(utc) = utc_at_zero {
+        fl.set_utc_at_zero(utc);
+    }
     while !stop.load(Ordering::Relaxed) {
         let tick = hal.wait_tick()?;
         fl.observe(&tick);

@@ -27,6 +27,35 @@ pub struct Context {
     pub frame: LocalFrame,
     /// Home, local NED, m.
     pub home: V3,
+    /// UTC at `now`, seconds since the Unix epoch, when the vehicle has a clock: NAV_DELAY's
+    /// time-of-day form waits for it, and without one does not wait.
+    pub utc: Option<f64>,
+}
+
+/// Seconds from `utc` (Unix seconds) to the next instant at `hour`:`minute`:`second` UTC, where
+/// a negative hour or minute means any (so `-1, -1, 30` is the next half minute, `-1, 15, 0` the
+/// next quarter past an hour). Zero when `utc` is that instant; never more than a day.
+pub fn seconds_until(utc: f64, hour: f64, minute: f64, second: f64) -> f64 {
+    const DAY: f64 = 86_400.0;
+    let tod = utc.rem_euclid(DAY);
+    let second = second.max(0.0);
+    let (period, offset) = match (hour >= 0.0, minute >= 0.0) {
+        (true, true) => (DAY, hour * 3600.0 + minute * 60.0 + second),
+        (true, false) => {
+            // Any minute of that hour: within it, the next matching second; else its start.
+            let start = hour * 3600.0;
+            if tod >= start && tod < start + 3600.0 {
+                let wait = (second - (tod - start).rem_euclid(60.0)).rem_euclid(60.0);
+                if tod + wait < start + 3600.0 {
+                    return wait;
+                }
+            }
+            (DAY, start + second)
+        }
+        (false, true) => (3600.0, minute * 60.0 + second),
+        (false, false) => (60.0, second),
+    };
+    (offset - tod).rem_euclid(period)
 }
 
 impl Context {
@@ -136,6 +165,8 @@ pub struct Executor {
     posture: Option<(f64, f64)>,
     roi: Option<V3>,
     new_home: Option<V3>,
+    /// How long the current delay item waits, s (fixed when it starts).
+    delay: f64,
 }
 
 /// Acceptance radius when an item gives none, m.
@@ -170,6 +201,7 @@ impl Executor {
             posture: None,
             roi: None,
             new_home: None,
+            delay: 0.0,
         }
     }
 
@@ -297,14 +329,24 @@ impl Executor {
             if self.progress == Progress::Complete {
                 return self.nav;
             }
+            let p = item.params;
             if !self.started {
                 self.started = true;
                 self.item_start = now;
                 self.arrived_at = None;
                 self.start_position = v.position;
+                self.delay = match item.command {
+                    // NAV_DELAY: param 1 seconds, or (negative) until hour:minute:second UTC.
+                    cmd::NAV_DELAY if p[0].is_finite() && p[0] < 0.0 => ctx.utc.map_or(0.0, |u| {
+                        seconds_until(u, f64::from(p[1]), f64::from(p[2]), f64::from(p[3]))
+                    }),
+                    cmd::NAV_DELAY | cmd::CONDITION_DELAY if p[0].is_finite() => {
+                        f64::from(p[0]).max(0.0)
+                    }
+                    _ => 0.0,
+                };
             }
             let here = self.start_position;
-            let p = item.params;
             match item.command {
                 cmd::DO_CHANGE_SPEED => {
                     if p[1].is_finite() && p[1] > 0.0 {
@@ -325,7 +367,7 @@ impl Executor {
                     }
                 }
                 cmd::CONDITION_DELAY | cmd::NAV_DELAY => {
-                    if now - self.item_start >= f64::from(p[0]).max(0.0) || !p[0].is_finite() {
+                    if now - self.item_start >= self.delay {
                         self.advance();
                         continue;
                     }

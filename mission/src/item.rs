@@ -451,6 +451,25 @@ pub fn validate_item(list: MissionType, seq: u16, item: &MissionItem) -> Result<
         NAV_LOITER_TIME if !(p[0].is_finite() && p[0] >= 0.0) => return Err(bad(1, p[0])),
         DO_CHANGE_SPEED if p[1].is_finite() && (p[1] > 50.0) => return Err(bad(2, p[1])),
         DO_JUMP if !(p[0].is_finite() && p[0] >= 0.0) => return Err(bad(1, p[0])),
+        CONDITION_DELAY if !(p[0].is_finite() && p[0] >= 0.0) => return Err(bad(1, p[0])),
+        NAV_DELAY if !p[0].is_finite() => return Err(bad(1, p[0])),
+        // The time-of-day form: hour 0–23 or −1 (any), minute 0–59 or −1, second 0–59.
+        NAV_DELAY if p[0] < 0.0 => {
+            let whole = |x: f32, max: f32, any: bool| {
+                x.is_finite()
+                    && x.fract() == 0.0
+                    && ((0.0..=max).contains(&x) || (any && x == -1.0))
+            };
+            if !whole(p[1], 23.0, true) {
+                return Err(bad(2, p[1]));
+            }
+            if !whole(p[2], 59.0, true) {
+                return Err(bad(3, p[2]));
+            }
+            if !whole(p[3], 59.0, false) {
+                return Err(bad(4, p[3]));
+            }
+        }
         FENCE_CIRCLE_INCLUSION | FENCE_CIRCLE_EXCLUSION if !(p[0].is_finite() && p[0] > 0.0) => {
             return Err(bad(1, p[0]));
         }

@@ -18,6 +18,7 @@ fn ctx() -> Context {
     Context {
         frame: LocalFrame::new(HOME),
         home: V3::zeros(),
+        utc: None,
     }
 }
 
@@ -266,4 +267,80 @@ fn a_waypoint_without_hold_is_passed_through_towards_the_next() {
         step(&mut ex, 4.6, V3::new(20.0, 20.0, -5.0), false),
         Nav::Goto { next: None, .. }
     ));
+}
+
+#[test]
+fn seconds_until_a_time_of_day() {
+    use t3_mission::executor::seconds_until;
+    let day = 86_400.0;
+    let noon = 20_000.0 * day + 12.0 * 3600.0; // 12:00:00 UTC on some day
+    assert_eq!(seconds_until(noon, 12.0, 30.0, 0.0), 1800.0);
+    assert_eq!(seconds_until(noon, 12.0, 0.0, 0.0), 0.0, "now is the time");
+    assert_eq!(
+        seconds_until(noon, 11.0, 0.0, 0.0),
+        23.0 * 3600.0,
+        "tomorrow"
+    );
+    assert_eq!(seconds_until(noon + 10.0, -1.0, -1.0, 30.0), 20.0);
+    assert_eq!(seconds_until(noon + 40.0, -1.0, -1.0, 30.0), 50.0);
+    assert_eq!(seconds_until(noon, -1.0, 15.0, 0.0), 900.0);
+    assert_eq!(seconds_until(noon + 1000.0, -1.0, 15.0, 0.0), 3500.0);
+    // Any minute of an hour: within it the next matching second, before it its start.
+    assert_eq!(seconds_until(noon + 65.0, 12.0, -1.0, 10.0), 5.0);
+    assert_eq!(seconds_until(noon, 13.0, -1.0, 0.0), 3600.0);
+    assert_eq!(
+        seconds_until(noon + 3595.0, 12.0, -1.0, 10.0),
+        23.0 * 3600.0 + 15.0
+    );
+}
+
+#[test]
+fn nav_delay_waits_for_a_time_of_day_when_there_is_a_clock() {
+    let delay_until = |h: f32, m: f32, s: f32| do_item(cmd::NAV_DELAY, [-1.0, h, m, s]);
+    let items: Arc<[MissionItem]> = vec![
+        wp_at(0.0, 0.0, 5.0),
+        delay_until(-1.0, -1.0, 30.0),
+        wp_at(5.0, 0.0, 5.0),
+    ]
+    .into();
+    let here = V3::new(0.0, 0.0, -5.0);
+    // The clock reads 00:00:10 at t = 0: the delay ends at 00:00:30, t = 20 s.
+    let with_clock = |t: f64| Context {
+        utc: Some(10.0 + t),
+        ..ctx()
+    };
+    let mut ex = Executor::new(items.clone());
+    let v = VehicleState {
+        position: here,
+        landed: false,
+    };
+    let mut t = 0.0;
+    let mut left_delay = None;
+    while t < 60.0 {
+        ex.update(t, &with_clock(t), &v);
+        if ex.current() == 2 && left_delay.is_none() {
+            left_delay = Some(t);
+        }
+        t += 0.1;
+    }
+    let left = left_delay.expect("the delay ends");
+    assert!((left - 20.0).abs() < 0.15, "left the delay at {left}");
+    // Without a clock it does not wait.
+    let mut ex = Executor::new(items);
+    ex.update(0.0, &ctx(), &v);
+    ex.update(0.1, &ctx(), &v);
+    assert_eq!(ex.current(), 2);
+    // Out-of-range times are refused.
+    let bad = [
+        delay_until(24.0, 0.0, 0.0),
+        delay_until(1.0, 60.0, 0.0),
+        delay_until(1.0, 0.0, -1.0),
+    ];
+    for (k, item) in bad.iter().enumerate() {
+        let e = t3_mission::validate_item(t3_mission::MissionType::Mission, 0, item).unwrap_err();
+        assert!(
+            e.to_string().contains(&format!("parameter {}", k + 2)),
+            "{e}"
+        );
+    }
 }

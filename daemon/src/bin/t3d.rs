@@ -88,6 +88,10 @@ enum MissionCommand {
         /// The simulator's physics rate, Hz: 1000 (validated) or 500 (about 1.5× faster).
         #[arg(long, default_value_t = 1000.0)]
         physics_hz: f64,
+        /// UTC at the start, Unix seconds: the vehicle's clock, for NAV_DELAY's time-of-day
+        /// form (default 0, midnight, so a run does not depend on when it runs).
+        #[arg(long, default_value_t = 0.0)]
+        utc_start: f64,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -518,8 +522,13 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         fuselage,
         corridor,
         physics_hz,
+        utc_start,
         json,
     } = command;
+    if !utc_start.is_finite() {
+        eprintln!("t3d: --utc-start must be a number of seconds, got {utc_start}");
+        return ExitCode::from(2);
+    }
     if !(physics_hz == 500.0 || physics_hz == 1000.0 || physics_hz == 2000.0) {
         eprintln!("t3d: --physics-hz must be 500, 1000 or 2000, got {physics_hz}");
         return ExitCode::from(2);
@@ -559,6 +568,7 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         wind,
         fuselage: fuselage.mode(),
         physics_hz,
+        utc_start,
         ..Default::default()
     };
     let fly = |file: &std::path::Path| -> Result<(t3_daemon::mission_run::RunResult, f64), String> {
