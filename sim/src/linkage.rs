@@ -211,15 +211,18 @@ impl Linkage {
 
     /// Residuals `|H − A|² − l²` and their derivatives with respect to servo and joint angles.
     fn residual(&self, beta: &Pair, joint: &Pair) -> (Pair, Matrix2<f64>, Matrix2<f64>) {
-        let horns = [0, 1].map(|i| {
+        self.residual_at(&JointTrig::new(joint), &Self::horns(beta))
+    }
+
+    fn horns(beta: &Pair) -> [Horn; 2] {
+        [0, 1].map(|i| {
             let (sin, cos) = beta[i].sin_cos();
             Horn {
                 beta: beta[i],
                 sin,
                 cos,
             }
-        });
-        self.residual_at(&JointTrig::new(joint), &horns)
+        })
     }
 
     fn residual_at(&self, t: &JointTrig, horns: &[Horn; 2]) -> (Pair, Matrix2<f64>, Matrix2<f64>) {
@@ -257,31 +260,29 @@ impl Linkage {
         } else {
             Pair::zeros()
         };
+        let horns = Self::horns(beta);
+        let no_solution = LinkageError::NoSolution {
+            roll: beta[0],
+            pitch: beta[1],
+        };
         for _ in 0..30 {
-            let (g, _, dg_dx) = self.residual(beta, &x);
-            let step = dg_dx
-                .try_inverse()
-                .map(|inv| inv * g)
-                .ok_or(LinkageError::NoSolution {
-                    roll: beta[0],
-                    pitch: beta[1],
-                })?;
+            let (g, _, dg_dx) = self.residual_at(&JointTrig::new(&x), &horns);
+            let step = dg_dx.try_inverse().map(|inv| inv * g).ok_or(no_solution)?;
             x -= step;
             if !x.iter().all(|v| v.is_finite()) || x.amax() > 1.5 {
                 break;
             }
-            if step.amax() < 1e-15 {
+            // Newton converges quadratically: after a step this small the next would be below
+            // the rounding of x.
+            if step.amax() < 1e-10 {
                 return Ok(x);
             }
         }
-        let (g, _, _) = self.residual(beta, &x);
+        let (g, _, _) = self.residual_at(&JointTrig::new(&x), &horns);
         if g.amax() < 1e-12 * self.l * self.l && x.amax() <= 1.5 {
             Ok(x)
         } else {
-            Err(LinkageError::NoSolution {
-                roll: beta[0],
-                pitch: beta[1],
-            })
+            Err(no_solution)
         }
     }
 

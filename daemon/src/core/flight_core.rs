@@ -491,8 +491,7 @@ impl FlightCore {
 
     /// Shaft torques for joint torques `q` on the Cardan angles (`q = J⁻ᵀ·τ_β` ⇒ `τ_β = Jᵀ·q`).
     fn shaft_torque(&self, q: &Vector2<f64>) -> Option<Vector2<f64>> {
-        let beta = self.linkage.inverse(&self.joint).ok()?;
-        let j = self.linkage.jacobian(&beta, &self.joint);
+        let (_, j) = self.linkage.inverse_and_jacobian(&self.joint).ok()?;
         Some((j.transpose() * q).map(|t| t.clamp(-self.servo_stall, self.servo_stall)))
     }
 
