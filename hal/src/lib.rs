@@ -7,6 +7,7 @@
 //! - [`geo`]: WGS-84 geodetic positions and the local tangent-plane projection;
 //! - [`device`]: narrow device traits (IMU, GNSS, servo bus, motor output, battery, RC), null
 //!   devices for absent hardware, and [`device::DeviceHal`], which paces ticks on the IMU;
+//! - [`serial`]: the serial backend's device protocols;
 //! - [`sim`]: [`sim::SimHal`], the lockstep backend over `t3-sim`.
 //!
 //! **The HAL owns the clock.** [`Hal::wait_tick`] waits for the next IMU-paced tick on hardware
@@ -26,6 +27,7 @@
 
 pub mod device;
 pub mod geo;
+pub mod serial;
 pub mod sim;
 pub mod types;
 
