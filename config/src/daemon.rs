@@ -108,14 +108,216 @@ pub struct Home {
 pub enum Backend {
     /// The in-process simulator.
     Sim,
+    /// Real devices on serial ports (`[hal.serial]`).
+    Serial,
 }
 
 /// HAL settings.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HalSettings {
     /// Which backend.
     pub backend: Backend,
+    /// The devices of the serial backend.
+    #[serde(default)]
+    pub serial: Option<SerialSettings>,
+}
+
+/// The devices of the serial backend: one port per device. Only the TGP IMU is required (it paces
+/// the ticks); a device left out is absent.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SerialSettings {
+    /// The TGP's VectorNav VN-100.
+    pub imu_tgp: VnSettings,
+    /// The fuselage's VN-100 (with magnetometer and pressure).
+    pub imu_fp: Option<VnSettings>,
+    /// The DYNAMIXEL bus of the two linkage servos.
+    pub servos: Option<DxlSettings>,
+    /// The Pololu Maestro driving the four ESCs (and reading the battery voltage).
+    pub motors: Option<MaestroSettings>,
+    /// The u-blox GNSS receiver.
+    pub gnss: Option<UbxSettings>,
+    /// The CRSF (ExpressLRS) receiver.
+    pub rc: Option<CrsfSettings>,
+    /// Primary IMU samples per flight-core tick.
+    #[serde(default = "two")]
+    pub imu_samples_per_tick: u32,
+    /// How long start-up waits for every device to answer its probe, ms.
+    #[serde(default = "probe_ms")]
+    pub probe_timeout_ms: u64,
+}
+
+fn two() -> u32 {
+    2
+}
+fn probe_ms() -> u64 {
+    3000
+}
+
+/// A VectorNav VN-100 on a UART.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VnSettings {
+    /// Port path (`/dev/ttyUSB1`, `/dev/serial/by-id/...`).
+    pub port: String,
+    /// Baud rate (921600 carries 800 Hz).
+    #[serde(default = "vn_baud")]
+    pub baud: u32,
+    /// Output rate divisor of the sensor's IMU rate (VN-100: 800 Hz / divisor).
+    #[serde(default = "one")]
+    pub divisor: u16,
+    /// The sensor's mounting: roll, pitch, yaw of its axes in the part's body frame, degrees.
+    #[serde(default)]
+    pub orientation_deg: [f64; 3],
+    /// Also stream the magnetometer and pressure (the fuselage unit).
+    #[serde(default)]
+    pub mag_pressure: bool,
+}
+
+fn vn_baud() -> u32 {
+    921_600
+}
+fn one() -> u16 {
+    1
+}
+
+/// How the linkage servos are driven.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum DxlMode {
+    /// Current (torque) control: the flight core's torque mode.
+    Current,
+    /// Position control.
+    Position,
+}
+
+/// The DYNAMIXEL X-series bus (Protocol 2.0).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DxlSettings {
+    /// Port path (a U2D2: `/dev/ttyUSB0`).
+    pub port: String,
+    /// Baud rate the servos are set to.
+    #[serde(default = "dxl_baud")]
+    pub baud: u32,
+    /// Ids of the roll and the pitch servo.
+    #[serde(default = "dxl_ids")]
+    pub ids: [u8; 2],
+    /// Control mode while armed (disarmed, the servos hold the joint's centre by position).
+    #[serde(default = "dxl_mode")]
+    pub mode: DxlMode,
+    /// The servos' bus watchdog, ms (multiple of 20; 0 off): they stop when commands stop.
+    #[serde(default = "dxl_watchdog")]
+    pub watchdog_ms: u32,
+    /// Shaft torque per Goal Current unit, N·m (XM430-W350: 2.69 mA × 1.78 N·m/A).
+    #[serde(default = "dxl_torque")]
+    pub torque_per_unit: f64,
+    /// How long a Sync Read reply may take, ms.
+    #[serde(default = "dxl_reply")]
+    pub reply_timeout_ms: u64,
+}
+
+fn dxl_baud() -> u32 {
+    1_000_000
+}
+fn dxl_ids() -> [u8; 2] {
+    [1, 2]
+}
+fn dxl_mode() -> DxlMode {
+    DxlMode::Current
+}
+fn dxl_watchdog() -> u32 {
+    100
+}
+fn dxl_torque() -> f64 {
+    0.00479
+}
+fn dxl_reply() -> u64 {
+    5
+}
+
+/// A Pololu Mini Maestro driving four PWM ESCs.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaestroSettings {
+    /// Port path (the Command Port, `/dev/ttyACM0`).
+    pub port: String,
+    /// Baud rate (ignored on USB; the TTL port's rate).
+    #[serde(default = "maestro_baud")]
+    pub baud: u32,
+    /// Channels of rotors 1–4.
+    #[serde(default = "maestro_channels")]
+    pub channels: [u8; 4],
+    /// ESC calibration: the pulse for no thrust and for full thrust, µs.
+    #[serde(default = "esc_min")]
+    pub min_us: f64,
+    /// See `min_us`.
+    #[serde(default = "esc_max")]
+    pub max_us: f64,
+    /// The pulse while disarmed, µs (the ESCs' "armed, stopped"; 0 sends no pulses).
+    #[serde(default = "esc_min")]
+    pub disarmed_us: f64,
+    /// The analog channel with the battery divider, if any.
+    pub battery_channel: Option<u8>,
+    /// Volts of battery per count of that channel (0–1023 ↔ 0–5 V, times the divider).
+    #[serde(default = "volts_per_count")]
+    pub battery_volts_per_count: f64,
+}
+
+fn maestro_baud() -> u32 {
+    115_200
+}
+fn maestro_channels() -> [u8; 4] {
+    [0, 1, 2, 3]
+}
+fn esc_min() -> f64 {
+    1000.0
+}
+fn esc_max() -> f64 {
+    2000.0
+}
+fn volts_per_count() -> f64 {
+    5.0 / 1023.0 * 11.0
+}
+
+/// A u-blox receiver.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct UbxSettings {
+    /// Port path.
+    pub port: String,
+    /// Baud rate to run at.
+    #[serde(default = "ubx_baud")]
+    pub baud: u32,
+    /// The receiver's baud rate at power-up, if it differs (9600 on an M8): the driver sets
+    /// `baud` through CFG-PRT at start-up.
+    pub initial_baud: Option<u32>,
+    /// Navigation rate, Hz.
+    #[serde(default = "ubx_rate")]
+    pub rate_hz: f64,
+}
+
+fn ubx_baud() -> u32 {
+    115_200
+}
+fn ubx_rate() -> f64 {
+    10.0
+}
+
+/// A CRSF (ExpressLRS) receiver.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CrsfSettings {
+    /// Port path.
+    pub port: String,
+    /// Baud rate (ExpressLRS: 420000).
+    #[serde(default = "crsf_baud")]
+    pub baud: u32,
+}
+
+fn crsf_baud() -> u32 {
+    420_000
 }
 
 #[derive(Debug, Deserialize)]
@@ -170,6 +372,7 @@ impl Default for DaemonSettings {
             },
             hal: HalSettings {
                 backend: Backend::Sim,
+                serial: None,
             },
             links: Vec::new(),
             vehicle: Vehicle::default(),
@@ -226,6 +429,17 @@ impl DaemonSettings {
                 "home".into(),
                 "latitude within ±89°, longitude within ±180°, altitude within ±10 km".into(),
             ));
+        }
+        if raw.hal.backend == Backend::Serial {
+            let Some(serial) = &raw.hal.serial else {
+                return Err(key_error(
+                    "hal.serial".into(),
+                    "the serial backend needs its devices ([hal.serial.imu_tgp] at least)".into(),
+                ));
+            };
+            serial
+                .validate()
+                .map_err(|(k, r)| key_error(format!("hal.serial.{k}"), r))?;
         }
         if raw.links.is_empty() {
             return Err(key_error("links".into(), "at least one link".into()));
@@ -304,5 +518,88 @@ impl DaemonSettings {
             vehicle,
             params: raw.params,
         })
+    }
+}
+
+impl SerialSettings {
+    /// Checks the values serde cannot: `Err((key under hal.serial, reason))`.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let port = |k: &str, p: &str| {
+            if p.is_empty() {
+                Err((format!("{k}.port"), "empty".to_string()))
+            } else {
+                Ok(())
+            }
+        };
+        let baud = |k: &str, b: u32| {
+            if b == 0 {
+                Err((format!("{k}.baud"), "must be positive".to_string()))
+            } else {
+                Ok(())
+            }
+        };
+        if self.imu_samples_per_tick == 0 {
+            return Err(("imu_samples_per_tick".into(), "at least 1".into()));
+        }
+        for (k, v) in [
+            ("imu_tgp", Some(&self.imu_tgp)),
+            ("imu_fp", self.imu_fp.as_ref()),
+        ] {
+            if let Some(v) = v {
+                port(k, &v.port)?;
+                baud(k, v.baud)?;
+                if v.divisor == 0 {
+                    return Err((format!("{k}.divisor"), "at least 1".into()));
+                }
+                if !v.orientation_deg.iter().all(|a| a.is_finite()) {
+                    return Err((format!("{k}.orientation_deg"), "not a number".into()));
+                }
+            }
+        }
+        if let Some(s) = &self.servos {
+            port("servos", &s.port)?;
+            baud("servos", s.baud)?;
+            if s.ids[0] == s.ids[1] || s.ids.iter().any(|&i| i > 252) {
+                return Err(("servos.ids".into(), "two different ids in 0..=252".into()));
+            }
+            if s.watchdog_ms % 20 != 0 || s.watchdog_ms > 127 * 20 {
+                return Err((
+                    "servos.watchdog_ms".into(),
+                    "a multiple of 20 up to 2540 (0: off)".into(),
+                ));
+            }
+            if !(s.torque_per_unit.is_finite() && s.torque_per_unit > 0.0) {
+                return Err(("servos.torque_per_unit".into(), "must be positive".into()));
+            }
+        }
+        if let Some(m) = &self.motors {
+            port("motors", &m.port)?;
+            baud("motors", m.baud)?;
+            let us_ok = |x: f64| x.is_finite() && (0.0..=3000.0).contains(&x);
+            if !(us_ok(m.min_us) && us_ok(m.max_us) && m.min_us < m.max_us) {
+                return Err((
+                    "motors.min_us".into(),
+                    "min_us < max_us, both within 0..=3000".into(),
+                ));
+            }
+            if !us_ok(m.disarmed_us) {
+                return Err(("motors.disarmed_us".into(), "within 0..=3000".into()));
+            }
+            if m.channels.iter().any(|&c| c > 23) {
+                return Err(("motors.channels".into(), "channels 0..=23".into()));
+            }
+        }
+        if let Some(g) = &self.gnss {
+            port("gnss", &g.port)?;
+            baud("gnss", g.baud)?;
+            if !(g.rate_hz.is_finite() && g.rate_hz > 0.0 && g.rate_hz <= 25.0) {
+                return Err(("gnss.rate_hz".into(), "within (0, 25]".into()));
+            }
+        }
+        if let Some(r) = &self.rc {
+            port("rc", &r.port)?;
+            baud("rc", r.baud)?;
+        }
+        Ok(())
     }
 }

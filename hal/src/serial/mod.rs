@@ -9,9 +9,16 @@
 //! | IMUs (both parts), baro, mag | VectorNav VN-100 binary output | [`vn`] |
 //! | GNSS | u-blox UBX NAV-PVT | [`ubx`] |
 //! | RC | CRSF (ExpressLRS) | [`crsf`] |
+//!
+//! [`driver`] runs each codec in a tokio task on its port and gives the flight thread a
+//! [`SerialHal`]; [`health`] counts what every driver sees.
 
 pub mod crsf;
+pub mod driver;
 pub mod dxl;
+pub mod health;
 pub mod maestro;
 pub mod ubx;
 pub mod vn;
+
+pub use driver::SerialHal;
