@@ -1,5 +1,5 @@
 //! Starting the daemon: the flight thread on the simulator HAL (paced to the wall clock at a
-//! speed factor) and the MAVLink links on the tokio runtime.
+//! speed factor) or on the serial backend's devices, and the MAVLink links on the tokio runtime.
 
 use std::net::SocketAddr;
 use std::path::Path;
@@ -40,6 +40,8 @@ pub struct DaemonConfig {
     pub vehicle: t3_config::Vehicle,
     /// Parameters at start: index into the table and value.
     pub params: Vec<(usize, ParamValue)>,
+    /// The devices of the serial backend; `None`: the simulator.
+    pub serial_hal: Option<t3_config::daemon::SerialSettings>,
 }
 
 impl Default for DaemonConfig {
@@ -62,6 +64,7 @@ impl Default for DaemonConfig {
             },
             vehicle: t3_config::Vehicle::default(),
             params: Vec::new(),
+            serial_hal: None,
         };
         cfg.set_links(&settings.links);
         cfg
@@ -147,6 +150,10 @@ impl DaemonConfig {
             },
             vehicle: s.vehicle.clone(),
             params,
+            serial_hal: match s.hal.backend {
+                t3_config::daemon::Backend::Sim => None,
+                t3_config::daemon::Backend::Serial => s.hal.serial.clone(),
+            },
             ..Self::default()
         };
         cfg.set_links(&s.links);
@@ -186,19 +193,25 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     if !(cfg.speed.is_finite() && cfg.speed > 0.0) {
         anyhow::bail!("--speed must be a positive number, got {}", cfg.speed);
     }
-    let vehicle = scenario_vehicle(&cfg.vehicle, GnssGrade::Rtk);
-    let hal = SimHal::new(
-        &vehicle,
-        SimHalConfig {
-            pacing: Pacing::RealTime { speed: cfg.speed },
-            home: cfg.home,
-            world: t3_sim::world::WorldParams {
-                seed: cfg.seed,
-                ..Default::default()
-            },
-            ..SimHalConfig::default()
-        },
-    )?;
+    let serial_hal = match &cfg.serial_hal {
+        // Probing waits on the devices: off the runtime's worker threads.
+        Some(settings) => {
+            let (settings, rt) = (settings.clone(), tokio::runtime::Handle::current());
+            Some(
+                tokio::task::spawn_blocking(move || {
+                    t3_hal::serial::SerialHal::open(&settings, &rt)
+                })
+                .await??,
+            )
+        }
+        None => None,
+    };
+    // On hardware the vehicle is as configured; the simulator's sensors are the scenario set.
+    let vehicle = if serial_hal.is_some() {
+        cfg.vehicle.clone()
+    } else {
+        scenario_vehicle(&cfg.vehicle, GnssGrade::Rtk)
+    };
     let (requests, snapshot, flight_side) = channels(initial_snapshot());
     // Parameters at start: the flight thread applies them before its first control tick.
     for (index, value) in &cfg.params {
@@ -224,9 +237,28 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         .duration_since(std::time::UNIX_EPOCH)
         .ok()
         .map(|d| d.as_secs_f64());
-    let flight = std::thread::Builder::new()
-        .name("flight".into())
-        .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight, utc))?;
+    let flight = match serial_hal {
+        Some(hal) => std::thread::Builder::new()
+            .name("flight".into())
+            .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight, utc))?,
+        None => {
+            let hal = SimHal::new(
+                &vehicle,
+                SimHalConfig {
+                    pacing: Pacing::RealTime { speed: cfg.speed },
+                    home: cfg.home,
+                    world: t3_sim::world::WorldParams {
+                        seed: cfg.seed,
+                        ..Default::default()
+                    },
+                    ..SimHalConfig::default()
+                },
+            )?;
+            std::thread::Builder::new()
+                .name("flight".into())
+                .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight, utc))?
+        }
+    };
     let links = serve(
         cfg.links,
         cfg.tcp_servers,

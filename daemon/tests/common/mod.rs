@@ -64,18 +64,29 @@ pub async fn daemon(
     kind: LinkKind,
     cancel: &CancellationToken,
 ) -> (Running, Gcs) {
-    let socket = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
     let cfg = DaemonConfig {
         speed,
         seed,
-        links: vec![UdpLinkConfig {
-            bind: "127.0.0.1:0".parse().unwrap(),
-            peer: Some(socket.local_addr().unwrap()),
-            kind,
-        }],
-        tcp_servers: vec![],
         ..DaemonConfig::default()
     };
+    daemon_with(cfg, kind, cancel).await
+}
+
+/// `t3d` as `cfg` says, but with one UDP link of `kind` whose peer is the returned ground
+/// station (and no other link).
+pub async fn daemon_with(
+    mut cfg: DaemonConfig,
+    kind: LinkKind,
+    cancel: &CancellationToken,
+) -> (Running, Gcs) {
+    let socket = Arc::new(UdpSocket::bind("127.0.0.1:0").await.unwrap());
+    cfg.links = vec![UdpLinkConfig {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        peer: Some(socket.local_addr().unwrap()),
+        kind,
+    }];
+    cfg.tcp_servers = vec![];
+    cfg.serial = vec![];
     let running = start(cfg, cancel.clone()).await.unwrap();
     let to = running.links[0];
     (running, Gcs::new(socket, to, cancel))

@@ -1,0 +1,174 @@
+//! `t3d` on the serial backend: the drivers open the pseudo-terminals of device emulators
+//! (VN-100 ×2, DYNAMIXEL bus, Maestro, u-blox, CRSF) that the simulator drives in real time, and
+//! a ground station flies it — take-off, hover, land — through the real driver code, while the
+//! emulators inject faults (corrupt bytes, garbage, split frames, dropped servo replies, a GNSS
+//! cable pulled out and plugged back). The rig measures the serial path's latency.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+mod common;
+
+use std::time::Duration;
+
+use mavlink::dialects::common as mav;
+use t3_daemon::daemon::DaemonConfig;
+use t3_daemon::link::LinkKind;
+use t3_emu::faults::Faults;
+use t3_emu::port::lock;
+use t3_emu::rig::{Rig, RigConfig};
+use tokio_util::sync::CancellationToken;
+
+fn arm() -> [f32; 7] {
+    let nan = f32::NAN;
+    [1.0, nan, nan, nan, nan, nan, nan]
+}
+
+fn height(rig: &Rig, z0: f64) -> f64 {
+    rig.truth().map_or(0.0, |t| z0 - t.fp.position_ned[2])
+}
+
+async fn until(secs: f64, what: &str, mut f: impl FnMut() -> bool) {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    while !f() {
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "{what} within {secs} s"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() {
+    let dir = std::env::temp_dir().join(format!("t3-serial-{}", std::process::id()));
+    let vehicle = t3_daemon::scenario::scenario_vehicle(
+        &t3_config::Vehicle::default(),
+        t3_daemon::scenario::GnssGrade::Rtk,
+    );
+    let cfg = DaemonConfig::default();
+    // 500 Hz from the emulated 1 kHz IMU, one sample per tick: the tick rate of the simulator
+    // backend, and a motor command per IMU packet, so the rig can time the path.
+    let rig = Rig::start(RigConfig {
+        vehicle: vehicle.clone(),
+        home: cfg.home,
+        seed: 5,
+        dir: dir.clone(),
+    })
+    .unwrap();
+    let cancel = CancellationToken::new();
+    let (running, gcs) = common::daemon_with(
+        DaemonConfig {
+            serial_hal: Some({
+                let mut s = rig.settings().clone();
+                s.imu_tgp.divisor = 2;
+                if let Some(fp) = s.imu_fp.as_mut() {
+                    fp.divisor = 2;
+                }
+                s.imu_samples_per_tick = 1;
+                s
+            }),
+            vehicle,
+            ..cfg
+        },
+        LinkKind::Gcs,
+        &cancel,
+    )
+    .await;
+    until(30.0, "estimator healthy with a home", || {
+        let s = running.snapshot();
+        s.estimate.healthy && s.home.is_some()
+    })
+    .await;
+    let z0 = rig.truth().unwrap().fp.position_ned[2];
+
+    // Faults from now on: every stream garbled now and then, servo replies dropped.
+    let garbled = Faults {
+        corrupt_every: 97,
+        garbage_every: 61,
+        split_every: 13,
+        ..Faults::default()
+    };
+    lock(rig.devices.imu_tgp.shared()).faults = garbled.clone();
+    lock(rig.devices.imu_fp.shared()).faults = garbled.clone();
+    lock(rig.devices.gnss.shared()).faults = garbled.clone();
+    lock(rig.devices.servos.shared()).faults = Faults {
+        drop_every: 50,
+        corrupt_every: 71,
+        ..Faults::default()
+    };
+
+    assert_eq!(
+        gcs.command(mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM, arm())
+            .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    assert_eq!(
+        gcs.mode(4.0, 2.0).await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED),
+        "take-off"
+    );
+    until(20.0, "up at 2 m", || height(&rig, z0) > 2.0).await;
+    // Hover: the GNSS cable is pulled out for 1.5 s and plugged back in; the driver reconnects
+    // and configures the receiver again.
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    let configured = lock(rig.devices.gnss.shared()).device.configured;
+    rig.devices.gnss.unplug();
+    let mut lows = Vec::new();
+    for k in 0..50 {
+        if k == 15 {
+            rig.devices.gnss.plug().unwrap();
+        }
+        lows.push(height(&rig, z0));
+        tokio::time::sleep(Duration::from_millis(100)).await;
+    }
+    until(
+        5.0,
+        "the GNSS configured again after the reconnection",
+        || lock(rig.devices.gnss.shared()).device.configured > configured,
+    )
+    .await;
+    let (lo, hi) = lows
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(a, b), &h| (a.min(h), b.max(h)));
+    println!("hover height {lo:.2}..{hi:.2} m");
+    assert!(lo > 1.5 && hi < 4.0, "hover {lo:.2}..{hi:.2} m");
+
+    assert_eq!(
+        gcs.mode(4.0, 6.0).await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED),
+        "land"
+    );
+    until(30.0, "landed and disarmed", || !running.snapshot().armed).await;
+    assert!(
+        height(&rig, z0) < 0.3,
+        "on the ground: {:.2} m",
+        height(&rig, z0)
+    );
+
+    let stats = rig.stats();
+    let (p50, p99) = (
+        stats.latency_percentile(50.0).unwrap(),
+        stats.latency_percentile(99.0).unwrap(),
+    );
+    println!(
+        "serial path: IMU packet written -> motor command received: p50 {:.2} ms, p99 {:.2} ms over {} commands; {} of {} rig steps late; max height {:.2} m",
+        p50 * 1e3,
+        p99 * 1e3,
+        stats.latencies.len(),
+        stats.late_steps,
+        stats.steps,
+        stats.max_height
+    );
+    assert!(
+        stats.latencies.len() > 5000,
+        "motor commands at the tick rate"
+    );
+    // Within one sample period (2 ms): else the command would be timed against a later packet.
+    assert!(p99 < 0.0018, "p99 {:.2} ms", p99 * 1e3);
+    let imu = lock(rig.devices.imu_tgp.shared()).sent();
+    println!("TGP IMU: {imu:?}");
+    assert!(imu.corrupted > 10, "faults were injected");
+    cancel.cancel();
+    running.stop().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
