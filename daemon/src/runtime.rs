@@ -67,6 +67,70 @@ pub struct Snapshot {
     pub mag: Option<t3_hal::types::MagSample>,
     /// A ground station is heard (`None`: none has been yet).
     pub gcs_connected: Option<bool>,
+    /// The last note about the hardware (a device lost or back), for STATUSTEXT.
+    pub hal_note: Note,
+    /// Every device of the HAL is ready (always on the simulator).
+    pub devices_ready: bool,
+}
+
+/// A short text with a counter, kept in the (copied) snapshot without allocating.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Note {
+    /// Incremented for each new note.
+    pub seq: u32,
+    len: u8,
+    buf: [u8; 120],
+}
+
+impl Default for Note {
+    fn default() -> Self {
+        Self {
+            seq: 0,
+            len: 0,
+            buf: [0; 120],
+        }
+    }
+}
+
+impl Note {
+    /// The next note after `self`, saying `text` (cut at 120 bytes, on a character boundary).
+    pub fn next(&self, text: &str) -> Self {
+        let mut end = text.len().min(120);
+        while !text.is_char_boundary(end) {
+            end -= 1;
+        }
+        let mut buf = [0u8; 120];
+        buf[..end].copy_from_slice(&text.as_bytes()[..end]);
+        Self {
+            seq: self.seq.wrapping_add(1),
+            len: end as u8,
+            buf,
+        }
+    }
+
+    /// The text.
+    pub fn text(&self) -> &str {
+        std::str::from_utf8(&self.buf[..usize::from(self.len)]).unwrap_or("")
+    }
+}
+
+/// What changed between two looks at the HAL's devices, as notes for the operator.
+pub fn device_notes(before: &[t3_hal::DeviceStatus], now: &[t3_hal::DeviceStatus]) -> Vec<String> {
+    let mut notes = Vec::new();
+    for d in now {
+        let old = before.iter().find(|b| b.name == d.name);
+        let was_ready = old.is_none_or(|b| b.ready);
+        if was_ready && !d.ready {
+            notes.push(format!(
+                "{} lost: {}",
+                d.name,
+                d.last_error.as_deref().unwrap_or("no answer")
+            ));
+        } else if !was_ready && d.ready {
+            notes.push(format!("{} back (reconnection {})", d.name, d.reconnects));
+        }
+    }
+    notes
 }
 
 /// Which sensors deliver (a sample within their timeout: 50 ms IMUs, 0.5 s mag and baro, 1 s GNSS).
@@ -153,6 +217,8 @@ pub fn initial_snapshot() -> Snapshot {
         gnss: None,
         throttle: 0.0,
         sensors: SensorHealth::default(),
+        hal_note: Note::default(),
+        devices_ready: true,
         late_ticks: 0,
         mission: MissionStatus {
             state: 1,
@@ -358,6 +424,8 @@ impl FlightLoop {
             baro: self.baro,
             mag: self.mag,
             gcs_connected: commander.gcs_connected(),
+            hal_note: Note::default(),
+            devices_ready: true,
             sensors: SensorHealth {
                 imu: now - self.last[0] < 0.05,
                 mag: now - self.last[1] < 0.5,
@@ -381,8 +449,38 @@ pub fn run_flight<H: Hal>(
     if let Some(utc) = utc_at_zero {
         fl.set_utc_at_zero(utc);
     }
+    let mut devices = hal.devices();
+    let mut note = Note::default();
+    let mut ticks = 0u64;
+    let mut last_cmd = t3_hal::types::ActuatorCommand::Disarmed;
     while !stop.load(Ordering::Relaxed) {
-        let tick = hal.wait_tick()?;
+        let tick = match hal.wait_tick() {
+            Ok(t) => t,
+            // The primary IMU fell silent (a device lost): the flight thread lives on, holding
+            // the last command, and says so; the estimator sees no samples and is unhealthy.
+            Err(t3_hal::HalError::ImuTimeout { timeout_ms }) => {
+                if note.text() != "primary IMU silent" {
+                    tracing::warn!("no primary IMU sample within {timeout_ms} ms");
+                    note = note.next("primary IMU silent");
+                }
+                hal.write_actuators(&last_cmd)?;
+                let mut snap = fl.snapshot(last_cmd, hal.late_ticks());
+                snap.hal_note = note;
+                snap.devices_ready = false;
+                ch.snapshot.send_replace(snap);
+                continue;
+            }
+            Err(e) => return Err(e),
+        };
+        ticks += 1;
+        if ticks.is_multiple_of(250) {
+            let now = hal.devices();
+            for text in device_notes(&devices, &now) {
+                tracing::warn!("{text}");
+                note = note.next(&text);
+            }
+            devices = now;
+        }
         fl.observe(&tick);
         while let Ok(env) = ch.requests.try_recv() {
             let outcome = fl.request(env.request);
@@ -391,7 +489,11 @@ pub fn run_flight<H: Hal>(
         }
         let cmd = fl.control(&tick);
         hal.write_actuators(&cmd)?;
-        ch.snapshot.send_replace(fl.snapshot(cmd, hal.late_ticks()));
+        last_cmd = cmd;
+        let mut snap = fl.snapshot(cmd, hal.late_ticks());
+        snap.hal_note = note;
+        snap.devices_ready = devices.iter().all(|d| d.ready);
+        ch.snapshot.send_replace(snap);
     }
     Ok(())
 }

@@ -108,25 +108,40 @@ async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() 
         "take-off"
     );
     until(20.0, "up at 2 m", || height(&rig, z0) > 2.0).await;
-    // Hover: the GNSS cable is pulled out for 1.5 s and plugged back in; the driver reconnects
-    // and configures the receiver again.
+    // Hover: the GNSS cable is pulled out for about 1.5 s and plugged back in. The driver sees
+    // the port go, tells the ground station, reconnects and configures the receiver again.
     tokio::time::sleep(Duration::from_secs(2)).await;
     let configured = lock(rig.devices.gnss.shared()).device.configured;
+    let heights = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let sampling = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(true));
+    let rig = std::sync::Arc::new(rig);
+    let sampler = {
+        let (rig, heights, sampling) = (rig.clone(), heights.clone(), sampling.clone());
+        tokio::spawn(async move {
+            while sampling.load(std::sync::atomic::Ordering::Relaxed) {
+                heights.lock().unwrap().push(height(&rig, z0));
+                tokio::time::sleep(Duration::from_millis(100)).await;
+            }
+        })
+    };
     rig.devices.gnss.unplug();
-    let mut lows = Vec::new();
-    for k in 0..50 {
-        if k == 15 {
-            rig.devices.gnss.plug().unwrap();
-        }
-        lows.push(height(&rig, z0));
-        tokio::time::sleep(Duration::from_millis(100)).await;
-    }
+    let lost = gcs.status_text(3.0, "gnss lost").await;
+    assert!(lost.is_some(), "the loss of the GNSS is told");
+    tokio::time::sleep(Duration::from_millis(1000)).await;
+    rig.devices.gnss.plug().unwrap();
+    let back = gcs.status_text(6.0, "gnss back").await;
+    assert!(back.is_some(), "its return is told");
+    println!("{} / {}", lost.unwrap(), back.unwrap());
     until(
         5.0,
         "the GNSS configured again after the reconnection",
         || lock(rig.devices.gnss.shared()).device.configured > configured,
     )
     .await;
+    tokio::time::sleep(Duration::from_secs(2)).await;
+    sampling.store(false, std::sync::atomic::Ordering::Relaxed);
+    sampler.await.unwrap();
+    let lows = heights.lock().unwrap().clone();
     let (lo, hi) = lows
         .iter()
         .fold((f64::INFINITY, 0.0f64), |(a, b), &h| (a.min(h), b.max(h)));

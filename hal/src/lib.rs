@@ -74,4 +74,26 @@ pub trait Hal {
     fn late_ticks(&self) -> u64 {
         0
     }
+
+    /// The state of each device (none where the backend has no devices, as the simulator).
+    fn devices(&self) -> Vec<DeviceStatus> {
+        Vec::new()
+    }
+}
+
+/// One device's state, as a backend reports it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct DeviceStatus {
+    /// Its role (`imu_tgp`, `servos`, `motors`, `gnss`, `rc`, …).
+    pub name: &'static str,
+    /// It answered its probe and is configured (and its port is open).
+    pub ready: bool,
+    /// Times its port was reopened.
+    pub reconnects: u64,
+    /// Corrupt frames and skipped garbage.
+    pub corrupt: u64,
+    /// Replies that did not come in time.
+    pub timeouts: u64,
+    /// The last error, if any.
+    pub last_error: Option<String>,
 }

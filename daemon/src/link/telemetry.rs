@@ -320,7 +320,12 @@ pub(super) fn telemetry(
                 | S::MAV_SYS_STATUS_AHRS
                 | S::MAV_SYS_STATUS_PREARM_CHECK;
             let h = &s.sensors;
-            let mut health = S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS;
+            // Motor outputs: healthy while every device of the HAL is (servos and ESCs among them).
+            let mut health = if s.devices_ready {
+                S::MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+            } else {
+                S::empty()
+            };
             for (ok, bits) in [
                 (
                     h.imu,
@@ -373,6 +378,7 @@ pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: Cancell
     let first = shared.snap();
     // Events and reached items are told once each, from the state when the link started.
     let mut told_event = first.event.0;
+    let mut told_note = first.hal_note.seq;
     let mut told_reached = first.mission.reached_count;
     loop {
         tokio::select! {
@@ -404,6 +410,13 @@ pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: Cancell
             }
         };
         let mut out = telemetry(&shared, &s, due);
+        if s.hal_note.seq != told_note {
+            told_note = s.hal_note.seq;
+            out.extend(statustext(
+                mav::MavSeverity::MAV_SEVERITY_CRITICAL,
+                s.hal_note.text(),
+            ));
+        }
         if s.event.0 != told_event {
             told_event = s.event.0;
             out.extend(statustext(

@@ -964,4 +964,20 @@ impl Hal for SerialHal {
     fn now(&self) -> Timestamp {
         self.hal.now()
     }
+    fn devices(&self) -> Vec<crate::DeviceStatus> {
+        self.devices
+            .iter()
+            .map(|d| {
+                let h = d.health.snapshot();
+                crate::DeviceStatus {
+                    name: d.name,
+                    ready: h.ready && h.connected,
+                    reconnects: h.reconnects,
+                    corrupt: h.corrupt,
+                    timeouts: h.timeouts,
+                    last_error: h.last_error,
+                }
+            })
+            .collect()
+    }
 }
