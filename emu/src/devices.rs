@@ -82,6 +82,8 @@ pub struct Servo {
     pub goal_current: i16,
     /// Present Position, steps (set by the rig).
     pub present_position: i32,
+    /// The goal positions written, lowest and highest.
+    pub goal_range: (i32, i32),
     /// Emulator time of the last instruction to it, s.
     last_heard: f64,
 }
@@ -120,6 +122,7 @@ impl DxlBus {
                 return_delay: 250,
                 goal_position: 2048,
                 present_position: 2048,
+                goal_range: (2048, 2048),
                 ..Servo::default()
             }),
             instructions: 0,
@@ -191,6 +194,10 @@ impl DxlBus {
             }
             (dxl::addr::GOAL_POSITION, 4) => {
                 s.goal_position = i32::from_le_bytes([data[0], data[1], data[2], data[3]]);
+                s.goal_range = (
+                    s.goal_range.0.min(s.goal_position),
+                    s.goal_range.1.max(s.goal_position),
+                );
             }
             (dxl::addr::GOAL_CURRENT, 2) => {
                 s.goal_current = i16::from_le_bytes([data[0], data[1]]);
@@ -300,6 +307,8 @@ pub struct Maestro {
     pub last_command: f64,
     /// When the last target command arrived (wall clock, for the latency measurement).
     pub last_command_at: Option<std::time::Instant>,
+    /// The highest target each channel was given, quarter µs.
+    pub max_targets: [u16; 12],
 }
 
 impl Protocol for Maestro {
@@ -309,8 +318,10 @@ impl Protocol for Maestro {
             match c {
                 maestro::Command::Targets { first, quarter_us } => {
                     for (i, q) in quarter_us.iter().enumerate() {
-                        if let Some(slot) = self.targets.get_mut(usize::from(first) + i) {
+                        let ch = usize::from(first) + i;
+                        if let Some(slot) = self.targets.get_mut(ch) {
                             *slot = *q;
+                            self.max_targets[ch] = self.max_targets[ch].max(*q);
                         }
                     }
                     self.commands += 1;

@@ -195,6 +195,52 @@ impl Rig {
         &self.settings
     }
 
+    /// The `[hal]` section of a `t3d --config` file that flies this rig.
+    pub fn toml(&self) -> String {
+        let s = &self.settings;
+        let mut t = String::from("[hal]\nbackend = \"serial\"\n\n[hal.serial]\n");
+        t += &format!(
+            "imu_samples_per_tick = {}\nprobe_timeout_ms = {}\n\n",
+            s.imu_samples_per_tick, s.probe_timeout_ms
+        );
+        let vn = |name: &str, v: &VnSettings| {
+            format!(
+                "[hal.serial.{name}]\nport = {:?}\nbaud = {}\ndivisor = {}\nmag_pressure = {}\n\n",
+                v.port, v.baud, v.divisor, v.mag_pressure
+            )
+        };
+        t += &vn("imu_tgp", &s.imu_tgp);
+        if let Some(v) = &s.imu_fp {
+            t += &vn("imu_fp", v);
+        }
+        if let Some(d) = &s.servos {
+            t += &format!(
+                "[hal.serial.servos]\nport = {:?}\nbaud = {}\nids = [{}, {}]\nwatchdog_ms = {}\n\n",
+                d.port, d.baud, d.ids[0], d.ids[1], d.watchdog_ms
+            );
+        }
+        if let Some(m) = &s.motors {
+            t += &format!(
+                "[hal.serial.motors]\nport = {:?}\nchannels = {:?}\nmin_us = {:?}\nmax_us = {:?}\n",
+                m.port, m.channels, m.min_us, m.max_us
+            );
+            if let Some(b) = m.battery_channel {
+                t += &format!("battery_channel = {b}\n");
+            }
+            t += "\n";
+        }
+        if let Some(g) = &s.gnss {
+            t += &format!(
+                "[hal.serial.gnss]\nport = {:?}\nbaud = {}\nrate_hz = {:?}\n\n",
+                g.port, g.baud, g.rate_hz
+            );
+        }
+        if let Some(r) = &s.rc {
+            t += &format!("[hal.serial.rc]\nport = {:?}\nbaud = {}\n", r.port, r.baud);
+        }
+        t
+    }
+
     /// What the rig measured so far.
     pub fn stats(&self) -> RigStats {
         lock(&self.stats).clone()

@@ -211,6 +211,24 @@ impl DeviceHal {
     }
 }
 
+impl DeviceHal {
+    /// Drives the outputs directly, outside the flight core (bench tests: one motor, one servo):
+    /// `motors` `None` stops them.
+    pub fn write_outputs(
+        &mut self,
+        motors: Option<&[f64; 4]>,
+        servos: &ServoOutput,
+    ) -> Result<(), HalError> {
+        self.devices.motors.write(motors)?;
+        self.devices.servos.write(servos)
+    }
+
+    /// The newest servo feedback, if one arrived.
+    pub fn poll_servo_feedback(&mut self) -> Option<ServoFeedback> {
+        self.devices.servos.poll_feedback()
+    }
+}
+
 impl Hal for DeviceHal {
     fn wait_tick(&mut self) -> Result<Tick, HalError> {
         let mut tgp = ImuAccumulator::default();

@@ -98,8 +98,45 @@ enum MissionCommand {
     },
 }
 
+#[derive(Clone, Copy, ValueEnum)]
+enum Axis {
+    Roll,
+    Pitch,
+}
+
 #[derive(Subcommand)]
 enum Command {
+    /// Validate a configuration and, for the serial backend, probe every device it names:
+    /// exit 0 all answered, 1 a device is missing, 2 the file is invalid.
+    CheckConfig {
+        /// The configuration file.
+        file: std::path::PathBuf,
+    },
+    /// Bench test of the outputs (serial backend, t3d not running): spin one motor (needs
+    /// --props-off) or move one servo, then stop.
+    TestOutputs {
+        /// The configuration file.
+        #[arg(long, value_name = "FILE")]
+        config: std::path::PathBuf,
+        /// Motor to spin, 1-4.
+        #[arg(long, conflicts_with = "servo")]
+        motor: Option<usize>,
+        /// Throttle of the motor, 0-0.3.
+        #[arg(long, default_value_t = 0.1)]
+        throttle: f64,
+        /// Servo to move.
+        #[arg(long, value_enum)]
+        servo: Option<Axis>,
+        /// Servo shaft angle, degrees.
+        #[arg(long, default_value_t = 10.0, allow_negative_numbers = true)]
+        angle: f64,
+        /// How long, s.
+        #[arg(long, default_value_t = 2.0)]
+        seconds: f64,
+        /// Confirms the propellers are off (required to spin a motor).
+        #[arg(long)]
+        props_off: bool,
+    },
     /// Missions: `t3d mission run FILE`.
     Mission {
         #[command(subcommand)]
@@ -219,6 +256,40 @@ fn main() -> ExitCode {
     };
     let command = match command {
         Command::Mission { command } => return run_mission(command, cli.speed),
+        Command::CheckConfig { file } => {
+            return bench(t3_daemon::hardware::check_config(&file).map(|r| r.lines));
+        }
+        Command::TestOutputs {
+            config,
+            motor,
+            throttle,
+            servo,
+            angle,
+            seconds,
+            props_off,
+        } => {
+            use t3_daemon::hardware::{OutputTest, test_outputs};
+            let test = match (motor, servo) {
+                (Some(index), None) => OutputTest::Motor {
+                    index,
+                    throttle,
+                    seconds,
+                },
+                (None, Some(axis)) => OutputTest::Servo {
+                    axis: match axis {
+                        Axis::Roll => 0,
+                        Axis::Pitch => 1,
+                    },
+                    angle: angle.to_radians(),
+                    seconds,
+                },
+                _ => {
+                    eprintln!("t3d: test-outputs needs --motor N or --servo roll|pitch");
+                    return ExitCode::from(2);
+                }
+            };
+            return bench(test_outputs(&config, test, props_off));
+        }
         c => c,
     };
     let Command::Scenario {
@@ -321,6 +392,26 @@ fn main() -> ExitCode {
         Err(e) => {
             eprintln!("t3d: {e}");
             ExitCode::from(2)
+        }
+    }
+}
+
+/// Prints a bench command's lines, or its error with the exit code it calls for.
+fn bench(r: Result<Vec<String>, t3_daemon::hardware::BenchError>) -> ExitCode {
+    use t3_daemon::hardware::BenchError;
+    match r {
+        Ok(lines) => {
+            for l in lines {
+                println!("{l}");
+            }
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("t3d: {e}");
+            ExitCode::from(match e {
+                BenchError::Config(_) | BenchError::Refused(_) => 2,
+                BenchError::Device(_) => 1,
+            })
         }
     }
 }

@@ -932,8 +932,22 @@ impl SerialHal {
         })
     }
 
+    /// Drives the outputs directly (bench tests; see [`DeviceHal::write_outputs`]).
+    pub fn write_outputs(
+        &mut self,
+        motors: Option<&[f64; 4]>,
+        servos: &ServoOutput,
+    ) -> Result<(), HalError> {
+        self.hal.write_outputs(motors, servos)
+    }
+
+    /// The newest servo feedback, if one arrived.
+    pub fn poll_servo_feedback(&mut self) -> Option<ServoFeedback> {
+        self.hal.poll_servo_feedback()
+    }
+
     /// The devices and their counters.
-    pub fn devices(&self) -> &[DeviceInfo] {
+    pub fn device_info(&self) -> &[DeviceInfo] {
         &self.devices
     }
 
