@@ -240,7 +240,16 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     let flight = match serial_hal {
         Some(hal) => std::thread::Builder::new()
             .name("flight".into())
-            .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight, utc))?,
+            .spawn(move || {
+                match realtime_priority() {
+                    Ok(()) => tracing::info!("flight thread at real-time priority (SCHED_FIFO 60)"),
+                    Err(e) => tracing::warn!(
+                        "flight thread at normal priority: {e} (give the service CAP_SYS_NICE \
+                         or an RLIMIT_RTPRIO, as the packaged systemd unit does)"
+                    ),
+                }
+                run_flight(&vehicle, hal, flight_side, stop_flight, utc)
+            })?,
         None => {
             let hal = SimHal::new(
                 &vehicle,
@@ -288,4 +297,27 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         stop,
         snapshot,
     })
+}
+
+/// Puts the calling thread at SCHED_FIFO priority 60 (of 1–99), if the process may.
+fn realtime_priority() -> Result<(), String> {
+    #[cfg(unix)]
+    {
+        use thread_priority::unix::{
+            RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
+            thread_native_id,
+        };
+        use thread_priority::{ThreadPriority, ThreadPriorityValue};
+        let value = ThreadPriorityValue::try_from(60u8).map_err(|e| e.to_string())?;
+        set_thread_priority_and_policy(
+            thread_native_id(),
+            ThreadPriority::Crossplatform(value),
+            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
+        )
+        .map_err(|e| format!("{e:?}"))
+    }
+    #[cfg(not(unix))]
+    {
+        Err("not on this platform".into())
+    }
 }

@@ -139,3 +139,21 @@ fn check_config_probes_and_test_outputs_drives_one_output_at_a_time() {
     drop(rig);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn the_packaged_configuration_is_valid_and_names_every_device() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../packaging/t3d.toml");
+    let s = t3_config::DaemonSettings::from_file(path).unwrap();
+    assert_eq!(s.hal.backend, t3_config::daemon::Backend::Serial);
+    let serial = s.hal.serial.as_ref().unwrap();
+    assert!(serial.imu_fp.is_some() && serial.servos.is_some() && serial.motors.is_some());
+    assert!(serial.gnss.is_some() && serial.rc.is_some());
+    t3_daemon::daemon::DaemonConfig::from_settings(&s, std::path::Path::new(path)).unwrap();
+    // Its devices do not exist here: check-config says which, and exits 1.
+    let (code, _, err) = t3d(&["check-config", path]);
+    assert_eq!(code, 1, "{err}");
+    assert!(
+        err.contains("imu_tgp (") && err.contains("servos ("),
+        "{err}"
+    );
+}
