@@ -10,6 +10,10 @@
 //! | GNSS | u-blox UBX NAV-PVT | [`ubx`] |
 //! | RC | CRSF (ExpressLRS) | [`crsf`] |
 //!
+//! Alternatives, codecs tested against their vectors: Feetech STS servos ([`sts`]), VESC ESCs
+//! ([`vesc`]), NMEA 0183 GNSS ([`nmea`], the driver's fallback when a receiver does not answer
+//! UBX), SBUS receivers ([`sbus`], `[hal.serial.rc] protocol = "sbus"`).
+//!
 //! [`driver`] runs each codec in a tokio task on its port and gives the flight thread a
 //! [`SerialHal`]; [`health`] counts what every driver sees.
 
@@ -18,7 +22,11 @@ pub mod driver;
 pub mod dxl;
 pub mod health;
 pub mod maestro;
+pub mod nmea;
+pub mod sbus;
+pub mod sts;
 pub mod ubx;
+pub mod vesc;
 pub mod vn;
 
 pub use driver::SerialHal;
