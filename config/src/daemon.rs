@@ -305,19 +305,38 @@ fn ubx_rate() -> f64 {
     10.0
 }
 
-/// A CRSF (ExpressLRS) receiver.
+/// The RC receiver's protocol.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum RcProtocol {
+    /// CRSF (ExpressLRS, Crossfire): 420000 baud 8N1, CRC-8, link statistics.
+    #[default]
+    Crsf,
+    /// SBUS: 100000 baud 8E2, inverted (a hardware inverter), no CRC.
+    Sbus,
+}
+
+/// An RC receiver: CRSF (ExpressLRS) by default, or SBUS.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CrsfSettings {
     /// Port path.
     pub port: String,
-    /// Baud rate (ExpressLRS: 420000).
-    #[serde(default = "crsf_baud")]
-    pub baud: u32,
+    /// Baud rate (default: 420000 for CRSF, 100000 for SBUS).
+    pub baud: Option<u32>,
+    /// The protocol.
+    #[serde(default)]
+    pub protocol: RcProtocol,
 }
 
-fn crsf_baud() -> u32 {
-    420_000
+impl CrsfSettings {
+    /// The baud rate: as configured, else the protocol's.
+    pub fn baud(&self) -> u32 {
+        self.baud.unwrap_or(match self.protocol {
+            RcProtocol::Crsf => 420_000,
+            RcProtocol::Sbus => 100_000,
+        })
+    }
 }
 
 #[derive(Debug, Deserialize)]
@@ -598,7 +617,7 @@ impl SerialSettings {
         }
         if let Some(r) = &self.rc {
             port("rc", &r.port)?;
-            baud("rc", r.baud)?;
+            baud("rc", r.baud())?;
         }
         Ok(())
     }

@@ -24,12 +24,12 @@ fn t3d(args: &[&str]) -> (i32, String, String) {
 #[test]
 fn check_config_probes_and_test_outputs_drives_one_output_at_a_time() {
     let dir = std::env::temp_dir().join(format!("t3-bench-{}", std::process::id()));
-    let rig = Rig::start(RigConfig {
-        vehicle: t3_config::Vehicle::default(),
-        home: t3_daemon::daemon::DaemonConfig::default().home,
-        seed: 2,
-        dir: dir.join("dev"),
-    })
+    let rig = Rig::start(RigConfig::new(
+        t3_config::Vehicle::default(),
+        t3_daemon::daemon::DaemonConfig::default().home,
+        2,
+        dir.join("dev"),
+    ))
     .unwrap();
     let config = dir.join("t3d.toml");
     std::fs::write(&config, rig.toml()).unwrap();

@@ -48,13 +48,7 @@ async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() 
     let cfg = DaemonConfig::default();
     // 500 Hz from the emulated 1 kHz IMU, one sample per tick: the tick rate of the simulator
     // backend, and a motor command per IMU packet, so the rig can time the path.
-    let rig = Rig::start(RigConfig {
-        vehicle: vehicle.clone(),
-        home: cfg.home,
-        seed: 5,
-        dir: dir.clone(),
-    })
-    .unwrap();
+    let rig = Rig::start(RigConfig::new(vehicle.clone(), cfg.home, 5, dir.clone())).unwrap();
     let cancel = CancellationToken::new();
     let (running, gcs) = common::daemon_with(
         DaemonConfig {

@@ -358,10 +358,25 @@ pub struct Ublox {
     pub nav_pvt: bool,
     /// CFG-MSG messages received (a driver configures the receiver on every (re)connection).
     pub configured: u64,
+    /// An NMEA-only receiver: it ignores UBX and sends GGA and RMC.
+    pub nmea_only: bool,
+}
+
+impl Ublox {
+    /// A receiver; `nmea_only`: one that ignores UBX and sends GGA and RMC.
+    pub fn new(nmea_only: bool) -> Self {
+        Self {
+            nmea_only,
+            ..Self::default()
+        }
+    }
 }
 
 impl Protocol for Ublox {
     fn on_bytes(&mut self, bytes: &[u8], _t: f64, send: &mut dyn FnMut(&[u8])) {
+        if self.nmea_only {
+            return;
+        }
         self.buf.extend_from_slice(bytes);
         while let Ok(Some(f)) = self.decoder.decode(&mut self.buf) {
             if f.class == 0x06 {

@@ -14,10 +14,11 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use t3_config::daemon::{
-    CrsfSettings, DxlMode, DxlSettings, MaestroSettings, SerialSettings, UbxSettings, VnSettings,
+    CrsfSettings, DxlMode, DxlSettings, MaestroSettings, RcProtocol, SerialSettings, UbxSettings,
+    VnSettings,
 };
 use t3_hal::geo::{GeoPoint, LocalFrame};
-use t3_hal::serial::{crsf, dxl, ubx, vn};
+use t3_hal::serial::{crsf, dxl, nmea, sbus, ubx, vn};
 use t3_sim::linkage::Pair;
 use t3_sim::servo::ServoCommand;
 use t3_sim::world::{Input, World, WorldParams};
@@ -91,6 +92,24 @@ pub struct RigConfig {
     pub seed: u64,
     /// Where the ports' links go (one per device: `imu_tgp`, `servos`, …).
     pub dir: PathBuf,
+    /// The receiver speaks NMEA only (no UBX): the driver's fallback.
+    pub gnss_nmea: bool,
+    /// The RC receiver speaks SBUS instead of CRSF.
+    pub rc_sbus: bool,
+}
+
+impl RigConfig {
+    /// The default devices for `vehicle` at `home`, links under `dir`.
+    pub fn new(vehicle: t3_config::Vehicle, home: GeoPoint, seed: u64, dir: PathBuf) -> Self {
+        Self {
+            vehicle,
+            home,
+            seed,
+            dir,
+            gnss_nmea: false,
+            rc_sbus: false,
+        }
+    }
 }
 
 fn err(e: std::io::Error) -> String {
@@ -144,7 +163,12 @@ impl Rig {
             }),
             rc: Some(CrsfSettings {
                 port: path_str(&link("rc")),
-                baud: 420_000,
+                baud: None,
+                protocol: if cfg.rc_sbus {
+                    RcProtocol::Sbus
+                } else {
+                    RcProtocol::Crsf
+                },
             }),
             imu_samples_per_tick: 2,
             probe_timeout_ms: 3000,
@@ -155,7 +179,7 @@ impl Rig {
             imu_fp: Port::new(&link("imu_fp"), Vn::default()).map_err(err)?,
             servos: Port::new(&link("servos"), DxlBus::new(servo_ids)).map_err(err)?,
             motors: Port::new(&link("motors"), Maestro::default()).map_err(err)?,
-            gnss: Port::new(&link("gnss"), Ublox::default()).map_err(err)?,
+            gnss: Port::new(&link("gnss"), Ublox::new(cfg.gnss_nmea)).map_err(err)?,
             rc: Port::new(&link("rc"), Crsf).map_err(err)?,
         });
         let world = World::new(
@@ -236,7 +260,14 @@ impl Rig {
             );
         }
         if let Some(r) = &s.rc {
-            t += &format!("[hal.serial.rc]\nport = {:?}\nbaud = {}\n", r.port, r.baud);
+            t += &format!(
+                "[hal.serial.rc]\nport = {:?}\nprotocol = \"{}\"\n",
+                r.port,
+                match r.protocol {
+                    RcProtocol::Crsf => "crsf",
+                    RcProtocol::Sbus => "sbus",
+                }
+            );
         }
         t
     }
@@ -295,6 +326,9 @@ fn run(
     let z0 = world.truth().fp.position_ned[2];
     let (mut baro, mut mag) = (None, None);
     let mut rc_due = 0.0;
+    let sbus_rc =
+        s.rc.as_ref()
+            .is_some_and(|r| r.protocol == RcProtocol::Sbus);
     while !stop.load(Ordering::Relaxed) {
         let t = world.time();
         // The commands the devices hold now.
@@ -408,7 +442,13 @@ fn run(
         if let Some(g) = out.gps {
             let mut u = lock(d.gnss.shared());
             u.t = t;
-            if u.device.nav_pvt {
+            if u.device.nmea_only {
+                let p = frame.to_geo(&[g.position_ned[0], g.position_ned[1], g.position_ned[2]]);
+                let v = g.velocity_ned;
+                for s in nmea_fix(t, &p, v[0], v[1]) {
+                    u.send(s.as_bytes());
+                }
+            } else if u.device.nav_pvt {
                 let p = frame.to_geo(&[g.position_ned[0], g.position_ned[1], g.position_ned[2]]);
                 let mm = |x: f64| (x * 1000.0).round() as i32;
                 let pvt = ubx::NavPvt {
@@ -438,11 +478,19 @@ fn run(
             rc_due = t + 0.02; // 50 Hz, sticks centred, full link quality
             let mut c = lock(d.rc.shared());
             c.t = t;
-            c.send(&crsf::link_frame(&crsf::LinkStatistics {
-                uplink_link_quality: 100,
-                ..crsf::LinkStatistics::default()
-            }));
-            c.send(&crsf::channels_frame(&[992; 16]));
+            if sbus_rc {
+                c.send(&sbus::encode(&sbus::Frame {
+                    channels: [992; 16],
+                    frame_lost: false,
+                    failsafe: false,
+                }));
+            } else {
+                c.send(&crsf::link_frame(&crsf::LinkStatistics {
+                    uplink_link_quality: 100,
+                    ..crsf::LinkStatistics::default()
+                }));
+                c.send(&crsf::channels_frame(&[992; 16]));
+            }
         }
         {
             let mut st = lock(stats);
@@ -459,4 +507,38 @@ fn run(
             lock(stats).late_steps += 1;
         }
     }
+}
+
+/// GGA and RMC sentences of a fix at `p` moving `vn`, `ve` m/s.
+fn nmea_fix(t: f64, p: &GeoPoint, vn: f64, ve: f64) -> [String; 2] {
+    let dm = |deg: f64, width: usize| {
+        let a = deg.abs();
+        let d = a.floor();
+        format!("{:0width$}{:08.5}", d as u32, (a - d) * 60.0, width = width)
+    };
+    let (ns, ew) = (
+        if p.lat_deg >= 0.0 { "N" } else { "S" },
+        if p.lon_deg >= 0.0 { "E" } else { "W" },
+    );
+    let secs = t.rem_euclid(86_400.0);
+    let hms = format!(
+        "{:02}{:02}{:05.2}",
+        (secs / 3600.0) as u32,
+        ((secs % 3600.0) / 60.0) as u32,
+        secs % 60.0
+    );
+    let gga = format!(
+        "GPGGA,{hms},{},{ns},{},{ew},1,12,0.8,{:.1},M,48.0,M,,",
+        dm(p.lat_deg, 2),
+        dm(p.lon_deg, 3),
+        p.alt_m
+    );
+    let speed_kn = vn.hypot(ve) / 0.514_444;
+    let course = ve.atan2(vn).to_degrees().rem_euclid(360.0);
+    let rmc = format!(
+        "GPRMC,{hms},A,{},{ns},{},{ew},{speed_kn:.3},{course:.2},131226,,,A",
+        dm(p.lat_deg, 2),
+        dm(p.lon_deg, 3)
+    );
+    [gga, rmc].map(|b| format!("${b}*{:02X}\r\n", nmea::checksum(&b)))
 }

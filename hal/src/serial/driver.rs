@@ -13,7 +13,8 @@ use std::time::{Duration, Instant};
 use bytes::BytesMut;
 use nalgebra::{Rotation3, Vector3};
 use t3_config::daemon::{
-    CrsfSettings, DxlMode, DxlSettings, MaestroSettings, SerialSettings, UbxSettings, VnSettings,
+    CrsfSettings, DxlMode, DxlSettings, MaestroSettings, RcProtocol, SerialSettings, UbxSettings,
+    VnSettings,
 };
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::sync::watch;
@@ -21,7 +22,7 @@ use tokio_serial::SerialStream;
 use tokio_util::codec::Decoder as _;
 
 use super::health::{Health, HealthSnapshot};
-use super::{crsf, dxl, maestro, ubx, vn};
+use super::{crsf, dxl, maestro, nmea, sbus, ubx, vn};
 use crate::device::{
     Barometer, BatteryMonitor, DeviceHal, Devices, Gnss, Imu, Magnetometer, MotorOutput,
     RcReceiver, ServoBus,
@@ -61,9 +62,20 @@ fn take<T>(slot: &Latest<T>) -> Option<T> {
 }
 
 async fn open_port(path: &str, baud: u32) -> Result<SerialStream, String> {
+    open_framed(path, baud, false).await
+}
+
+/// Opens a port 8N1, or 8E2 (`even_two_stop`, SBUS's framing).
+async fn open_framed(path: &str, baud: u32, even_two_stop: bool) -> Result<SerialStream, String> {
     use tokio_serial::SerialPortBuilderExt as _;
-    tokio_serial::new(path, baud)
-        .open_native_async()
+    let b = tokio_serial::new(path, baud);
+    let b = if even_two_stop {
+        b.parity(tokio_serial::Parity::Even)
+            .stop_bits(tokio_serial::StopBits::Two)
+    } else {
+        b
+    };
+    b.open_native_async()
         .map_err(|e| format!("cannot open {path} at {baud} baud: {e}"))
 }
 
@@ -86,14 +98,27 @@ async fn send(port: &mut SerialStream, bytes: &[u8]) -> Result<(), String> {
 }
 
 /// Runs `session` on the port again and again: reopening after a failure with back-off.
-async fn supervise<F, Fut>(health: Arc<Health>, path: String, baud: u32, mut session: F)
+async fn supervise<F, Fut>(health: Arc<Health>, path: String, baud: u32, session: F)
 where
+    F: FnMut(SerialStream) -> Fut,
+    Fut: std::future::Future<Output = Result<(), String>>,
+{
+    supervise_framed(health, path, baud, false, session).await;
+}
+
+async fn supervise_framed<F, Fut>(
+    health: Arc<Health>,
+    path: String,
+    baud: u32,
+    even_two_stop: bool,
+    mut session: F,
+) where
     F: FnMut(SerialStream) -> Fut,
     Fut: std::future::Future<Output = Result<(), String>>,
 {
     let mut backoff = Duration::from_millis(100);
     loop {
-        match open_port(&path, baud).await {
+        match open_framed(&path, baud, even_two_stop).await {
             Ok(port) => {
                 health.set_connected(true);
                 let began = tokio::time::Instant::now();
@@ -592,7 +617,10 @@ async fn ubx_session(
         }
     }
     if !acked {
-        return Err("no ACK to CFG-MSG NAV-PVT".into());
+        // A receiver that does not answer UBX may still talk NMEA: the fallback.
+        return nmea_session(port, out, health, clock)
+            .await
+            .map_err(|e| format!("no ACK to CFG-MSG NAV-PVT, and no NMEA either ({e})"));
     }
     health.set_ready();
     let mut silent = Duration::ZERO;
@@ -622,6 +650,77 @@ async fn ubx_session(
     }
 }
 
+/// NMEA 0183: GGA for the fix, RMC for the velocity over ground (no vertical velocity).
+async fn nmea_session(
+    mut port: SerialStream,
+    out: &Latest<GnssSample>,
+    health: &Health,
+    clock: Clock,
+) -> Result<(), String> {
+    let mut decoder = nmea::Decoder::default();
+    let mut buf = BytesMut::with_capacity(1024);
+    let mut velocity = Vector3::zeros();
+    let mut silent = Duration::ZERO;
+    let mut bad_seen = 0;
+    loop {
+        if fill(&mut port, &mut buf, Duration::from_millis(100)).await? {
+            silent = Duration::ZERO;
+        } else {
+            silent += Duration::from_millis(100);
+            if silent >= Duration::from_secs(3) {
+                health.timeout();
+                return Err("no NMEA sentence for 3 s".into());
+            }
+            continue;
+        }
+        while let Some(s) = decoder.decode(&mut buf).map_err(|e| e.to_string())? {
+            match s {
+                nmea::Sentence::Rmc(r) if r.valid => {
+                    let c = r.course.unwrap_or(0.0).to_radians();
+                    velocity = Vector3::new(r.speed * c.cos(), r.speed * c.sin(), 0.0);
+                }
+                nmea::Sentence::Gga(g) => {
+                    if !health.is_ready() {
+                        health.set_ready();
+                        health.error("the receiver talks NMEA only: GGA/RMC fallback");
+                    }
+                    health.frame();
+                    let h_acc = if g.hdop.is_finite() {
+                        2.0 * g.hdop
+                    } else {
+                        5.0
+                    };
+                    put(
+                        out,
+                        GnssSample {
+                            t: clock.now(),
+                            position: GeoPoint {
+                                lat_deg: g.lat,
+                                lon_deg: g.lon,
+                                alt_m: g.alt_msl,
+                            },
+                            velocity_ned: velocity,
+                            h_acc,
+                            v_acc: 2.0 * h_acc,
+                            s_acc: 0.5,
+                            fix: match g.quality {
+                                0 => FixType::None,
+                                4 => FixType::RtkFixed,
+                                5 => FixType::RtkFloat,
+                                _ => FixType::Fix3d,
+                            },
+                            satellites: g.satellites,
+                        },
+                    );
+                }
+                _ => {}
+            }
+        }
+        health.corrupt(decoder.bad - bad_seen);
+        bad_seen = decoder.bad;
+    }
+}
+
 /// Sets a u-blox receiver found at `initial` baud to `baud` (CFG-PRT), then lets it switch.
 async fn ubx_set_baud(path: &str, initial: u32, baud: u32) -> Result<(), String> {
     let mut port = open_port(path, initial).await?;
@@ -631,6 +730,35 @@ async fn ubx_set_baud(path: &str, initial: u32, baud: u32) -> Result<(), String>
 }
 
 // ---- CRSF -------------------------------------------------------------------------------------
+
+async fn sbus_session(
+    mut port: SerialStream,
+    out: &Latest<RcInput>,
+    health: &Health,
+    clock: Clock,
+) -> Result<(), String> {
+    health.set_ready();
+    let mut decoder = sbus::Decoder::default();
+    let mut buf = BytesMut::with_capacity(256);
+    loop {
+        if !fill(&mut port, &mut buf, Duration::from_millis(500)).await? {
+            continue;
+        }
+        while let Some(f) = decoder.decode(&mut buf).map_err(|e| e.to_string())? {
+            health.frame();
+            put(
+                out,
+                RcInput {
+                    t: clock.now(),
+                    channels: f.channels,
+                    count: 16,
+                    link_quality: if f.frame_lost { 0 } else { 100 },
+                    failsafe: f.failsafe,
+                },
+            );
+        }
+    }
+}
 
 async fn crsf_session(
     mut port: SerialStream,
@@ -880,13 +1008,21 @@ impl SerialHal {
             let h = info("rc", &r.port);
             let out: Latest<RcInput> = Arc::default();
             let (r2, o): (CrsfSettings, _) = (r.clone(), out.clone());
-            tasks.push(rt.spawn(supervise(
+            let sbus = r2.protocol == RcProtocol::Sbus;
+            tasks.push(rt.spawn(supervise_framed(
                 h.clone(),
                 r2.port.clone(),
-                r2.baud,
+                r2.baud(),
+                sbus,
                 move |port| {
                     let (o, h) = (o.clone(), h.clone());
-                    async move { crsf_session(port, &o, &h, clock).await }
+                    async move {
+                        if sbus {
+                            sbus_session(port, &o, &h, clock).await
+                        } else {
+                            crsf_session(port, &o, &h, clock).await
+                        }
+                    }
                 },
             )));
             hal_devices.rc = Box::new(Slot(out));

@@ -1,0 +1,73 @@
+//! The serial backend's fallbacks against emulated devices: a GNSS receiver that talks NMEA only
+//! (no answer to UBX) still gives fixes, and an SBUS receiver gives the sticks.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use t3_config::daemon::RcProtocol;
+use t3_emu::rig::{Rig, RigConfig};
+use t3_hal::Hal;
+use t3_hal::geo::{GeoPoint, LocalFrame};
+use t3_hal::serial::SerialHal;
+
+#[test]
+fn nmea_only_gnss_and_an_sbus_receiver() {
+    let dir = std::env::temp_dir().join(format!("t3-fallbacks-{}", std::process::id()));
+    let home = GeoPoint {
+        lat_deg: 47.397742,
+        lon_deg: 8.545594,
+        alt_m: 488.0,
+    };
+    let mut cfg = RigConfig::new(t3_config::Vehicle::default(), home, 3, dir.clone());
+    cfg.gnss_nmea = true;
+    cfg.rc_sbus = true;
+    let rig = Rig::start(cfg).unwrap();
+    assert_eq!(
+        rig.settings().rc.as_ref().unwrap().protocol,
+        RcProtocol::Sbus
+    );
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let mut hal = SerialHal::open(rig.settings(), rt.handle()).unwrap();
+    let (mut fixes, mut rc, mut gaps) = (Vec::new(), Vec::new(), 0);
+    for _ in 0..1500 {
+        // A loaded machine may starve the rig's thread for a moment: an IMU gap, not a failure.
+        match hal.wait_tick() {
+            Ok(tick) => {
+                fixes.extend(tick.gnss);
+                rc.extend(tick.rc);
+            }
+            Err(t3_hal::HalError::ImuTimeout { .. }) => gaps += 1,
+            Err(e) => panic!("{e}"),
+        }
+    }
+    assert!(gaps < 100, "{gaps} IMU gaps");
+    assert!(fixes.len() >= 3, "{} fixes in 3 s at 5 Hz", fixes.len());
+    let frame = LocalFrame::new(home);
+    for f in &fixes {
+        let ned = frame.to_ned(&f.position);
+        assert!(
+            ned[0].hypot(ned[1]) < 3.0 && (f.position.alt_m - home.alt_m).abs() < 3.0,
+            "fix {:?} is {ned:?} from home",
+            f.position
+        );
+    }
+    assert!(rc.len() > 50, "SBUS frames: {}", rc.len());
+    assert!(rc.iter().all(|r| r.channels == [992; 16] && !r.failsafe));
+    let gnss = hal
+        .device_info()
+        .iter()
+        .find(|d| d.name == "gnss")
+        .unwrap()
+        .health
+        .snapshot();
+    assert!(
+        gnss.last_error.as_deref().unwrap_or("").contains("NMEA"),
+        "{gnss:?}"
+    );
+    drop(hal);
+    drop(rig);
+    let _ = std::fs::remove_dir_all(&dir);
+}
