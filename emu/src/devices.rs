@@ -309,6 +309,35 @@ pub struct Maestro {
     pub last_command_at: Option<std::time::Instant>,
     /// The highest target each channel was given, quarter µs.
     pub max_targets: [u16; 12],
+    /// The serial timeout set in the Maestro's settings, s (0: off): with no command for that
+    /// long it sends every channel to its home position and raises the timeout error.
+    pub serial_timeout: f64,
+    /// The home position of every channel, quarter µs (what the ESCs get on an error).
+    pub home: u16,
+}
+
+impl Maestro {
+    /// A Maestro with a serial timeout of `timeout` s (0: off) and `home` (quarter µs) as every
+    /// channel's position on an error.
+    pub fn new(timeout: f64, home: u16) -> Self {
+        Self {
+            serial_timeout: timeout,
+            home,
+            ..Self::default()
+        }
+    }
+
+    /// The serial timeout: applies the failsafe at emulator time `t` if it is due.
+    pub fn check_timeout(&mut self, t: f64) {
+        if self.serial_timeout > 0.0
+            && self.commands > 0
+            && t - self.last_command > self.serial_timeout
+            && self.errors & maestro::error::SERIAL_TIMEOUT == 0
+        {
+            self.targets = [self.home; 12];
+            self.errors |= maestro::error::SERIAL_TIMEOUT;
+        }
+    }
 }
 
 impl Protocol for Maestro {

@@ -178,7 +178,11 @@ impl Rig {
             imu_tgp: Port::new(&link("imu_tgp"), Vn::default()).map_err(err)?,
             imu_fp: Port::new(&link("imu_fp"), Vn::default()).map_err(err)?,
             servos: Port::new(&link("servos"), DxlBus::new(servo_ids)).map_err(err)?,
-            motors: Port::new(&link("motors"), Maestro::default()).map_err(err)?,
+            motors: Port::new(
+                &link("motors"),
+                Maestro::new(0.1, 4000), // home 1000 µs: the ESCs stop
+            )
+            .map_err(err)?,
             gnss: Port::new(&link("gnss"), Ublox::new(cfg.gnss_nmea)).map_err(err)?,
             rc: Port::new(&link("rc"), Crsf).map_err(err)?,
         });
@@ -335,6 +339,7 @@ fn run(
         let maestro = {
             let mut m = lock(d.motors.shared());
             m.t = t;
+            m.device.check_timeout(t);
             (
                 m.device.targets,
                 m.device.commands,
