@@ -192,12 +192,26 @@ pub enum DxlMode {
     Position,
 }
 
-/// The DYNAMIXEL X-series bus (Protocol 2.0).
+/// Which servos are on the bus.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ServoProtocol {
+    /// ROBOTIS DYNAMIXEL X series, Protocol 2.0.
+    #[default]
+    Dynamixel,
+    /// Feetech STS (STS3215), position control only.
+    Feetech,
+}
+
+/// The servo bus: DYNAMIXEL X series (Protocol 2.0) by default, or Feetech STS.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DxlSettings {
     /// Port path (a U2D2: `/dev/ttyUSB0`).
     pub port: String,
+    /// The servos' protocol.
+    #[serde(default)]
+    pub protocol: ServoProtocol,
     /// Baud rate the servos are set to.
     #[serde(default = "dxl_baud")]
     pub baud: u32,
@@ -541,6 +555,14 @@ impl DaemonSettings {
 }
 
 impl SerialSettings {
+    /// Whether the servos take positions only (the flight core then commands angles, not
+    /// torques).
+    pub fn servos_position_only(&self) -> bool {
+        self.servos
+            .as_ref()
+            .is_some_and(|s| s.mode == DxlMode::Position || s.protocol == ServoProtocol::Feetech)
+    }
+
     /// Checks the values serde cannot: `Err((key under hal.serial, reason))`.
     pub fn validate(&self) -> Result<(), (String, String)> {
         let port = |k: &str, p: &str| {
@@ -589,6 +611,12 @@ impl SerialSettings {
             }
             if !(s.torque_per_unit.is_finite() && s.torque_per_unit > 0.0) {
                 return Err(("servos.torque_per_unit".into(), "must be positive".into()));
+            }
+            if s.protocol == ServoProtocol::Feetech && s.mode == DxlMode::Current {
+                return Err((
+                    "servos.mode".into(),
+                    "Feetech STS servos take positions only: mode = \"position\"".into(),
+                ));
             }
         }
         if let Some(m) = &self.motors {

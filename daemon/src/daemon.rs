@@ -213,6 +213,21 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         scenario_vehicle(&cfg.vehicle, GnssGrade::Rtk)
     };
     let (requests, snapshot, flight_side) = channels(initial_snapshot());
+    // Servos that take positions only: the flight core commands angles (unless set otherwise).
+    if cfg
+        .serial_hal
+        .as_ref()
+        .is_some_and(t3_config::daemon::SerialSettings::servos_position_only)
+        && let Some(i) = crate::params::PARAMS
+            .iter()
+            .position(|p| p.name == "T3_SERVO_MODE")
+        && !cfg.params.iter().any(|(k, _)| *k == i)
+    {
+        let _ = requests.send(crate::commander::Request::Param {
+            index: i,
+            value: 1.0,
+        });
+    }
     // Parameters at start: the flight thread applies them before its first control tick.
     for (index, value) in &cfg.params {
         let _ = requests.send(crate::commander::Request::Param {

@@ -2,7 +2,7 @@
 //! `t3_hal::serial`), holds what the rig needs (commands, readings), and answers the driver.
 
 use bytes::BytesMut;
-use t3_hal::serial::{dxl, maestro, ubx, vn};
+use t3_hal::serial::{dxl, maestro, sts, ubx, vn};
 use tokio_util::codec::Decoder as _;
 
 use crate::port::Protocol;
@@ -284,6 +284,109 @@ impl Protocol for DxlBus {
                         send(&dxl::status_packet(id, 2, &[])); // instruction error
                     }
                 }
+            }
+        }
+    }
+}
+
+// ---- Feetech STS ------------------------------------------------------------------------------
+
+/// Two Feetech STS3215 servos on one bus (position mode).
+#[derive(Debug)]
+pub struct StsBus {
+    decoder: sts::Decoder,
+    buf: BytesMut,
+    /// Ids (roll, pitch).
+    pub ids: [u8; 2],
+    /// Torque Enable of each.
+    pub torque: [bool; 2],
+    /// Goal Position of each, steps (centre 2048).
+    pub goal: [i32; 2],
+    /// Present Position of each, steps (set by the rig).
+    pub present: [i32; 2],
+}
+
+impl StsBus {
+    /// Servos `ids`, torque off, centred.
+    pub fn new(ids: [u8; 2]) -> Self {
+        Self {
+            decoder: sts::Decoder::default(),
+            buf: BytesMut::new(),
+            ids,
+            torque: [false; 2],
+            goal: [2048; 2],
+            present: [2048; 2],
+        }
+    }
+
+    /// What the servos do now (angles, rad, or off).
+    pub fn demand(&self) -> ServoDemand {
+        if self.torque.iter().all(|&t| t) {
+            ServoDemand::Angle(
+                self.goal
+                    .map(|g| (f64::from(g) - 2048.0) / 4096.0 * std::f64::consts::TAU),
+            )
+        } else {
+            ServoDemand::Off
+        }
+    }
+
+    fn index(&self, id: u8) -> Option<usize> {
+        self.ids.iter().position(|&i| i == id)
+    }
+
+    fn write(&mut self, k: usize, addr: u8, data: &[u8]) {
+        match (addr, data.len()) {
+            (sts::addr::TORQUE_ENABLE, 1) => self.torque[k] = data[0] != 0,
+            (sts::addr::GOAL_POSITION, 2) => self.goal[k] = sts::from_word([data[0], data[1]]),
+            // SyncWritePosEx block: acceleration, position, time, speed.
+            (sts::addr::ACC, 7) => self.goal[k] = sts::from_word([data[1], data[2]]),
+            _ => {}
+        }
+    }
+}
+
+impl Protocol for StsBus {
+    fn on_bytes(&mut self, bytes: &[u8], _t: f64, send: &mut dyn FnMut(&[u8])) {
+        self.buf.extend_from_slice(bytes);
+        while let Ok(Some(p)) = self.decoder.decode(&mut self.buf) {
+            match p.code {
+                sts::inst::PING if self.index(p.id).is_some() => {
+                    send(&sts::packet(p.id, 0, &[]));
+                }
+                sts::inst::READ => {
+                    if let (Some(k), &[addr, 2]) = (self.index(p.id), &p.params[..]) {
+                        let v = match addr {
+                            sts::addr::PRESENT_POSITION => self.present[k],
+                            sts::addr::GOAL_POSITION => self.goal[k],
+                            _ => 0,
+                        };
+                        send(&sts::packet(p.id, 0, &sts::word(v)));
+                    }
+                }
+                sts::inst::WRITE => {
+                    if let (Some(k), Some((&addr, data))) =
+                        (self.index(p.id), p.params.split_first())
+                    {
+                        let data = data.to_vec();
+                        self.write(k, addr, &data);
+                        send(&sts::packet(p.id, 0, &[]));
+                    }
+                }
+                sts::inst::SYNC_WRITE => {
+                    if let [addr, n, ref rest @ ..] = p.params[..] {
+                        let n = usize::from(n);
+                        for chunk in rest.chunks(n + 1) {
+                            if chunk.len() == n + 1
+                                && let Some(k) = self.index(chunk[0])
+                            {
+                                let data = chunk[1..].to_vec();
+                                self.write(k, addr, &data);
+                            }
+                        }
+                    }
+                }
+                _ => {}
             }
         }
     }

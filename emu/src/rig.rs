@@ -14,8 +14,8 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use t3_config::daemon::{
-    CrsfSettings, DxlMode, DxlSettings, MaestroSettings, RcProtocol, SerialSettings, UbxSettings,
-    VnSettings,
+    CrsfSettings, DxlMode, DxlSettings, MaestroSettings, RcProtocol, SerialSettings, ServoProtocol,
+    UbxSettings, VnSettings,
 };
 use t3_hal::geo::{GeoPoint, LocalFrame};
 use t3_hal::serial::{crsf, dxl, nmea, sbus, ubx, vn};
@@ -23,7 +23,7 @@ use t3_sim::linkage::Pair;
 use t3_sim::servo::ServoCommand;
 use t3_sim::world::{Input, World, WorldParams};
 
-use crate::devices::{Crsf, DxlBus, Maestro, ServoDemand, Ublox, Vn};
+use crate::devices::{Crsf, DxlBus, Maestro, ServoDemand, StsBus, Ublox, Vn};
 use crate::port::{Port, lock};
 
 /// The rig's devices.
@@ -34,6 +34,8 @@ pub struct Devices {
     pub imu_fp: Port<Vn>,
     /// DYNAMIXEL bus.
     pub servos: Port<DxlBus>,
+    /// Feetech STS bus, when the rig's servos are Feetech (then the settings point here).
+    pub servos_sts: Option<Port<StsBus>>,
     /// Maestro.
     pub motors: Port<Maestro>,
     /// u-blox.
@@ -96,6 +98,8 @@ pub struct RigConfig {
     pub gnss_nmea: bool,
     /// The RC receiver speaks SBUS instead of CRSF.
     pub rc_sbus: bool,
+    /// The servos are Feetech STS (position only) instead of DYNAMIXEL.
+    pub servos_feetech: bool,
 }
 
 impl RigConfig {
@@ -108,6 +112,7 @@ impl RigConfig {
             dir,
             gnss_nmea: false,
             rc_sbus: false,
+            servos_feetech: false,
         }
     }
 }
@@ -137,10 +142,23 @@ impl Rig {
                 mag_pressure: true,
             }),
             servos: Some(DxlSettings {
-                port: path_str(&link("servos")),
+                port: path_str(&link(if cfg.servos_feetech {
+                    "servos_sts"
+                } else {
+                    "servos"
+                })),
+                protocol: if cfg.servos_feetech {
+                    ServoProtocol::Feetech
+                } else {
+                    ServoProtocol::Dynamixel
+                },
                 baud: 1_000_000,
                 ids: [1, 2],
-                mode: DxlMode::Current,
+                mode: if cfg.servos_feetech {
+                    DxlMode::Position
+                } else {
+                    DxlMode::Current
+                },
                 watchdog_ms: 100,
                 torque_per_unit: 0.00479,
                 reply_timeout_ms: 5,
@@ -178,6 +196,11 @@ impl Rig {
             imu_tgp: Port::new(&link("imu_tgp"), Vn::default()).map_err(err)?,
             imu_fp: Port::new(&link("imu_fp"), Vn::default()).map_err(err)?,
             servos: Port::new(&link("servos"), DxlBus::new(servo_ids)).map_err(err)?,
+            servos_sts: if cfg.servos_feetech {
+                Some(Port::new(&link("servos_sts"), StsBus::new(servo_ids)).map_err(err)?)
+            } else {
+                None
+            },
             motors: Port::new(
                 &link("motors"),
                 Maestro::new(0.1, 4000), // home 1000 µs: the ESCs stop
@@ -243,8 +266,20 @@ impl Rig {
         }
         if let Some(d) = &s.servos {
             t += &format!(
-                "[hal.serial.servos]\nport = {:?}\nbaud = {}\nids = [{}, {}]\nwatchdog_ms = {}\n\n",
-                d.port, d.baud, d.ids[0], d.ids[1], d.watchdog_ms
+                "[hal.serial.servos]\nport = {:?}\nbaud = {}\nids = [{}, {}]\nwatchdog_ms = {}\nprotocol = \"{}\"\nmode = \"{}\"\n\n",
+                d.port,
+                d.baud,
+                d.ids[0],
+                d.ids[1],
+                d.watchdog_ms,
+                match d.protocol {
+                    ServoProtocol::Dynamixel => "dynamixel",
+                    ServoProtocol::Feetech => "feetech",
+                },
+                match d.mode {
+                    DxlMode::Current => "current",
+                    DxlMode::Position => "position",
+                }
             );
         }
         if let Some(m) = &s.motors {
@@ -369,10 +404,20 @@ fn run(
             })
         });
         let servo = {
-            let mut b = lock(d.servos.shared());
-            b.t = t;
-            b.device.check_watchdog(t);
-            match b.device.demand() {
+            let demand = match &d.servos_sts {
+                Some(p) => {
+                    let mut b = lock(p.shared());
+                    b.t = t;
+                    b.device.demand()
+                }
+                None => {
+                    let mut b = lock(d.servos.shared());
+                    b.t = t;
+                    b.device.check_watchdog(t);
+                    b.device.demand()
+                }
+            };
+            match demand {
                 ServoDemand::Off => ServoCommand::Off,
                 ServoDemand::Angle(a) => ServoCommand::ShaftAngle(Pair::new(a[0], a[1])),
                 ServoDemand::Current(c) => ServoCommand::ShaftTorque(Pair::new(
@@ -391,6 +436,12 @@ fn run(
             let mut b = lock(d.servos.shared());
             for (i, sv) in b.device.servos.iter_mut().enumerate() {
                 sv.present_position = dxl::angle_to_steps(tr.servo.shaft_angle[i]);
+            }
+        }
+        if let Some(p) = &d.servos_sts {
+            let mut b = lock(p.shared());
+            for i in 0..2 {
+                b.device.present[i] = dxl::angle_to_steps(tr.servo.shaft_angle[i]).clamp(0, 4095);
             }
         }
         {

@@ -71,3 +71,52 @@ fn nmea_only_gnss_and_an_sbus_receiver() {
     drop(rig);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn feetech_sts_servos_take_positions_and_report_them() {
+    use t3_hal::types::ServoOutput;
+    let dir = std::env::temp_dir().join(format!("t3-sts-{}", std::process::id()));
+    let home = GeoPoint {
+        lat_deg: 47.397742,
+        lon_deg: 8.545594,
+        alt_m: 488.0,
+    };
+    let mut cfg = RigConfig::new(t3_config::Vehicle::default(), home, 4, dir.clone());
+    cfg.servos_feetech = true;
+    let rig = Rig::start(cfg).unwrap();
+    assert!(rig.settings().servos_position_only());
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let mut hal = SerialHal::open(rig.settings(), rt.handle()).unwrap();
+    let want = [0.10, -0.05];
+    let mut last = None;
+    for _ in 0..400 {
+        hal.write_outputs(None, &ServoOutput::Angle(want)).unwrap();
+        if let Ok(t) = hal.wait_tick()
+            && let Some(f) = t.servo
+        {
+            last = Some(f);
+        }
+    }
+    let sts = rig.devices.servos_sts.as_ref().unwrap();
+    {
+        let b = t3_emu::port::lock(sts.shared());
+        assert!(b.device.torque.iter().all(|&t| t), "torque on");
+        let steps = want.map(|a| (2048.0 + a / std::f64::consts::TAU * 4096.0).round() as i32);
+        assert_eq!(b.device.goal, steps);
+    }
+    let f = last.expect("present positions read back");
+    println!("goal {want:?}, present {:?}", f.shaft_angle);
+    for (k, (got, asked)) in f.shaft_angle.iter().zip(want).enumerate() {
+        assert!(
+            (got - asked).abs() < 0.03,
+            "servo {k} at {got} rad, asked {asked}"
+        );
+    }
+    drop(hal);
+    drop(rig);
+    let _ = std::fs::remove_dir_all(&dir);
+}
