@@ -136,6 +136,8 @@ pub struct SerialSettings {
     pub servos: Option<DxlSettings>,
     /// The Pololu Maestro driving the four ESCs (and reading the battery voltage).
     pub motors: Option<MaestroSettings>,
+    /// Or four VESCs: one on the UART, the others reached through it over CAN.
+    pub vesc: Option<VescSettings>,
     /// The u-blox GNSS receiver.
     pub gnss: Option<UbxSettings>,
     /// The CRSF (ExpressLRS) receiver.
@@ -293,6 +295,36 @@ fn esc_max() -> f64 {
 }
 fn volts_per_count() -> f64 {
     5.0 / 1023.0 * 11.0
+}
+
+/// Four VESC motor controllers, the ESC alternative: closed-loop RPM and telemetry.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct VescSettings {
+    /// Port path of the VESC on the UART.
+    pub port: String,
+    /// Baud rate (the VESC app's UART setting).
+    #[serde(default = "vesc_baud")]
+    pub baud: u32,
+    /// Which rotor (0–3) the VESC on the UART drives; the others are reached over CAN.
+    #[serde(default)]
+    pub local: usize,
+    /// CAN ids of the four rotors' VESCs (the local one's is not used).
+    #[serde(default = "vesc_can")]
+    pub can_ids: [u8; 4],
+    /// Electrical RPM at full thrust (thrust goes with the square of the speed).
+    #[serde(default = "vesc_erpm")]
+    pub max_erpm: f64,
+}
+
+fn vesc_baud() -> u32 {
+    115_200
+}
+fn vesc_can() -> [u8; 4] {
+    [1, 2, 3, 4]
+}
+fn vesc_erpm() -> f64 {
+    40_000.0
 }
 
 /// A u-blox receiver.
@@ -634,6 +666,22 @@ impl SerialSettings {
             }
             if m.channels.iter().any(|&c| c > 23) {
                 return Err(("motors.channels".into(), "channels 0..=23".into()));
+            }
+        }
+        if let Some(v) = &self.vesc {
+            port("vesc", &v.port)?;
+            baud("vesc", v.baud)?;
+            if self.motors.is_some() {
+                return Err((
+                    "vesc".into(),
+                    "either [hal.serial.motors] or [hal.serial.vesc]".into(),
+                ));
+            }
+            if v.local > 3 {
+                return Err(("vesc.local".into(), "a rotor 0..=3".into()));
+            }
+            if !(v.max_erpm.is_finite() && v.max_erpm > 0.0 && v.max_erpm <= 200_000.0) {
+                return Err(("vesc.max_erpm".into(), "within (0, 200000]".into()));
             }
         }
         if let Some(g) = &self.gnss {

@@ -2,7 +2,7 @@
 //! `t3_hal::serial`), holds what the rig needs (commands, readings), and answers the driver.
 
 use bytes::BytesMut;
-use t3_hal::serial::{dxl, maestro, sts, ubx, vn};
+use t3_hal::serial::{dxl, maestro, sts, ubx, vesc, vn};
 use tokio_util::codec::Decoder as _;
 
 use crate::port::Protocol;
@@ -475,6 +475,94 @@ impl Protocol for Maestro {
         }
         if self.parser.protocol_errors > before {
             self.errors |= maestro::error::SERIAL_PROTOCOL;
+        }
+    }
+}
+
+// ---- VESC -------------------------------------------------------------------------------------
+
+/// Four VESCs: one on the UART (rotor `local`), three behind it on CAN.
+#[derive(Debug)]
+pub struct VescBus {
+    decoder: vesc::Decoder,
+    buf: BytesMut,
+    /// The rotor on the UART.
+    pub local: usize,
+    /// CAN ids of the rotors.
+    pub can_ids: [u8; 4],
+    /// Each rotor's ERPM target (0: released).
+    pub erpm: [i32; 4],
+    /// Input voltage and current the telemetry reports (set by the rig).
+    pub v_in: f64,
+    /// See `v_in`.
+    pub current_in: f64,
+    /// Commands received.
+    pub commands: u64,
+}
+
+impl VescBus {
+    /// Four VESCs.
+    pub fn new(local: usize, can_ids: [u8; 4]) -> Self {
+        Self {
+            decoder: vesc::Decoder::default(),
+            buf: BytesMut::new(),
+            local,
+            can_ids,
+            erpm: [0; 4],
+            v_in: 0.0,
+            current_in: 0.0,
+            commands: 0,
+        }
+    }
+
+    fn apply(&mut self, rotor: usize, p: &[u8]) {
+        let value = || {
+            p.get(1..5)
+                .map(|b| i32::from_be_bytes([b[0], b[1], b[2], b[3]]))
+        };
+        match p.first() {
+            Some(&vesc::cmd::SET_RPM) => {
+                if let Some(v) = value() {
+                    self.erpm[rotor] = v;
+                    self.commands += 1;
+                }
+            }
+            Some(&vesc::cmd::SET_CURRENT) => {
+                self.erpm[rotor] = 0;
+                self.commands += 1;
+            }
+            _ => {}
+        }
+    }
+}
+
+impl Protocol for VescBus {
+    fn on_bytes(&mut self, bytes: &[u8], _t: f64, send: &mut dyn FnMut(&[u8])) {
+        self.buf.extend_from_slice(bytes);
+        while let Ok(Some(p)) = self.decoder.decode(&mut self.buf) {
+            match p.first() {
+                Some(&vesc::cmd::FW_VERSION) => send(&vesc::frame(&[vesc::cmd::FW_VERSION, 6, 2])),
+                Some(&vesc::cmd::GET_VALUES) => {
+                    let mut r = vec![0u8; 29];
+                    r[0] = vesc::cmd::GET_VALUES;
+                    let a = ((self.current_in * 100.0).round() as i32).to_be_bytes();
+                    r[9..13].copy_from_slice(&a);
+                    let v = ((self.v_in * 10.0).round() as i16).to_be_bytes();
+                    r[27..29].copy_from_slice(&v);
+                    send(&vesc::frame(&r));
+                }
+                Some(&vesc::cmd::FORWARD_CAN) if p.len() > 2 => {
+                    if let Some(rotor) = self.can_ids.iter().position(|&id| id == p[1]) {
+                        let inner = p[2..].to_vec();
+                        self.apply(rotor, &inner);
+                    }
+                }
+                Some(_) => {
+                    let local = self.local;
+                    self.apply(local, &p);
+                }
+                None => {}
+            }
         }
     }
 }

@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use t3_config::daemon::{
     CrsfSettings, DxlMode, DxlSettings, MaestroSettings, RcProtocol, SerialSettings, ServoProtocol,
-    UbxSettings, VnSettings,
+    UbxSettings, VescSettings, VnSettings,
 };
 use t3_hal::geo::{GeoPoint, LocalFrame};
 use t3_hal::serial::{crsf, dxl, nmea, sbus, ubx, vn};
@@ -23,7 +23,7 @@ use t3_sim::linkage::Pair;
 use t3_sim::servo::ServoCommand;
 use t3_sim::world::{Input, World, WorldParams};
 
-use crate::devices::{Crsf, DxlBus, Maestro, ServoDemand, StsBus, Ublox, Vn};
+use crate::devices::{Crsf, DxlBus, Maestro, ServoDemand, StsBus, Ublox, VescBus, Vn};
 use crate::port::{Port, lock};
 
 /// The rig's devices.
@@ -38,6 +38,8 @@ pub struct Devices {
     pub servos_sts: Option<Port<StsBus>>,
     /// Maestro.
     pub motors: Port<Maestro>,
+    /// VESCs, when the rig's ESCs are VESCs (then the settings point here).
+    pub vesc: Option<Port<VescBus>>,
     /// u-blox.
     pub gnss: Port<Ublox>,
     /// CRSF receiver.
@@ -100,6 +102,8 @@ pub struct RigConfig {
     pub rc_sbus: bool,
     /// The servos are Feetech STS (position only) instead of DYNAMIXEL.
     pub servos_feetech: bool,
+    /// The ESCs are VESCs (one on the UART, three over CAN) instead of the Maestro's.
+    pub motors_vesc: bool,
 }
 
 impl RigConfig {
@@ -113,6 +117,7 @@ impl RigConfig {
             gnss_nmea: false,
             rc_sbus: false,
             servos_feetech: false,
+            motors_vesc: false,
         }
     }
 }
@@ -163,7 +168,14 @@ impl Rig {
                 torque_per_unit: 0.00479,
                 reply_timeout_ms: 5,
             }),
-            motors: Some(MaestroSettings {
+            vesc: cfg.motors_vesc.then(|| VescSettings {
+                port: path_str(&link("vesc")),
+                baud: 115_200,
+                local: 0,
+                can_ids: [1, 2, 3, 4],
+                max_erpm: 40_000.0,
+            }),
+            motors: (!cfg.motors_vesc).then_some(MaestroSettings {
                 port: path_str(&link("motors")),
                 baud: 115_200,
                 channels: [0, 1, 2, 3],
@@ -196,6 +208,11 @@ impl Rig {
             imu_tgp: Port::new(&link("imu_tgp"), Vn::default()).map_err(err)?,
             imu_fp: Port::new(&link("imu_fp"), Vn::default()).map_err(err)?,
             servos: Port::new(&link("servos"), DxlBus::new(servo_ids)).map_err(err)?,
+            vesc: if cfg.motors_vesc {
+                Some(Port::new(&link("vesc"), VescBus::new(0, [1, 2, 3, 4])).map_err(err)?)
+            } else {
+                None
+            },
             servos_sts: if cfg.servos_feetech {
                 Some(Port::new(&link("servos_sts"), StsBus::new(servo_ids)).map_err(err)?)
             } else {
@@ -392,15 +409,29 @@ fn run(
                 st.motor_commands = seen_commands;
             }
         }
-        let thrust = esc.as_ref().map_or([0.0; 4], |e| {
-            e.channels.map(|ch| {
-                let us = f64::from(maestro.0[usize::from(ch)]) / 4.0;
-                if us <= e.min_us + 5.0 {
-                    0.0 // an ESC below its range does not spin
+        let vesc_thrust = s.vesc.as_ref().zip(d.vesc.as_ref()).map(|(v, p)| {
+            let mut b = lock(p.shared());
+            b.t = t;
+            b.device.erpm.map(|e| {
+                if e <= 0 {
+                    0.0
                 } else {
-                    let u = ((us - e.min_us) / (e.max_us - e.min_us)).clamp(0.0, 1.0);
+                    let u = (f64::from(e) / v.max_erpm).powi(2).clamp(0.0, 1.0);
                     r.min_thrust + u * (r.max_thrust - r.min_thrust)
                 }
+            })
+        });
+        let thrust = vesc_thrust.unwrap_or_else(|| {
+            esc.as_ref().map_or([0.0; 4], |e| {
+                e.channels.map(|ch| {
+                    let us = f64::from(maestro.0[usize::from(ch)]) / 4.0;
+                    if us <= e.min_us + 5.0 {
+                        0.0 // an ESC below its range does not spin
+                    } else {
+                        let u = ((us - e.min_us) / (e.max_us - e.min_us)).clamp(0.0, 1.0);
+                        r.min_thrust + u * (r.max_thrust - r.min_thrust)
+                    }
+                })
             })
         });
         let servo = {
@@ -443,6 +474,11 @@ fn run(
             for i in 0..2 {
                 b.device.present[i] = dxl::angle_to_steps(tr.servo.shaft_angle[i]).clamp(0, 4095);
             }
+        }
+        if let Some(p) = &d.vesc {
+            let mut b = lock(p.shared());
+            b.device.v_in = tr.battery.voltage;
+            b.device.current_in = tr.battery.current;
         }
         {
             let mut m = lock(d.motors.shared());

@@ -120,3 +120,62 @@ fn feetech_sts_servos_take_positions_and_report_them() {
     drop(rig);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn four_vescs_one_on_the_uart_three_over_can() {
+    use t3_hal::types::ServoOutput;
+    let dir = std::env::temp_dir().join(format!("t3-vesc-{}", std::process::id()));
+    let home = GeoPoint {
+        lat_deg: 47.397742,
+        lon_deg: 8.545594,
+        alt_m: 488.0,
+    };
+    let mut cfg = RigConfig::new(t3_config::Vehicle::default(), home, 5, dir.clone());
+    cfg.motors_vesc = true;
+    let rig = Rig::start(cfg).unwrap();
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .enable_all()
+        .build()
+        .unwrap();
+    let mut hal = SerialHal::open(rig.settings(), rt.handle()).unwrap();
+    let thrust = [0.25, 0.5, 0.0, 1.0];
+    let mut battery = None;
+    for _ in 0..300 {
+        hal.write_outputs(Some(&thrust), &ServoOutput::Angle([0.0, 0.0]))
+            .unwrap();
+        if let Ok(t) = hal.wait_tick() {
+            battery = t.battery.or(battery);
+        }
+    }
+    let vesc = rig.devices.vesc.as_ref().unwrap();
+    let erpm = t3_emu::port::lock(vesc.shared()).device.erpm;
+    // ERPM = 40000 * sqrt(u): thrust goes with the square of the speed; 0 releases the motor.
+    assert_eq!(erpm, [20_000, 28_284, 0, 40_000]);
+    let b = battery.expect("telemetry gives the battery");
+    let truth = rig.truth().unwrap().battery.voltage;
+    println!(
+        "battery {:.1} V (sim {truth:.2} V), {:.2} A",
+        b.voltage, b.current
+    );
+    assert!((b.voltage - truth).abs() < 0.2, "{} vs {truth}", b.voltage);
+    // Disarmed: every motor released (within half a second, however loaded the machine).
+    let mut released = false;
+    for _ in 0..250 {
+        hal.write_outputs(None, &ServoOutput::Angle([0.0, 0.0]))
+            .unwrap();
+        let _ = hal.wait_tick();
+        if t3_emu::port::lock(vesc.shared()).device.erpm == [0; 4] {
+            released = true;
+            break;
+        }
+    }
+    assert!(
+        released,
+        "{:?}",
+        t3_emu::port::lock(vesc.shared()).device.erpm
+    );
+    drop(hal);
+    drop(rig);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -14,7 +14,7 @@ use bytes::BytesMut;
 use nalgebra::{Rotation3, Vector3};
 use t3_config::daemon::{
     CrsfSettings, DxlMode, DxlSettings, MaestroSettings, RcProtocol, SerialSettings, ServoProtocol,
-    UbxSettings, VnSettings,
+    UbxSettings, VescSettings, VnSettings,
 };
 use tokio::io::{AsyncReadExt, AsyncWriteExt};
 use tokio::sync::watch;
@@ -22,7 +22,7 @@ use tokio_serial::SerialStream;
 use tokio_util::codec::Decoder as _;
 
 use super::health::{Health, HealthSnapshot};
-use super::{crsf, dxl, maestro, nmea, sbus, sts, ubx, vn};
+use super::{crsf, dxl, maestro, nmea, sbus, sts, ubx, vesc, vn};
 use crate::device::{
     Barometer, BatteryMonitor, DeviceHal, Devices, Gnss, Imu, Magnetometer, MotorOutput,
     RcReceiver, ServoBus,
@@ -736,6 +736,125 @@ async fn maestro_session(
     }
 }
 
+// ---- VESC -------------------------------------------------------------------------------------
+
+/// The VESC command of rotor `i` (through CAN unless it is the local one).
+fn vesc_command(cfg: &VescSettings, i: usize, inner: &[u8]) -> Vec<u8> {
+    if i == cfg.local {
+        vesc::frame(inner)
+    } else {
+        let mut p = vec![vesc::cmd::FORWARD_CAN, cfg.can_ids[i]];
+        p.extend_from_slice(inner);
+        vesc::frame(&p)
+    }
+}
+
+/// Commands of the four rotors: thrust fraction `u` → ERPM = max·√u (thrust goes with the speed
+/// squared); stopped (current 0: the motor released) when disarmed.
+fn vesc_targets(cfg: &VescSettings, motors: Option<[f64; 4]>) -> Vec<u8> {
+    let mut out = Vec::new();
+    for i in 0..4 {
+        let inner: Vec<u8> = match motors {
+            Some(m) if m[i] > 0.0 => {
+                let erpm = (cfg.max_erpm * m[i].clamp(0.0, 1.0).sqrt()).round() as i32;
+                let mut p = vec![vesc::cmd::SET_RPM];
+                p.extend_from_slice(&erpm.to_be_bytes());
+                p
+            }
+            _ => {
+                let mut p = vec![vesc::cmd::SET_CURRENT];
+                p.extend_from_slice(&0i32.to_be_bytes());
+                p
+            }
+        };
+        out.extend(vesc_command(cfg, i, &inner));
+    }
+    out
+}
+
+/// Input voltage and current of a GET_VALUES reply (bldc's layout: FET and motor temperatures,
+/// motor and input currents, id, iq, duty, rpm, then the input voltage).
+pub fn vesc_values(payload: &[u8]) -> Option<(f64, f64)> {
+    if payload.first() != Some(&vesc::cmd::GET_VALUES) || payload.len() < 29 {
+        return None;
+    }
+    let i32_at =
+        |i: usize| i32::from_be_bytes([payload[i], payload[i + 1], payload[i + 2], payload[i + 3]]);
+    let v_in = f64::from(i16::from_be_bytes([payload[27], payload[28]])) / 10.0;
+    let current_in = f64::from(i32_at(9)) / 100.0;
+    Some((v_in, current_in))
+}
+
+async fn vesc_session(
+    mut port: SerialStream,
+    cfg: &VescSettings,
+    commands: &mut watch::Receiver<Option<[f64; 4]>>,
+    battery: &Latest<BatterySample>,
+    health: &Health,
+    clock: Clock,
+) -> Result<(), String> {
+    let mut decoder = vesc::Decoder::default();
+    let mut buf = BytesMut::with_capacity(512);
+    let mut answered = false;
+    'probe: for _ in 0..5 {
+        send(&mut port, &vesc::frame(&[vesc::cmd::FW_VERSION])).await?;
+        let deadline = tokio::time::Instant::now() + Duration::from_millis(200);
+        while tokio::time::Instant::now() < deadline {
+            fill(&mut port, &mut buf, Duration::from_millis(50)).await?;
+            while let Some(p) = decoder.decode(&mut buf).map_err(|e| e.to_string())? {
+                if p.first() == Some(&vesc::cmd::FW_VERSION) {
+                    answered = true;
+                    break 'probe;
+                }
+            }
+        }
+    }
+    if !answered {
+        return Err("no answer to FW_VERSION".into());
+    }
+    health.set_ready();
+    let mut poll = tokio::time::interval(Duration::from_millis(100));
+    let mut misses = 0u32;
+    loop {
+        tokio::select! {
+            changed = commands.changed() => {
+                if changed.is_err() {
+                    return Ok(());
+                }
+                let m = *commands.borrow_and_update();
+                send(&mut port, &vesc_targets(cfg, m)).await?;
+            }
+            _ = poll.tick() => {
+                send(&mut port, &vesc::frame(&[vesc::cmd::GET_VALUES])).await?;
+                let deadline = tokio::time::Instant::now() + Duration::from_millis(50);
+                let mut got = false;
+                while !got && tokio::time::Instant::now() < deadline {
+                    let left = deadline.saturating_duration_since(tokio::time::Instant::now());
+                    fill(&mut port, &mut buf, left).await?;
+                    while let Some(p) = decoder.decode(&mut buf).map_err(|e| e.to_string())? {
+                        if let Some((v, a)) = vesc_values(&p) {
+                            got = true;
+                            health.frame();
+                            put(battery, BatterySample { t: clock.now(), voltage: v, current: a });
+                        }
+                    }
+                }
+                if got {
+                    misses = 0;
+                } else {
+                    health.timeout();
+                    misses += 1;
+                    if misses >= 10 {
+                        return Err("no telemetry for 1 s".into());
+                    }
+                }
+                health.corrupt(decoder.crc_errors);
+                decoder.crc_errors = 0;
+            }
+        }
+    }
+}
+
 // ---- u-blox -----------------------------------------------------------------------------------
 
 fn gnss_sample(p: &ubx::NavPvt, t: Timestamp) -> GnssSample {
@@ -1168,6 +1287,26 @@ impl SerialHal {
             if m.battery_channel.is_some() {
                 hal_devices.battery = Box::new(Slot(battery));
             }
+        }
+        if let Some(v) = &cfg.vesc {
+            let h = info("motors", &v.port);
+            let (tx, rx) = watch::channel(None);
+            let battery: Latest<BatterySample> = Arc::default();
+            let (v2, bat) = (v.clone(), battery.clone());
+            tasks.push(rt.spawn(async move {
+                let rx = Arc::new(tokio::sync::Mutex::new(rx));
+                supervise(h.clone(), v2.port.clone(), v2.baud, move |port| {
+                    let (v, bat, h, rx) = (v2.clone(), bat.clone(), h.clone(), rx.clone());
+                    async move {
+                        let mut rx = rx.lock().await;
+                        rx.mark_changed();
+                        vesc_session(port, &v, &mut rx, &bat, &h, clock).await
+                    }
+                })
+                .await
+            }));
+            hal_devices.motors = Box::new(WatchMotors(tx));
+            hal_devices.battery = Box::new(Slot(battery));
         }
         if let Some(g) = &cfg.gnss {
             let h = info("gnss", &g.port);
