@@ -135,6 +135,29 @@ async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() 
         || lock(rig.devices.gnss.shared()).device.configured > configured,
     )
     .await;
+    // While it flies, the bench command cannot touch the outputs: the daemon holds the ports.
+    let toml = dir.join("bench.toml");
+    std::fs::write(&toml, rig.toml()).unwrap();
+    let bench = std::process::Command::new(env!("CARGO_BIN_EXE_t3d"))
+        .args(["test-outputs", "--config", toml.to_str().unwrap()])
+        .args([
+            "--motor",
+            "1",
+            "--throttle",
+            "0.3",
+            "--seconds",
+            "1",
+            "--props-off",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&bench.stderr);
+    assert_eq!(
+        bench.status.code(),
+        Some(1),
+        "refused while t3d flies: {err}"
+    );
+    assert!(err.contains("busy") || err.contains("lock"), "{err}");
     tokio::time::sleep(Duration::from_secs(2)).await;
     sampling.store(false, std::sync::atomic::Ordering::Relaxed);
     sampler.await.unwrap();

@@ -1065,6 +1065,7 @@ async fn crsf_session(
     let mut decoder = crsf::Decoder::default();
     let mut buf = BytesMut::with_capacity(512);
     let mut lq = 0u8;
+    let mut lq_seen = false;
     let mut corrupt_seen = 0;
     loop {
         if !fill(&mut port, &mut buf, Duration::from_millis(500)).await? {
@@ -1072,7 +1073,10 @@ async fn crsf_session(
         }
         while let Some(f) = decoder.decode(&mut buf).map_err(|e| e.to_string())? {
             match f {
-                crsf::Frame::Link(l) => lq = l.uplink_link_quality,
+                crsf::Frame::Link(l) => {
+                    lq = l.uplink_link_quality;
+                    lq_seen = true;
+                }
                 crsf::Frame::Channels(ch) => {
                     health.frame();
                     put(
@@ -1082,7 +1086,8 @@ async fn crsf_session(
                             channels: ch,
                             count: 16,
                             link_quality: lq,
-                            failsafe: false,
+                            // ExpressLRS reports a link quality of 0 while the link is lost.
+                            failsafe: lq_seen && lq == 0,
                         },
                     );
                 }
