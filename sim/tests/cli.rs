@@ -72,6 +72,9 @@ fn replay_writes_one_row_per_step_with_the_documented_header() {
     // Hover thrust: the FP hangs on the joint with its weight (F_f points up, −z, in FP frame).
     let ffz = first[col("ff_z")];
     assert!((ffz + 1.2 * 9.81).abs() < 1e-6, "ff_z {ffz}");
+    // 30 MB of trajectory: not left behind.
+    let _ = std::fs::remove_file(&out);
+    let _ = std::fs::remove_file(&input);
 }
 
 #[test]
