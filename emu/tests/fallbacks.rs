@@ -9,28 +9,41 @@ use t3_hal::Hal;
 use t3_hal::geo::{GeoPoint, LocalFrame};
 use t3_hal::serial::SerialHal;
 
-#[test]
-fn nmea_only_gnss_and_an_sbus_receiver() {
-    let dir = std::env::temp_dir().join(format!("t3-fallbacks-{}", std::process::id()));
-    let home = GeoPoint {
-        lat_deg: 47.397742,
-        lon_deg: 8.545594,
-        alt_m: 488.0,
-    };
-    let mut cfg = RigConfig::new(t3_config::Vehicle::default(), home, 3, dir.clone());
-    cfg.gnss_nmea = true;
-    cfg.rc_sbus = true;
+const HOME: GeoPoint = GeoPoint {
+    lat_deg: 47.397742,
+    lon_deg: 8.545594,
+    alt_m: 488.0,
+};
+
+/// The rig as `tweak` sets it up, and the serial backend open on it (the runtime must outlive it).
+fn open(
+    name: &str,
+    seed: u64,
+    tweak: impl FnOnce(&mut RigConfig),
+) -> (Rig, tokio::runtime::Runtime, SerialHal, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("t3-{name}-{}", std::process::id()));
+    let mut cfg = RigConfig::new(t3_config::Vehicle::default(), HOME, seed, dir.clone());
+    tweak(&mut cfg);
     let rig = Rig::start(cfg).unwrap();
-    assert_eq!(
-        rig.settings().rc.as_ref().unwrap().protocol,
-        RcProtocol::Sbus
-    );
     let rt = tokio::runtime::Builder::new_multi_thread()
         .worker_threads(1)
         .enable_all()
         .build()
         .unwrap();
-    let mut hal = SerialHal::open(rig.settings(), rt.handle()).unwrap();
+    let hal = SerialHal::open(rig.settings(), rt.handle()).unwrap();
+    (rig, rt, hal, dir)
+}
+
+#[test]
+fn nmea_only_gnss_and_an_sbus_receiver() {
+    let (rig, _rt, mut hal, dir) = open("fallbacks", 3, |c| {
+        c.gnss_nmea = true;
+        c.rc_sbus = true;
+    });
+    assert_eq!(
+        rig.settings().rc.as_ref().unwrap().protocol,
+        RcProtocol::Sbus
+    );
     let (mut fixes, mut rc, mut gaps) = (Vec::new(), Vec::new(), 0);
     for _ in 0..1500 {
         // A loaded machine may starve the rig's thread for a moment: an IMU gap, not a failure.
@@ -45,11 +58,11 @@ fn nmea_only_gnss_and_an_sbus_receiver() {
     }
     assert!(gaps < 100, "{gaps} IMU gaps");
     assert!(fixes.len() >= 3, "{} fixes in 3 s at 5 Hz", fixes.len());
-    let frame = LocalFrame::new(home);
+    let frame = LocalFrame::new(HOME);
     for f in &fixes {
         let ned = frame.to_ned(&f.position);
         assert!(
-            ned[0].hypot(ned[1]) < 3.0 && (f.position.alt_m - home.alt_m).abs() < 3.0,
+            ned[0].hypot(ned[1]) < 3.0 && (f.position.alt_m - HOME.alt_m).abs() < 3.0,
             "fix {:?} is {ned:?} from home",
             f.position
         );
@@ -75,22 +88,10 @@ fn nmea_only_gnss_and_an_sbus_receiver() {
 #[test]
 fn feetech_sts_servos_take_positions_and_report_them() {
     use t3_hal::types::ServoOutput;
-    let dir = std::env::temp_dir().join(format!("t3-sts-{}", std::process::id()));
-    let home = GeoPoint {
-        lat_deg: 47.397742,
-        lon_deg: 8.545594,
-        alt_m: 488.0,
-    };
-    let mut cfg = RigConfig::new(t3_config::Vehicle::default(), home, 4, dir.clone());
-    cfg.servos_feetech = true;
-    let rig = Rig::start(cfg).unwrap();
+    let (rig, _rt, mut hal, dir) = open("sts", 4, |c| {
+        c.servos_feetech = true;
+    });
     assert!(rig.settings().servos_position_only());
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .unwrap();
-    let mut hal = SerialHal::open(rig.settings(), rt.handle()).unwrap();
     let want = [0.10, -0.05];
     let mut last = None;
     for _ in 0..400 {
@@ -124,21 +125,9 @@ fn feetech_sts_servos_take_positions_and_report_them() {
 #[test]
 fn four_vescs_one_on_the_uart_three_over_can() {
     use t3_hal::types::ServoOutput;
-    let dir = std::env::temp_dir().join(format!("t3-vesc-{}", std::process::id()));
-    let home = GeoPoint {
-        lat_deg: 47.397742,
-        lon_deg: 8.545594,
-        alt_m: 488.0,
-    };
-    let mut cfg = RigConfig::new(t3_config::Vehicle::default(), home, 5, dir.clone());
-    cfg.motors_vesc = true;
-    let rig = Rig::start(cfg).unwrap();
-    let rt = tokio::runtime::Builder::new_multi_thread()
-        .worker_threads(1)
-        .enable_all()
-        .build()
-        .unwrap();
-    let mut hal = SerialHal::open(rig.settings(), rt.handle()).unwrap();
+    let (rig, _rt, mut hal, dir) = open("vesc", 5, |c| {
+        c.motors_vesc = true;
+    });
     let thrust = [0.25, 0.5, 0.0, 1.0];
     let mut battery = None;
     for _ in 0..300 {

@@ -203,13 +203,8 @@ impl tokio_util::codec::Decoder for Decoder {
 mod tests {
     #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
     use super::*;
+    use crate::serial::test_util::{decode_all, hex};
     use tokio_util::codec::Decoder as _;
-
-    fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace()
-            .map(|b| u8::from_str_radix(b, 16).unwrap())
-            .collect()
-    }
 
     #[test]
     fn the_spec_vectors() {
@@ -243,14 +238,8 @@ mod tests {
         stream.extend_from_slice(&bad);
         stream.extend_from_slice(&good);
         let mut d = Decoder::default();
-        let mut buf = BytesMut::new();
-        let mut got = Vec::new();
-        for b in stream {
-            buf.extend_from_slice(&[b]);
-            while let Some(f) = d.decode(&mut buf).unwrap() {
-                got.push(f);
-            }
-        }
+        // Fed 1 byte at a time: frames split everywhere.
+        let got = decode_all(&mut d, &stream, 1);
         assert_eq!(got, vec![Frame::Channels(ch)]);
         assert!(d.stats.crc_errors >= 1);
     }

@@ -1244,17 +1244,17 @@ impl SerialHal {
             hal_devices.baro = Box::new(Slot(baro.clone()));
             hal_devices.mag = Box::new(Slot(mag.clone()));
         }
+        // Commanded devices: each session takes its own receiver of the commands, marked
+        // changed so that a new session sends the present command at once.
         if let Some(s) = &cfg.servos {
             let h = info("servos", &s.port);
             let (tx, rx) = watch::channel(ServoOutput::Angle([0.0, 0.0]));
             let feedback: Latest<ServoFeedback> = Arc::default();
-            let (s2, fb, rx) = (s.clone(), feedback.clone(), rx);
-            tasks.push(rt.spawn(async move {
-                let rx = Arc::new(tokio::sync::Mutex::new(rx));
-                supervise(h.clone(), s2.port.clone(), s2.baud, move |port| {
-                    let (s, fb, h, rx) = (s2.clone(), fb.clone(), h.clone(), rx.clone());
+            let (s2, fb) = (s.clone(), feedback.clone());
+            tasks.push(
+                rt.spawn(supervise(h.clone(), s.port.clone(), s.baud, move |port| {
+                    let (s, fb, h, mut rx) = (s2.clone(), fb.clone(), h.clone(), rx.clone());
                     async move {
-                        let mut rx = rx.lock().await;
                         rx.mark_changed();
                         match s.protocol {
                             ServoProtocol::Dynamixel => {
@@ -1265,53 +1265,44 @@ impl SerialHal {
                             }
                         }
                     }
-                })
-                .await
-            }));
+                })),
+            );
             hal_devices.servos = Box::new(WatchServos { tx, feedback });
         }
+        let battery: Latest<BatterySample> = Arc::default();
         if let Some(m) = &cfg.motors {
             let h = info("motors", &m.port);
             let (tx, rx) = watch::channel(None);
-            let battery: Latest<BatterySample> = Arc::default();
             let (m2, bat) = (m.clone(), battery.clone());
-            tasks.push(rt.spawn(async move {
-                let rx = Arc::new(tokio::sync::Mutex::new(rx));
-                supervise(h.clone(), m2.port.clone(), m2.baud, move |port| {
-                    let (m, bat, h, rx) = (m2.clone(), bat.clone(), h.clone(), rx.clone());
+            tasks.push(
+                rt.spawn(supervise(h.clone(), m.port.clone(), m.baud, move |port| {
+                    let (m, bat, h, mut rx) = (m2.clone(), bat.clone(), h.clone(), rx.clone());
                     async move {
-                        let mut rx = rx.lock().await;
-                        // A new session sends the present command at once.
                         rx.mark_changed();
                         maestro_session(port, &m, &mut rx, &bat, &h, clock).await
                     }
-                })
-                .await
-            }));
+                })),
+            );
             hal_devices.motors = Box::new(WatchMotors(tx));
             if m.battery_channel.is_some() {
-                hal_devices.battery = Box::new(Slot(battery));
+                hal_devices.battery = Box::new(Slot(battery.clone()));
             }
         }
         if let Some(v) = &cfg.vesc {
             let h = info("motors", &v.port);
             let (tx, rx) = watch::channel(None);
-            let battery: Latest<BatterySample> = Arc::default();
             let (v2, bat) = (v.clone(), battery.clone());
-            tasks.push(rt.spawn(async move {
-                let rx = Arc::new(tokio::sync::Mutex::new(rx));
-                supervise(h.clone(), v2.port.clone(), v2.baud, move |port| {
-                    let (v, bat, h, rx) = (v2.clone(), bat.clone(), h.clone(), rx.clone());
+            tasks.push(
+                rt.spawn(supervise(h.clone(), v.port.clone(), v.baud, move |port| {
+                    let (v, bat, h, mut rx) = (v2.clone(), bat.clone(), h.clone(), rx.clone());
                     async move {
-                        let mut rx = rx.lock().await;
                         rx.mark_changed();
                         vesc_session(port, &v, &mut rx, &bat, &h, clock).await
                     }
-                })
-                .await
-            }));
+                })),
+            );
             hal_devices.motors = Box::new(WatchMotors(tx));
-            hal_devices.battery = Box::new(Slot(battery));
+            hal_devices.battery = Box::new(Slot(battery.clone()));
         }
         if let Some(g) = &cfg.gnss {
             let h = info("gnss", &g.port);

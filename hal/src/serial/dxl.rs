@@ -281,13 +281,8 @@ impl tokio_util::codec::Decoder for Decoder {
 mod tests {
     #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
     use super::*;
+    use crate::serial::test_util::{decode_all, hex};
     use tokio_util::codec::Decoder as _;
-
-    fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace()
-            .map(|b| u8::from_str_radix(b, 16).unwrap())
-            .collect()
-    }
 
     #[test]
     fn the_e_manual_vectors() {
@@ -365,15 +360,8 @@ mod tests {
         stream.extend_from_slice(&good);
         stream.extend_from_slice(&good);
         let mut d = Decoder::default();
-        let mut buf = BytesMut::new();
-        let mut got = Vec::new();
-        // Byte by byte: every split point.
-        for b in stream {
-            buf.extend_from_slice(&[b]);
-            while let Some(p) = d.decode(&mut buf).unwrap() {
-                got.push(p);
-            }
-        }
+        // Fed 1 byte at a time: frames split everywhere.
+        let got = decode_all(&mut d, &stream, 1);
         assert_eq!(got.len(), 2, "{got:?}");
         assert!(got.iter().all(|p| p.id == 2 && p.data_i32() == Some(2079)));
         assert_eq!(d.stats.crc_errors, 1);

@@ -30,3 +30,33 @@ pub mod vesc;
 pub mod vn;
 
 pub use driver::SerialHal;
+
+/// Helpers of the codec tests.
+#[cfg(test)]
+pub(crate) mod test_util {
+    #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+
+    /// Bytes from hex text (`"FF FF FD 00"`).
+    pub fn hex(s: &str) -> Vec<u8> {
+        s.split_whitespace()
+            .map(|b| u8::from_str_radix(b, 16).unwrap())
+            .collect()
+    }
+
+    /// Every item `d` decodes from `stream` fed `chunk` bytes at a time.
+    pub fn decode_all<D>(d: &mut D, stream: &[u8], chunk: usize) -> Vec<D::Item>
+    where
+        D: tokio_util::codec::Decoder,
+        D::Error: std::fmt::Debug,
+    {
+        let mut buf = bytes::BytesMut::new();
+        let mut got = Vec::new();
+        for c in stream.chunks(chunk.max(1)) {
+            buf.extend_from_slice(c);
+            while let Some(f) = d.decode(&mut buf).unwrap() {
+                got.push(f);
+            }
+        }
+        got
+    }
+}

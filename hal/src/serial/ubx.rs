@@ -254,13 +254,7 @@ impl tokio_util::codec::Decoder for Decoder {
 mod tests {
     #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
     use super::*;
-    use tokio_util::codec::Decoder as _;
-
-    fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace()
-            .map(|b| u8::from_str_radix(b, 16).unwrap())
-            .collect()
-    }
+    use crate::serial::test_util::{decode_all, hex};
 
     #[test]
     fn the_receiver_description_vectors() {
@@ -302,14 +296,8 @@ mod tests {
         stream.extend_from_slice(&bad);
         stream.extend_from_slice(&good);
         let mut d = Decoder::default();
-        let mut buf = BytesMut::new();
-        let mut got = Vec::new();
-        for chunk in stream.chunks(13) {
-            buf.extend_from_slice(chunk);
-            while let Some(f) = d.decode(&mut buf).unwrap() {
-                got.push(f);
-            }
-        }
+        // Fed 13 bytes at a time: frames split everywhere.
+        let got = decode_all(&mut d, &stream, 13);
         assert_eq!(got.len(), 1);
         assert_eq!((got[0].class, got[0].id), NAV_PVT);
         let back = NavPvt::parse(&got[0].payload).unwrap();

@@ -116,13 +116,8 @@ impl tokio_util::codec::Decoder for Decoder {
 mod tests {
     #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
     use super::*;
+    use crate::serial::test_util::hex;
     use tokio_util::codec::Decoder as _;
-
-    fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace()
-            .map(|b| u8::from_str_radix(b, 16).unwrap())
-            .collect()
-    }
 
     #[test]
     fn the_vesc_vectors() {

@@ -271,13 +271,8 @@ impl tokio_util::codec::Decoder for Decoder {
 mod tests {
     #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
     use super::*;
+    use crate::serial::test_util::{decode_all, hex};
     use tokio_util::codec::Decoder as _;
-
-    fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace()
-            .map(|b| u8::from_str_radix(b, 16).unwrap())
-            .collect()
-    }
 
     #[test]
     fn the_manuals_examples() {
@@ -338,14 +333,8 @@ mod tests {
         stream.extend_from_slice(command("VNWRG,75,1,1,01,0131").as_bytes());
         stream.extend_from_slice(&good);
         let mut d = Decoder::default();
-        let mut buf = BytesMut::new();
-        let mut got = Vec::new();
-        for chunk in stream.chunks(7) {
-            buf.extend_from_slice(chunk);
-            while let Some(f) = d.decode(&mut buf).unwrap() {
-                got.push(f);
-            }
-        }
+        // Fed 7 bytes at a time: frames split everywhere.
+        let got = decode_all(&mut d, &stream, 7);
         assert_eq!(
             got,
             vec![
