@@ -397,6 +397,8 @@ struct Raw {
     links: Vec<RawLink>,
     #[serde(default)]
     params: BTreeMap<String, f64>,
+    #[serde(default)]
+    state_dir: Option<String>,
 }
 
 /// The daemon's settings.
@@ -420,6 +422,8 @@ pub struct DaemonSettings {
     pub vehicle: Vehicle,
     /// Parameters at start, by name (checked against the table by the daemon).
     pub params: BTreeMap<String, f64>,
+    /// Where state persists (parameters), if anywhere.
+    pub state_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for DaemonSettings {
@@ -442,6 +446,7 @@ impl Default for DaemonSettings {
             links: Vec::new(),
             vehicle: Vehicle::default(),
             params: BTreeMap::new(),
+            state_dir: None,
         })
     }
 }
@@ -582,6 +587,10 @@ impl DaemonSettings {
             links,
             vehicle,
             params: raw.params,
+            state_dir: raw
+                .state_dir
+                .filter(|d| !d.is_empty())
+                .map(std::path::PathBuf::from),
         })
     }
 }

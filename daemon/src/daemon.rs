@@ -42,6 +42,8 @@ pub struct DaemonConfig {
     pub params: Vec<(usize, ParamValue)>,
     /// The devices of the serial backend; `None`: the simulator.
     pub serial_hal: Option<t3_config::daemon::SerialSettings>,
+    /// Where the parameters persist (`None`: they do not).
+    pub state_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for DaemonConfig {
@@ -65,6 +67,7 @@ impl Default for DaemonConfig {
             vehicle: t3_config::Vehicle::default(),
             params: Vec::new(),
             serial_hal: None,
+            state_dir: None,
         };
         cfg.set_links(&settings.links);
         cfg
@@ -150,6 +153,7 @@ impl DaemonConfig {
             },
             vehicle: s.vehicle.clone(),
             params,
+            state_dir: s.state_dir.clone(),
             serial_hal: match s.hal.backend {
                 t3_config::daemon::Backend::Sim => None,
                 t3_config::daemon::Backend::Serial => s.hal.serial.clone(),
@@ -213,6 +217,27 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         scenario_vehicle(&cfg.vehicle, GnssGrade::Rtk)
     };
     let (requests, snapshot, flight_side) = channels(initial_snapshot());
+    // Parameters at start: the stored ones, then the configuration's (the deployer's explicit
+    // word wins); the flight thread applies them before its first control tick.
+    let mut params: Vec<(usize, ParamValue)> = Vec::new();
+    if let Some(dir) = &cfg.state_dir {
+        match crate::persist::load_params(dir) {
+            Ok(Some(stored)) => {
+                for why in &stored.skipped {
+                    tracing::warn!("stored parameter passed over: {why}");
+                }
+                tracing::info!(
+                    "{} stored parameters from {}",
+                    stored.values.len(),
+                    dir.display()
+                );
+                params = stored.values;
+            }
+            Ok(None) => {}
+            // A corrupt or truncated file: the defaults, never half a table.
+            Err(e) => tracing::error!("{e}"),
+        }
+    }
     // Servos that take positions only: the flight core commands angles (unless set otherwise).
     if cfg
         .serial_hal
@@ -222,14 +247,15 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
             .iter()
             .position(|p| p.name == "T3_SERVO_MODE")
         && !cfg.params.iter().any(|(k, _)| *k == i)
+        && !params.iter().any(|(k, _)| *k == i)
     {
-        let _ = requests.send(crate::commander::Request::Param {
-            index: i,
-            value: 1.0,
-        });
+        params.push((i, ParamValue::Int(1)));
     }
-    // Parameters at start: the flight thread applies them before its first control tick.
-    for (index, value) in &cfg.params {
+    for (i, v) in &cfg.params {
+        params.retain(|(k, _)| k != i);
+        params.push((*i, *v));
+    }
+    for (index, value) in &params {
         let _ = requests.send(crate::commander::Request::Param {
             index: *index,
             value: value.as_f64(),
@@ -242,7 +268,8 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         ],
         identity: cfg.identity,
         system_id: cfg.system_id,
-        params: cfg.params.clone(),
+        params,
+        state_dir: cfg.state_dir.clone(),
     };
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flight = stop.clone();

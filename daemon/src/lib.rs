@@ -26,6 +26,7 @@ pub mod hardware;
 pub mod link;
 pub mod mission_run;
 pub mod params;
+pub mod persist;
 pub mod report;
 pub mod runtime;
 pub mod scenario;

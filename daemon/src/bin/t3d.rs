@@ -23,6 +23,9 @@ struct Cli {
     /// Log filter (tracing's syntax, e.g. `info`, `t3_daemon=debug`).
     #[arg(long, default_value = "info", global = true)]
     log_level: String,
+    /// Where parameters persist (overrides the file's `state_dir`).
+    #[arg(long, value_name = "DIR")]
+    state_dir: Option<std::path::PathBuf>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -180,7 +183,11 @@ enum Command {
 }
 
 /// `t3d` with no subcommand: the daemon on the in-process simulator until SIGINT/SIGTERM.
-fn run_daemon(speed: Option<f64>, config: Option<&std::path::Path>) -> ExitCode {
+fn run_daemon(
+    speed: Option<f64>,
+    config: Option<&std::path::Path>,
+    state_dir: Option<std::path::PathBuf>,
+) -> ExitCode {
     let mut cfg = match config {
         None => t3_daemon::daemon::DaemonConfig::default(),
         Some(path) => {
@@ -202,6 +209,9 @@ fn run_daemon(speed: Option<f64>, config: Option<&std::path::Path>) -> ExitCode 
     };
     if let Some(s) = speed {
         cfg.speed = s;
+    }
+    if state_dir.is_some() {
+        cfg.state_dir = state_dir;
     }
     let speed = cfg.speed;
     let rt = match tokio::runtime::Builder::new_multi_thread()
@@ -252,7 +262,7 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let Some(command) = cli.command else {
-        return run_daemon(cli.speed, cli.config.as_deref());
+        return run_daemon(cli.speed, cli.config.as_deref(), cli.state_dir);
     };
     let command = match command {
         Command::Mission { command } => return run_mission(command, cli.speed),

@@ -261,6 +261,11 @@ pub(super) async fn handle_command(
         }
         return;
     }
+    if command == mav::MavCmd::MAV_CMD_PREFLIGHT_STORAGE {
+        let result = preflight_storage(link, shared, p[0]).await;
+        ack(link, header, command, result, from).await;
+        return;
+    }
     if command == mav::MavCmd::MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES {
         ack(
             link,
@@ -386,4 +391,76 @@ pub(super) async fn ack(
         target_component: to.component_id,
     });
     link.send_to(&msg, from).await;
+}
+
+/// MAV_CMD_PREFLIGHT_STORAGE, parameters (param 1): 0 reload from the state directory, 1 save,
+/// 2 reset to the defaults (and save). Refused while armed, and without a state directory.
+async fn preflight_storage(link: &Link, shared: &Shared, action: f32) -> mav::MavResult {
+    use mav::MavResult as R;
+    if shared.snapshot.borrow().armed {
+        return R::MAV_RESULT_DENIED;
+    }
+    let Some(dir) = shared.state_dir.clone() else {
+        return R::MAV_RESULT_DENIED;
+    };
+    let changed: Vec<(usize, ParamValue)> = match action as i32 {
+        1 => {
+            shared.save_params();
+            return R::MAV_RESULT_ACCEPTED;
+        }
+        0 => match tokio::task::spawn_blocking(move || crate::persist::load_params(&dir)).await {
+            Ok(Ok(Some(stored))) => {
+                // Unlisted parameters are at their defaults.
+                let mut all: Vec<(usize, ParamValue)> = crate::params::PARAMS
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| (i, p.default))
+                    .collect();
+                for (i, v) in stored.values {
+                    all[i] = (i, v);
+                }
+                all
+            }
+            Ok(Ok(None)) => return R::MAV_RESULT_FAILED,
+            Ok(Err(e)) => {
+                tracing::error!("{e}");
+                return R::MAV_RESULT_FAILED;
+            }
+            Err(_) => return R::MAV_RESULT_FAILED,
+        },
+        2 => crate::params::PARAMS
+            .iter()
+            .enumerate()
+            .map(|(i, p)| (i, p.default))
+            .collect(),
+        _ => return R::MAV_RESULT_UNSUPPORTED,
+    };
+    {
+        let mut store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
+        for (i, v) in &changed {
+            store.set_index(*i, *v);
+        }
+    }
+    for (index, v) in &changed {
+        let _ = run_request(
+            &shared.requests,
+            Request::Param {
+                index: *index,
+                value: v.as_f64(),
+            },
+        )
+        .await;
+    }
+    shared.save_params();
+    // The ground station's table follows.
+    let all: Vec<MavMessage> = {
+        let store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
+        (0..store.len())
+            .filter_map(|i| super::param::param_value(&store, i))
+            .collect()
+    };
+    for m in all {
+        link.broadcast(&m).await;
+    }
+    R::MAV_RESULT_ACCEPTED
 }

@@ -255,6 +255,9 @@ type Route = (usize, SocketAddr);
 /// never across an await; the flight thread has its own copy of what it needs.
 struct Shared {
     params: Mutex<ParamStore>,
+    /// The parameters to save (the saver task writes the newest), when there is a state dir.
+    param_saver: Option<tokio::sync::watch::Sender<ParamStore>>,
+    state_dir: Option<std::path::PathBuf>,
     missions: Mutex<t3_mission::MissionServer<Route>>,
     gimbal: Mutex<gimbal::GimbalControl>,
     requests: Requests,
@@ -415,6 +418,45 @@ pub struct LinkSetup {
     pub system_id: u8,
     /// Parameters at start (already validated).
     pub params: Vec<(usize, ParamValue)>,
+    /// Where the parameters are saved when they change (`None`: not saved).
+    pub state_dir: Option<std::path::PathBuf>,
+}
+
+/// Writes the newest parameter table to the state directory whenever it changes (atomically; a
+/// burst of changes is one write of the last table).
+async fn save_params_task(
+    dir: std::path::PathBuf,
+    mut rx: tokio::sync::watch::Receiver<ParamStore>,
+    cancel: CancellationToken,
+) {
+    rx.mark_unchanged();
+    loop {
+        tokio::select! {
+            _ = cancel.cancelled() => return,
+            changed = rx.changed() => if changed.is_err() { return },
+        }
+        let store = rx.borrow_and_update().clone();
+        let dir = dir.clone();
+        match tokio::task::spawn_blocking(move || crate::persist::save_params(&dir, &store)).await {
+            Ok(Ok(())) => {}
+            Ok(Err(e)) => tracing::error!("parameters not saved: {e}"),
+            Err(e) => tracing::error!("parameters not saved: {e}"),
+        }
+    }
+}
+
+impl Shared {
+    /// Has the present table saved (when there is a state directory).
+    fn save_params(&self) {
+        if let Some(tx) = &self.param_saver {
+            let store = self
+                .params
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .clone();
+            tx.send_replace(store);
+        }
+    }
 }
 
 /// One serial link.
@@ -447,8 +489,15 @@ pub async fn serve(
         store.set_index(*index, *value);
     }
     let sysid = setup.system_id;
+    let param_saver = setup.state_dir.clone().map(|dir| {
+        let (tx, rx) = tokio::sync::watch::channel(store.clone());
+        tasks.spawn(save_params_task(dir, rx, cancel.clone()));
+        tx
+    });
     let shared = Arc::new(Shared {
         params: Mutex::new(store),
+        param_saver,
+        state_dir: setup.state_dir.clone(),
         missions: Mutex::new(t3_mission::MissionServer::default()),
         gimbal: Mutex::new(gimbal::GimbalControl::default()),
         requests,

@@ -103,6 +103,7 @@ pub(super) async fn handle_param(
             );
             match set {
                 Ok((index, value)) => {
+                    shared.save_params();
                     let _ = run_request(
                         &shared.requests,
                         Request::Param {

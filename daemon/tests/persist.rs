@@ -1,0 +1,174 @@
+//! Parameters persist: a value set over MAVLink survives a restart, MAV_CMD_PREFLIGHT_STORAGE
+//! resets and saves, a corrupt file gives the defaults, and a SIGKILL in the middle of writes
+//! leaves a whole file (the old or the new), never a broken one.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+mod common;
+
+use std::path::Path;
+use std::time::Duration;
+
+use mavlink::dialects::common::{self as mav, MavMessage};
+use t3_daemon::daemon::DaemonConfig;
+use t3_daemon::link::LinkKind;
+use tokio_util::sync::CancellationToken;
+
+fn set(name: &str, value: f32) -> MavMessage {
+    MavMessage::PARAM_SET(mav::PARAM_SET_DATA {
+        param_value: value,
+        target_system: 1,
+        target_component: 1,
+        param_id: name.into(),
+        param_type: mav::MavParamType::MAV_PARAM_TYPE_REAL32,
+    })
+}
+
+async fn read(gcs: &common::Gcs, name: &str) -> Option<f32> {
+    gcs.drain().await;
+    gcs.send(&MavMessage::PARAM_REQUEST_READ(
+        mav::PARAM_REQUEST_READ_DATA {
+            param_index: -1,
+            target_system: 1,
+            target_component: 1,
+            param_id: name.into(),
+        },
+    ))
+    .await;
+    let name = name.to_owned();
+    gcs.wait_for(1.0, move |m| match m {
+        MavMessage::PARAM_VALUE(v)
+            if v.param_id.to_str().unwrap_or("").trim_end_matches('\0') == name =>
+        {
+            Some(v.param_value)
+        }
+        _ => None,
+    })
+    .await
+}
+
+async fn daemon(dir: &Path) -> (t3_daemon::daemon::Running, common::Gcs, CancellationToken) {
+    let cancel = CancellationToken::new();
+    let (running, gcs) = common::daemon_with(
+        DaemonConfig {
+            speed: 4.0,
+            state_dir: Some(dir.to_path_buf()),
+            ..DaemonConfig::default()
+        },
+        LinkKind::Gcs,
+        &cancel,
+    )
+    .await;
+    (running, gcs, cancel)
+}
+
+async fn until_file(dir: &Path, pred: impl Fn(&str) -> bool) -> String {
+    let path = dir.join(t3_daemon::persist::PARAMS_FILE);
+    for _ in 0..100 {
+        if let Ok(t) = std::fs::read_to_string(&path)
+            && pred(&t)
+        {
+            return t;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    panic!("{}: never as expected", path.display());
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_parameter_set_over_mavlink_survives_a_restart_and_storage_resets_it() {
+    let dir = std::env::temp_dir().join(format!("t3-persist-restart-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+
+    let (running, gcs, cancel) = daemon(&dir).await;
+    assert_eq!(read(&gcs, "MPC_XY_P").await, Some(1.5), "the default first");
+    gcs.send(&set("MPC_XY_P", 2.5)).await;
+    let text = until_file(&dir, |t| t.contains("MPC_XY_P 2.5")).await;
+    println!("{text}");
+    cancel.cancel();
+    running.stop().unwrap();
+
+    // A new daemon on the same state directory has it.
+    let (running, gcs, cancel) = daemon(&dir).await;
+    assert_eq!(read(&gcs, "MPC_XY_P").await, Some(2.5), "restored");
+    // PREFLIGHT_STORAGE param 2: reset to the defaults, and saved.
+    let nan = f32::NAN;
+    assert_eq!(
+        gcs.command(
+            mav::MavCmd::MAV_CMD_PREFLIGHT_STORAGE,
+            [2.0, nan, nan, nan, nan, nan, nan]
+        )
+        .await,
+        Some(mav::MavResult::MAV_RESULT_ACCEPTED)
+    );
+    assert_eq!(read(&gcs, "MPC_XY_P").await, Some(1.5));
+    until_file(&dir, |t| !t.contains("MPC_XY_P")).await;
+    cancel.cancel();
+    running.stop().unwrap();
+
+    // A damaged file: found, and the defaults are used (not half a table).
+    let path = dir.join(t3_daemon::persist::PARAMS_FILE);
+    std::fs::write(&path, "T3PARAMS 1\nMPC_XY_P 3.0\nMPC_Z_P 2").unwrap();
+    let (running, gcs, cancel) = daemon(&dir).await;
+    assert_eq!(read(&gcs, "MPC_XY_P").await, Some(1.5), "defaults");
+    cancel.cancel();
+    running.stop().unwrap();
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_sigkill_in_the_middle_of_writes_leaves_a_whole_file() {
+    use std::net::UdpSocket;
+    let dir = std::env::temp_dir().join(format!("t3-persist-kill-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let gcs = UdpSocket::bind("127.0.0.1:0").unwrap();
+    let port = {
+        let s = UdpSocket::bind("127.0.0.1:0").unwrap();
+        s.local_addr().unwrap().port()
+    };
+    let config = dir.join("t3d.toml");
+    std::fs::write(
+        &config,
+        format!(
+            "[[links]]\ntype = \"udp\"\nbind = \"127.0.0.1:{port}\"\npeer = \"{}\"\nmode = \"gcs\"\n",
+            gcs.local_addr().unwrap()
+        ),
+    )
+    .unwrap();
+    let to = format!("127.0.0.1:{port}");
+    let mut writes_seen = 0;
+    for round in 0..6u32 {
+        let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_t3d"))
+            .args([
+                "--config",
+                config.to_str().unwrap(),
+                "--state-dir",
+                dir.to_str().unwrap(),
+            ])
+            .args(["--log-level", "error"])
+            .spawn()
+            .unwrap();
+        std::thread::sleep(Duration::from_millis(700));
+        // A stream of changes, each one a save, and a SIGKILL somewhere in it.
+        let kill_after = 5 + 7 * round;
+        for k in 0..kill_after {
+            let v = 1.0 + (k % 50) as f32 * 0.1;
+            let _ = gcs.send_to(&common::frame(&set("MPC_XY_P", v)), &to);
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        child.kill().unwrap(); // SIGKILL
+        child.wait().unwrap();
+        let path = dir.join(t3_daemon::persist::PARAMS_FILE);
+        if let Ok(text) = std::fs::read_to_string(&path) {
+            writes_seen += 1;
+            t3_daemon::persist::decode_params(&text, &path)
+                .unwrap_or_else(|e| panic!("round {round}: a broken file after SIGKILL: {e}"));
+        }
+    }
+    assert!(
+        writes_seen >= 4,
+        "the daemon saved in most rounds ({writes_seen})"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
