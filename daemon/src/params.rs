@@ -48,6 +48,9 @@ pub struct ParamDef {
     pub unit: &'static str,
     /// What it does.
     pub description: &'static str,
+    /// A change takes effect only after a restart (none of ours yet: every value reaches the
+    /// flight thread between ticks).
+    pub reboot_required: bool,
 }
 
 /// The table.
@@ -59,6 +62,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 10.0,
         unit: "1/s",
         description: "Horizontal position error to velocity gain",
+        reboot_required: false,
     },
     ParamDef {
         name: "MPC_Z_P",
@@ -67,6 +71,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 10.0,
         unit: "1/s",
         description: "Vertical position error to velocity gain",
+        reboot_required: false,
     },
     ParamDef {
         name: "MPC_XY_VEL_P_ACC",
@@ -75,6 +80,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 20.0,
         unit: "1/s",
         description: "Horizontal velocity error to acceleration gain",
+        reboot_required: false,
     },
     ParamDef {
         name: "MPC_Z_VEL_P_ACC",
@@ -83,6 +89,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 20.0,
         unit: "1/s",
         description: "Vertical velocity error to acceleration gain",
+        reboot_required: false,
     },
     ParamDef {
         name: "MPC_TILTMAX_AIR",
@@ -91,6 +98,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 60.0,
         unit: "deg",
         description: "Largest tilt of the thrust (TGP) from vertical",
+        reboot_required: false,
     },
     ParamDef {
         name: "MIS_TAKEOFF_ALT",
@@ -99,6 +107,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 100.0,
         unit: "m",
         description: "Take-off altitude when the command gives none",
+        reboot_required: false,
     },
     ParamDef {
         name: "RTL_RETURN_ALT",
@@ -107,6 +116,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 150.0,
         unit: "m",
         description: "Return: climb to at least this height above home before flying back",
+        reboot_required: false,
     },
     ParamDef {
         name: "MPC_XY_CRUISE",
@@ -115,6 +125,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 15.0,
         unit: "m/s",
         description: "Horizontal speed of missions, go-to and return",
+        reboot_required: false,
     },
     ParamDef {
         name: "COM_OF_LOSS_T",
@@ -123,6 +134,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 60.0,
         unit: "s",
         description: "Offboard setpoints older than this: leave Offboard and hold",
+        reboot_required: false,
     },
     ParamDef {
         name: "GF_ACTION",
@@ -131,6 +143,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 5.0,
         unit: "",
         description: "Geofence breach: 0 nothing, 1 warn, 2 hold, 3 return, 5 land (4 is PX4's termination: treated as land)",
+        reboot_required: false,
     },
     ParamDef {
         name: "GF_MAX_VER_DIST",
@@ -139,6 +152,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 1000.0,
         unit: "m",
         description: "Largest height above home (0: no limit)",
+        reboot_required: false,
     },
     ParamDef {
         name: "T3_FUSE_MODE",
@@ -147,6 +161,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 1.0,
         unit: "",
         description: "Fuselage mode: 0 level, 1 follow (joint locked, a conventional quadrotor)",
+        reboot_required: false,
     },
     ParamDef {
         name: "T3_SERVO_MODE",
@@ -155,6 +170,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 1.0,
         unit: "",
         description: "Servo mode: 0 torque (the paper's law), 1 position (inverse linkage)",
+        reboot_required: false,
     },
     // The parameters QGroundControl's PX4 plugin reads on connection (it reports any that are
     // missing); they describe this vehicle and cannot be changed.
@@ -165,6 +181,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 4001.0,
         unit: "",
         description: "Airframe (PX4 numbering, read-only): 4001, a quadrotor; the T3 airframe is the vehicle file",
+        reboot_required: false,
     },
     ParamDef {
         name: "SYS_HITL",
@@ -173,6 +190,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 0.0,
         unit: "",
         description: "Hardware in the loop (read-only): 0, off; the simulator runs in-process",
+        reboot_required: false,
     },
     ParamDef {
         name: "SYS_HAS_MAG",
@@ -181,6 +199,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 1.0,
         unit: "",
         description: "Magnetometers present (read-only): 1",
+        reboot_required: false,
     },
     ParamDef {
         name: "CAL_GYRO0_ID",
@@ -189,6 +208,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 1310988.0,
         unit: "",
         description: "Gyro id (read-only): non-zero, the first IMU is calibrated",
+        reboot_required: false,
     },
     ParamDef {
         name: "CAL_ACC0_ID",
@@ -197,6 +217,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 1310988.0,
         unit: "",
         description: "Accelerometer id (read-only): non-zero, calibrated",
+        reboot_required: false,
     },
     ParamDef {
         name: "CAL_MAG0_ID",
@@ -205,6 +226,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 197388.0,
         unit: "",
         description: "Magnetometer id (read-only): non-zero, calibrated",
+        reboot_required: false,
     },
     ParamDef {
         name: "COM_RC_IN_MODE",
@@ -213,6 +235,7 @@ pub const PARAMS: &[ParamDef] = &[
         max: 1.0,
         unit: "",
         description: "Manual input (read-only): 1, MAVLink MANUAL_CONTROL only (no RC receiver)",
+        reboot_required: false,
     },
 ];
 
@@ -291,9 +314,52 @@ impl ParamStore {
     }
 }
 
+/// The table as Markdown (`docs/parameters.md` is this, kept in step by a test).
+pub fn markdown() -> String {
+    let mut out = String::from(
+        "# Parameters\n\nGenerated from the table in `daemon/src/params.rs` (a test keeps this file in \
+         step: `T3_UPDATE_DOCS=1 cargo test -p t3-daemon --lib params` rewrites it). Set them over \
+         MAVLink (QGroundControl's parameter editor, `PARAM_SET`) or in `t3d --config`'s \
+         `[params]`; with a state directory they persist (`MAV_CMD_PREFLIGHT_STORAGE` saves, \
+         reloads or resets them).\n\n| name | type | default | min | max | unit | reboot | description |\n|---|---|---|---|---|---|---|---|\n",
+    );
+    for p in PARAMS {
+        let (ty, default) = match p.default {
+            ParamValue::Int(i) => ("INT32", i.to_string()),
+            ParamValue::Real(x) => ("REAL32", format!("{x}")),
+        };
+        out += &format!(
+            "| `{}` | {ty} | {default} | {} | {} | {} | {} | {} |\n",
+            p.name,
+            p.min,
+            p.max,
+            p.unit,
+            if p.reboot_required { "yes" } else { "no" },
+            p.description
+        );
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn docs_parameters_md_is_the_table() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/parameters.md");
+        let now = markdown();
+        if std::env::var_os("T3_UPDATE_DOCS").is_some() {
+            #[allow(clippy::unwrap_used)]
+            std::fs::write(path, &now).unwrap();
+            return;
+        }
+        let doc = std::fs::read_to_string(path).unwrap_or_default();
+        assert!(
+            doc == now,
+            "docs/parameters.md is not the table: T3_UPDATE_DOCS=1 cargo test -p t3-daemon --lib params"
+        );
+    }
 
     #[test]
     fn names_fit_and_defaults_lie_in_range() {
