@@ -261,6 +261,37 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
             value: value.as_f64(),
         });
     }
+    // The mission, fence and rally points of the last run.
+    let mut lists = Vec::new();
+    if let Some(dir) = &cfg.state_dir {
+        match crate::persist::load_plan(dir) {
+            Ok(Some(plan)) => {
+                use t3_mission::MissionType as T;
+                for (t, items) in [
+                    (T::Mission, plan.mission),
+                    (T::Fence, plan.fence),
+                    (T::Rally, plan.rally),
+                ] {
+                    if t3_mission::validate(t, &items).is_ok() && !items.is_empty() {
+                        let shared: std::sync::Arc<[t3_mission::MissionItem]> =
+                            items.clone().into();
+                        let _ = requests.send(match t {
+                            T::Mission => crate::commander::Request::Mission(shared),
+                            T::Fence => crate::commander::Request::Fence(shared),
+                            T::Rally => crate::commander::Request::Rally(shared),
+                        });
+                        lists.push((t, items));
+                    }
+                }
+                tracing::info!(
+                    "stored mission, fence and rally points from {}",
+                    dir.display()
+                );
+            }
+            Ok(None) => {}
+            Err(e) => tracing::error!("{e}"),
+        }
+    }
     let setup = LinkSetup {
         joint_travel: [
             vehicle.joint.roll_travel_deg.to_radians(),
@@ -270,6 +301,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         system_id: cfg.system_id,
         params,
         state_dir: cfg.state_dir.clone(),
+        lists,
     };
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flight = stop.clone();

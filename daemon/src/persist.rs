@@ -20,8 +20,11 @@ use crate::params::{PARAMS, ParamStore, ParamValue};
 
 /// The parameter file's name in the state directory.
 pub const PARAMS_FILE: &str = "params.txt";
+/// The mission, fence and rally points, as a QGroundControl `.plan` inside the same envelope.
+pub const MISSION_FILE: &str = "mission.txt";
 
 const HEADER: &str = "T3PARAMS 1\n";
+const PLAN_HEADER: &str = "T3PLAN 1\n";
 
 /// Why a stored file was not used.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -67,7 +70,7 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 
 /// The file's text for `store` (the parameters that differ from their defaults).
 pub fn encode_params(store: &ParamStore) -> String {
-    let mut body = String::from(HEADER);
+    let mut body = String::new();
     for (i, def) in PARAMS.iter().enumerate() {
         if let Some((name, v)) = store.get(i)
             && v != def.default
@@ -79,8 +82,59 @@ pub fn encode_params(store: &ParamStore) -> String {
             }
         }
     }
-    let crc = crc32(&body);
-    body + &format!("END {crc:08x}\n")
+    seal(HEADER, &body)
+}
+
+/// The stored mission, fence and rally points as a file's text.
+pub fn encode_plan(plan: &t3_mission::Plan) -> String {
+    seal(PLAN_HEADER, &plan.to_plan_json())
+}
+
+/// Reads the mission file of `dir`: `Ok(None)` when there is none yet.
+pub fn load_plan(dir: &Path) -> Result<Option<t3_mission::Plan>, PersistError> {
+    let path = dir.join(MISSION_FILE);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => {
+            return Err(PersistError::Io {
+                reason: e.to_string(),
+                path,
+            });
+        }
+    };
+    let body = unseal(PLAN_HEADER, &text, &path)?;
+    t3_mission::Plan::from_plan_json(body, &path)
+        .map(Some)
+        .map_err(|e| PersistError::Corrupt {
+            path: path.clone(),
+            reason: e.to_string(),
+        })
+}
+
+/// Keeps `path` holding the newest text sent to the returned channel: a task writes it atomically
+/// whenever it changes (a burst of changes is one write of the last text).
+pub fn spawn_saver(
+    path: PathBuf,
+    cancel: tokio_util::sync::CancellationToken,
+) -> tokio::sync::watch::Sender<String> {
+    let (tx, mut rx) = tokio::sync::watch::channel(String::new());
+    tokio::spawn(async move {
+        loop {
+            tokio::select! {
+                _ = cancel.cancelled() => return,
+                changed = rx.changed() => if changed.is_err() { return },
+            }
+            let text = rx.borrow_and_update().clone();
+            let p = path.clone();
+            match tokio::task::spawn_blocking(move || write_atomic(&p, text.as_bytes())).await {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => tracing::error!("{} not saved: {e}", path.display()),
+                Err(e) => tracing::error!("{} not saved: {e}", path.display()),
+            }
+        }
+    });
+    tx
 }
 
 /// What a parameter file holds: the values to apply, and notes about lines that were passed over
@@ -93,19 +147,26 @@ pub struct StoredParams {
     pub skipped: Vec<String>,
 }
 
-/// Reads a parameter file's text; `path` names it in errors.
-pub fn decode_params(text: &str, path: &Path) -> Result<StoredParams, PersistError> {
+/// `header`, `body`, and the trailer with the CRC-32 of both.
+fn seal(header: &str, body: &str) -> String {
+    let text = format!("{header}{body}");
+    let crc = crc32(&text);
+    text + &format!("END {crc:08x}\n")
+}
+
+/// The body of a sealed text, when its header and CRC check.
+fn unseal<'a>(header: &str, text: &'a str, path: &Path) -> Result<&'a str, PersistError> {
     let corrupt = |reason: &str| PersistError::Corrupt {
         path: path.to_owned(),
         reason: reason.to_owned(),
     };
-    if !text.starts_with(HEADER) {
-        return Err(corrupt("not a parameter file (no T3PARAMS 1 header)"));
+    if !text.starts_with(header) {
+        return Err(corrupt(&format!("no {} header", header.trim_end())));
     }
     let Some(end) = text.rfind("END ") else {
         return Err(corrupt("truncated (no END line)"));
     };
-    let (body, trailer) = text.split_at(end);
+    let (sealed, trailer) = text.split_at(end);
     // Exactly `END xxxxxxxx\n`: anything shorter is a truncated file.
     let crc = trailer
         .strip_prefix("END ")
@@ -113,11 +174,21 @@ pub fn decode_params(text: &str, path: &Path) -> Result<StoredParams, PersistErr
         .filter(|h| h.len() == 8)
         .and_then(|h| u32::from_str_radix(h, 16).ok())
         .ok_or_else(|| corrupt("truncated or unreadable END line"))?;
-    if crc32(body) != crc {
+    if crc32(sealed) != crc {
         return Err(corrupt("CRC mismatch (corrupt or truncated)"));
     }
+    Ok(&sealed[header.len()..])
+}
+
+/// Reads a parameter file's text; `path` names it in errors.
+pub fn decode_params(text: &str, path: &Path) -> Result<StoredParams, PersistError> {
+    let corrupt = |reason: &str| PersistError::Corrupt {
+        path: path.to_owned(),
+        reason: reason.to_owned(),
+    };
+    let body = unseal(HEADER, text, path)?;
     let mut out = StoredParams::default();
-    for line in body.lines().skip(1) {
+    for line in body.lines() {
         let Some((name, value)) = line.split_once(' ') else {
             return Err(corrupt("a line without a value"));
         };
@@ -196,8 +267,7 @@ mod tests {
             }
         }
         // A name the table lost, a value out of range: passed over, said, the rest applied.
-        let body = "T3PARAMS 1\nOLD_PARAM 3\nMPC_XY_P 99\nMPC_XY_P 1.75\n";
-        let text = format!("{body}END {:08x}\n", crc32(body));
+        let text = seal(HEADER, "OLD_PARAM 3\nMPC_XY_P 99\nMPC_XY_P 1.75\n");
         let got = decode_params(&text, p).unwrap();
         assert_eq!(got.values, vec![(0, ParamValue::Real(1.75))]);
         assert_eq!(got.skipped.len(), 2, "{:?}", got.skipped);

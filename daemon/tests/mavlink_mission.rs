@@ -10,70 +10,13 @@ mod common;
 
 use std::time::Duration;
 
-use common::Gcs;
+use common::MissionClient as _;
 use mavlink::dialects::common::{self as mav, MavMessage};
 use t3_daemon::link::LinkKind;
 use t3_hal::geo::{GeoPoint, LocalFrame};
 use tokio_util::sync::CancellationToken;
 
 const SPEED: f64 = 5.0;
-
-/// The mission protocol, as a ground station runs it.
-trait MissionClient {
-    async fn upload(
-        &self,
-        kind: mav::MavMissionType,
-        items: &[mav::MISSION_ITEM_INT_DATA],
-    ) -> Option<mav::MavMissionResult>;
-    async fn current(&self) -> Option<(u16, mav::MissionState)>;
-}
-
-impl MissionClient for Gcs {
-    /// Uploads `items` of `kind` as a ground station does; the final MISSION_ACK's result.
-    async fn upload(
-        &self,
-        kind: mav::MavMissionType,
-        items: &[mav::MISSION_ITEM_INT_DATA],
-    ) -> Option<mav::MavMissionResult> {
-        self.drain().await;
-        self.send(&MavMessage::MISSION_COUNT(mav::MISSION_COUNT_DATA {
-            count: items.len() as u16,
-            target_system: 1,
-            target_component: 1,
-            mission_type: kind,
-            opaque_id: 0,
-        }))
-        .await;
-        loop {
-            let m = self
-                .wait_for(2.0, |m| match m {
-                    MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
-                    MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
-                    _ => None,
-                })
-                .await?;
-            match m {
-                Ok(seq) => {
-                    let mut it = items[usize::from(seq)].clone();
-                    it.seq = seq;
-                    it.mission_type = kind;
-                    self.send(&MavMessage::MISSION_ITEM_INT(it)).await;
-                }
-                Err(result) => return Some(result),
-            }
-        }
-    }
-
-    /// The next MISSION_CURRENT: (seq, state).
-    async fn current(&self) -> Option<(u16, mav::MissionState)> {
-        self.drain().await;
-        self.wait_for(2.0, |m| match m {
-            MavMessage::MISSION_CURRENT(c) => Some((c.seq, c.mission_state)),
-            _ => None,
-        })
-        .await
-    }
-}
 
 fn item(
     command: mav::MavCmd,

@@ -1,14 +1,16 @@
-//! Parameters persist: a value set over MAVLink survives a restart, MAV_CMD_PREFLIGHT_STORAGE
-//! resets and saves, a corrupt file gives the defaults, and a SIGKILL in the middle of writes
-//! leaves a whole file (the old or the new), never a broken one.
+//! What survives a restart: a parameter set over MAVLink, the mission, fence and rally points;
+//! MAV_CMD_PREFLIGHT_STORAGE resets and saves; a corrupt file gives the defaults; a SIGKILL in
+//! the middle of writes leaves a whole file (the old or the new), never a broken one.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+#![allow(deprecated)] // MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: what ground stations still send in MISSION_ITEM_INT
 
 mod common;
 
 use std::path::Path;
 use std::time::Duration;
 
+use common::MissionClient as _;
 use mavlink::dialects::common::{self as mav, MavMessage};
 use t3_daemon::daemon::DaemonConfig;
 use t3_daemon::link::LinkKind;
@@ -170,5 +172,88 @@ fn a_sigkill_in_the_middle_of_writes_leaves_a_whole_file() {
         writes_seen >= 4,
         "the daemon saved in most rounds ({writes_seen})"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn waypoint(lat: f64, lon: f64) -> mav::MISSION_ITEM_INT_DATA {
+    mav::MISSION_ITEM_INT_DATA {
+        target_system: 1,
+        target_component: 1,
+        frame: mav::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        command: mav::MavCmd::MAV_CMD_NAV_WAYPOINT,
+        autocontinue: 1,
+        x: (lat * 1e7) as i32,
+        y: (lon * 1e7) as i32,
+        z: 5.0,
+        ..mav::MISSION_ITEM_INT_DATA::DEFAULT
+    }
+}
+
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_mission_fence_and_rally_points_survive_a_restart() {
+    let dir = std::env::temp_dir().join(format!("t3-persist-mission-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let (running, gcs, cancel) = daemon(&dir).await;
+    let mission = [waypoint(47.3979, 8.5456), waypoint(47.3980, 8.5458)];
+    assert_eq!(
+        gcs.upload(mav::MavMissionType::MAV_MISSION_TYPE_MISSION, &mission)
+            .await,
+        Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    let rally = [mav::MISSION_ITEM_INT_DATA {
+        command: mav::MavCmd::MAV_CMD_NAV_RALLY_POINT,
+        frame: mav::MavFrame::MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+        ..waypoint(47.3978, 8.5455)
+    }];
+    assert_eq!(
+        gcs.upload(mav::MavMissionType::MAV_MISSION_TYPE_RALLY, &rally)
+            .await,
+        Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED)
+    );
+    let path = dir.join(t3_daemon::persist::MISSION_FILE);
+    for _ in 0..100 {
+        if t3_daemon::persist::load_plan(&dir)
+            .ok()
+            .flatten()
+            .is_some_and(|p| p.mission.len() == 2 && p.rally.len() == 1)
+        {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
+    cancel.cancel();
+    running.stop().unwrap();
+    let stored = t3_daemon::persist::load_plan(&dir).unwrap().unwrap();
+    assert_eq!(
+        (stored.mission.len(), stored.rally.len()),
+        (2, 1),
+        "{}",
+        path.display()
+    );
+
+    // Restarted: the vehicle has a mission, not started, and lists its two items.
+    let (running, gcs, cancel) = daemon(&dir).await;
+    assert_eq!(
+        gcs.current().await.map(|c| c.1),
+        Some(mav::MissionState::MISSION_STATE_NOT_STARTED)
+    );
+    gcs.drain().await;
+    gcs.send(&MavMessage::MISSION_REQUEST_LIST(
+        mav::MISSION_REQUEST_LIST_DATA {
+            target_system: 1,
+            target_component: 1,
+            mission_type: mav::MavMissionType::MAV_MISSION_TYPE_MISSION,
+        },
+    ))
+    .await;
+    let count = gcs
+        .wait_for(1.0, |m| match m {
+            MavMessage::MISSION_COUNT(c) => Some(c.count),
+            _ => None,
+        })
+        .await;
+    assert_eq!(count, Some(2));
+    cancel.cancel();
+    running.stop().unwrap();
     let _ = std::fs::remove_dir_all(&dir);
 }

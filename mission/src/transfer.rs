@@ -182,6 +182,11 @@ impl<R: Clone> MissionServer<R> {
         self.upload.is_some()
     }
 
+    /// Whether a list changed since the last [`take_changed`](Self::take_changed).
+    pub fn has_changes(&self) -> bool {
+        self.changed.iter().any(|&c| c)
+    }
+
     /// The lists changed since the last call (accepted uploads and clears).
     pub fn take_changed(&mut self) -> Vec<MissionType> {
         let out = MissionType::ALL

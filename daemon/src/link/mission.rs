@@ -208,6 +208,13 @@ async fn send_all(links: &[&Link], outs: Vec<Outgoing<Route>>, float: bool) {
 
 /// Hands a changed mission to the flight thread.
 async fn publish_changes(shared: &Shared) {
+    let any = {
+        let m = shared.missions.lock().unwrap_or_else(|e| e.into_inner());
+        m.has_changes()
+    };
+    if any {
+        shared.save_lists();
+    }
     let changed: Vec<Request> = {
         let mut m = shared.missions.lock().unwrap_or_else(|e| e.into_inner());
         m.take_changed()

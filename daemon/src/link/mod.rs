@@ -255,8 +255,10 @@ type Route = (usize, SocketAddr);
 /// never across an await; the flight thread has its own copy of what it needs.
 struct Shared {
     params: Mutex<ParamStore>,
-    /// The parameters to save (the saver task writes the newest), when there is a state dir.
-    param_saver: Option<tokio::sync::watch::Sender<ParamStore>>,
+    /// The parameters' text to save (the saver task writes the newest), with a state dir.
+    param_saver: Option<tokio::sync::watch::Sender<String>>,
+    /// The same for the mission, fence and rally points.
+    mission_saver: Option<tokio::sync::watch::Sender<String>>,
     state_dir: Option<std::path::PathBuf>,
     missions: Mutex<t3_mission::MissionServer<Route>>,
     gimbal: Mutex<gimbal::GimbalControl>,
@@ -418,43 +420,39 @@ pub struct LinkSetup {
     pub system_id: u8,
     /// Parameters at start (already validated).
     pub params: Vec<(usize, ParamValue)>,
-    /// Where the parameters are saved when they change (`None`: not saved).
+    /// Where the parameters, the mission, fence and rally points are saved when they change
+    /// (`None`: not saved).
     pub state_dir: Option<std::path::PathBuf>,
-}
-
-/// Writes the newest parameter table to the state directory whenever it changes (atomically; a
-/// burst of changes is one write of the last table).
-async fn save_params_task(
-    dir: std::path::PathBuf,
-    mut rx: tokio::sync::watch::Receiver<ParamStore>,
-    cancel: CancellationToken,
-) {
-    rx.mark_unchanged();
-    loop {
-        tokio::select! {
-            _ = cancel.cancelled() => return,
-            changed = rx.changed() => if changed.is_err() { return },
-        }
-        let store = rx.borrow_and_update().clone();
-        let dir = dir.clone();
-        match tokio::task::spawn_blocking(move || crate::persist::save_params(&dir, &store)).await {
-            Ok(Ok(())) => {}
-            Ok(Err(e)) => tracing::error!("parameters not saved: {e}"),
-            Err(e) => tracing::error!("parameters not saved: {e}"),
-        }
-    }
+    /// The lists at start (restored from the state directory).
+    pub lists: Vec<(t3_mission::MissionType, Vec<t3_mission::MissionItem>)>,
 }
 
 impl Shared {
     /// Has the present table saved (when there is a state directory).
     fn save_params(&self) {
         if let Some(tx) = &self.param_saver {
-            let store = self
-                .params
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .clone();
-            tx.send_replace(store);
+            let text = {
+                let store = self.params.lock().unwrap_or_else(|e| e.into_inner());
+                crate::persist::encode_params(&store)
+            };
+            tx.send_replace(text);
+        }
+    }
+
+    /// Has the mission, fence and rally points saved (when there is a state directory).
+    fn save_lists(&self) {
+        if let Some(tx) = &self.mission_saver {
+            let plan = {
+                let m = self.missions.lock().unwrap_or_else(|e| e.into_inner());
+                t3_mission::Plan {
+                    home: None,
+                    mission: m.list(t3_mission::MissionType::Mission).to_vec(),
+                    fence: m.list(t3_mission::MissionType::Fence).to_vec(),
+                    rally: m.list(t3_mission::MissionType::Rally).to_vec(),
+                    speeds: None,
+                }
+            };
+            tx.send_replace(crate::persist::encode_plan(&plan));
         }
     }
 }
@@ -489,16 +487,25 @@ pub async fn serve(
         store.set_index(*index, *value);
     }
     let sysid = setup.system_id;
-    let param_saver = setup.state_dir.clone().map(|dir| {
-        let (tx, rx) = tokio::sync::watch::channel(store.clone());
-        tasks.spawn(save_params_task(dir, rx, cancel.clone()));
-        tx
+    let param_saver = setup.state_dir.as_ref().map(|dir| {
+        crate::persist::spawn_saver(dir.join(crate::persist::PARAMS_FILE), cancel.clone())
     });
+    let mission_saver = setup.state_dir.as_ref().map(|dir| {
+        crate::persist::spawn_saver(dir.join(crate::persist::MISSION_FILE), cancel.clone())
+    });
+    let mut missions = t3_mission::MissionServer::default();
+    for (list, items) in &setup.lists {
+        if let Err(e) = missions.set_list(*list, items.clone()) {
+            tracing::error!("stored {list:?} list refused: {e}");
+        }
+    }
+    let _ = missions.take_changed(); // the flight thread has them already
     let shared = Arc::new(Shared {
         params: Mutex::new(store),
         param_saver,
+        mission_saver,
         state_dir: setup.state_dir.clone(),
-        missions: Mutex::new(t3_mission::MissionServer::default()),
+        missions: Mutex::new(missions),
         gimbal: Mutex::new(gimbal::GimbalControl::default()),
         requests,
         snapshot,

@@ -183,3 +183,61 @@ impl Gcs {
         .await
     }
 }
+
+/// The mission protocol, as a ground station runs it.
+pub trait MissionClient {
+    #[allow(async_fn_in_trait)]
+    async fn upload(
+        &self,
+        kind: mav::MavMissionType,
+        items: &[mav::MISSION_ITEM_INT_DATA],
+    ) -> Option<mav::MavMissionResult>;
+    async fn current(&self) -> Option<(u16, mav::MissionState)>;
+}
+
+impl MissionClient for Gcs {
+    /// Uploads `items` of `kind` as a ground station does; the final MISSION_ACK's result.
+    async fn upload(
+        &self,
+        kind: mav::MavMissionType,
+        items: &[mav::MISSION_ITEM_INT_DATA],
+    ) -> Option<mav::MavMissionResult> {
+        self.drain().await;
+        self.send(&MavMessage::MISSION_COUNT(mav::MISSION_COUNT_DATA {
+            count: items.len() as u16,
+            target_system: 1,
+            target_component: 1,
+            mission_type: kind,
+            opaque_id: 0,
+        }))
+        .await;
+        loop {
+            let m = self
+                .wait_for(2.0, |m| match m {
+                    MavMessage::MISSION_REQUEST_INT(r) => Some(Ok(r.seq)),
+                    MavMessage::MISSION_ACK(a) => Some(Err(a.mavtype)),
+                    _ => None,
+                })
+                .await?;
+            match m {
+                Ok(seq) => {
+                    let mut it = items[usize::from(seq)].clone();
+                    it.seq = seq;
+                    it.mission_type = kind;
+                    self.send(&MavMessage::MISSION_ITEM_INT(it)).await;
+                }
+                Err(result) => return Some(result),
+            }
+        }
+    }
+
+    /// The next MISSION_CURRENT: (seq, state).
+    async fn current(&self) -> Option<(u16, mav::MissionState)> {
+        self.drain().await;
+        self.wait_for(2.0, |m| match m {
+            MavMessage::MISSION_CURRENT(c) => Some((c.seq, c.mission_state)),
+            _ => None,
+        })
+        .await
+    }
+}
