@@ -30,3 +30,4 @@ pub mod persist;
 pub mod report;
 pub mod runtime;
 pub mod scenario;
+pub mod ulog;

@@ -1,0 +1,109 @@
+//! The ULog writer's files read by pyulog (PyPI, pinned) and its `ulog_info`: the topics with
+//! PX4's names and ours, the parameters (and a change), the info strings, the logged messages.
+
+mod support;
+
+use t3_daemon::ulog::{FieldType, Format, Level, Writer};
+
+#[test]
+fn pyulog_reads_what_the_writer_writes() {
+    let mut w = Writer::new(1_000_000);
+    w.info("sys_name", "t3d");
+    w.info("ver_hw", "T3-multirotor (simulated)");
+    w.format(Format {
+        name: "vehicle_attitude",
+        fields: vec![(FieldType::F32, 4, "q")],
+    });
+    w.format(Format {
+        name: "vehicle_local_position",
+        fields: vec![
+            (FieldType::F32, 1, "x"),
+            (FieldType::F32, 1, "y"),
+            (FieldType::F32, 1, "z"),
+            (FieldType::F32, 1, "vx"),
+            (FieldType::F32, 1, "vy"),
+            (FieldType::F32, 1, "vz"),
+        ],
+    });
+    w.format(Format {
+        name: "actuator_motors",
+        fields: vec![(FieldType::F32, 4, "control")],
+    });
+    w.format(Format {
+        name: "t3_fuselage_attitude",
+        fields: vec![(FieldType::F32, 4, "q"), (FieldType::U8, 1, "mode")],
+    });
+    w.param_f32("MPC_XY_P", 1.5);
+    w.param_i32("GF_ACTION", 2);
+    for k in 0..200u64 {
+        let t = 1_000_000 + k * 2_000;
+        let a = k as f64 * 0.01;
+        w.data("vehicle_attitude", t, &[a.cos(), 0.0, 0.0, a.sin()]);
+        if k % 2 == 0 {
+            w.data("vehicle_local_position", t, &[a, -a, -2.0, 1.0, -1.0, 0.0]);
+            w.data("actuator_motors", t, &[0.5; 4]);
+            w.data("t3_fuselage_attitude", t, &[1.0, 0.0, 0.0, 0.0, 1.0]);
+        }
+        if k == 100 {
+            w.log(Level::Warning, t, "Geofence breached: holding");
+            w.param_f32("MPC_XY_P", 2.0);
+        }
+    }
+    w.log(Level::Info, 1_400_000, "landed");
+    let dir = std::env::temp_dir().join(format!("t3-ulog-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("log.ulg");
+    std::fs::write(&path, w.take()).unwrap();
+
+    let py = support::venv_python();
+    let out = std::process::Command::new(&py)
+        .arg(support::root().join("python/ulog_check.py"))
+        .arg(&path)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    println!("{text}");
+    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    let topics: Vec<&str> = j["topics"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter_map(|v| v.as_str())
+        .collect();
+    assert_eq!(
+        topics,
+        [
+            "actuator_motors",
+            "t3_fuselage_attitude",
+            "vehicle_attitude",
+            "vehicle_local_position"
+        ]
+    );
+    assert_eq!(j["samples"]["vehicle_attitude"], 200);
+    assert_eq!(j["samples"]["actuator_motors"], 100);
+    assert_eq!(j["params"]["MPC_XY_P"], 1.5);
+    assert_eq!(j["params"]["GF_ACTION"], 2.0);
+    assert_eq!(j["changed"][0][1], "MPC_XY_P");
+    assert_eq!(j["changed"][0][2], 2.0);
+    assert_eq!(j["info"]["sys_name"], "t3d");
+    assert_eq!(j["messages"][0][1], "Geofence breached: holding");
+    assert_eq!(j["first_q"][0], 1.0);
+    assert_eq!(j["last_t"], 1_000_000 + 199 * 2_000);
+    assert_eq!(j["dropouts"], 0);
+
+    // pyulog's own checker: no error.
+    let info = std::process::Command::new(py.with_file_name("ulog_info"))
+        .arg(&path)
+        .output()
+        .unwrap();
+    let report =
+        String::from_utf8_lossy(&info.stdout).into_owned() + &String::from_utf8_lossy(&info.stderr);
+    assert!(info.status.success(), "{report}");
+    assert!(!report.to_lowercase().contains("error"), "{report}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
