@@ -399,6 +399,29 @@ struct Raw {
     params: BTreeMap<String, f64>,
     #[serde(default)]
     state_dir: Option<String>,
+    #[serde(default)]
+    log_dir: Option<String>,
+    #[serde(default)]
+    log_mode: LogMode,
+    #[serde(default = "log_max_mb")]
+    log_max_mb: f64,
+}
+
+fn log_max_mb() -> f64 {
+    2048.0
+}
+
+/// When the daemon writes a flight log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LogMode {
+    /// From arming to disarming.
+    #[default]
+    OnArm,
+    /// From start to stop.
+    Always,
+    /// Never.
+    Off,
 }
 
 /// The daemon's settings.
@@ -424,6 +447,23 @@ pub struct DaemonSettings {
     pub params: BTreeMap<String, f64>,
     /// Where state persists (parameters), if anywhere.
     pub state_dir: Option<std::path::PathBuf>,
+    /// Where flight logs go (default: `log/` in the state directory; none without either).
+    pub log_dir: Option<std::path::PathBuf>,
+    /// When a log is written.
+    pub log_mode: LogMode,
+    /// Largest total size of the logs, MB (the oldest are removed).
+    pub log_max_mb: f64,
+}
+
+impl DaemonSettings {
+    /// Where logs go, when, and the size limit in bytes — `None` when there is no log directory.
+    pub fn log_settings(&self) -> Option<(std::path::PathBuf, LogMode, u64)> {
+        let dir = self
+            .log_dir
+            .clone()
+            .or_else(|| self.state_dir.as_ref().map(|d| d.join("log")))?;
+        Some((dir, self.log_mode, (self.log_max_mb * 1e6) as u64))
+    }
 }
 
 impl Default for DaemonSettings {
@@ -447,6 +487,9 @@ impl Default for DaemonSettings {
             vehicle: Vehicle::default(),
             params: BTreeMap::new(),
             state_dir: None,
+            log_dir: None,
+            log_mode: LogMode::OnArm,
+            log_max_mb: 2048.0,
         })
     }
 }
@@ -510,6 +553,12 @@ impl DaemonSettings {
             serial
                 .validate()
                 .map_err(|(k, r)| key_error(format!("hal.serial.{k}"), r))?;
+        }
+        if !(raw.log_max_mb.is_finite() && raw.log_max_mb > 0.0) {
+            return Err(key_error(
+                "log_max_mb".into(),
+                "must be a positive size".into(),
+            ));
         }
         if raw.links.is_empty() {
             return Err(key_error("links".into(), "at least one link".into()));
@@ -591,6 +640,12 @@ impl DaemonSettings {
                 .state_dir
                 .filter(|d| !d.is_empty())
                 .map(std::path::PathBuf::from),
+            log_dir: raw
+                .log_dir
+                .filter(|d| !d.is_empty())
+                .map(std::path::PathBuf::from),
+            log_mode: raw.log_mode,
+            log_max_mb: raw.log_max_mb,
         })
     }
 }

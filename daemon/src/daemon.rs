@@ -44,6 +44,8 @@ pub struct DaemonConfig {
     pub serial_hal: Option<t3_config::daemon::SerialSettings>,
     /// Where the parameters persist (`None`: they do not).
     pub state_dir: Option<std::path::PathBuf>,
+    /// Flight logs (`None`: none written).
+    pub log: Option<crate::flight_log::LogConfig>,
 }
 
 impl Default for DaemonConfig {
@@ -68,6 +70,7 @@ impl Default for DaemonConfig {
             params: Vec::new(),
             serial_hal: None,
             state_dir: None,
+            log: None,
         };
         cfg.set_links(&settings.links);
         cfg
@@ -154,6 +157,17 @@ impl DaemonConfig {
             vehicle: s.vehicle.clone(),
             params,
             state_dir: s.state_dir.clone(),
+            log: s
+                .log_settings()
+                .map(|(dir, mode, max_bytes)| crate::flight_log::LogConfig {
+                    dir,
+                    mode: match mode {
+                        t3_config::daemon::LogMode::OnArm => crate::flight_log::LogMode::OnArm,
+                        t3_config::daemon::LogMode::Always => crate::flight_log::LogMode::Always,
+                        t3_config::daemon::LogMode::Off => crate::flight_log::LogMode::Off,
+                    },
+                    max_bytes,
+                }),
             serial_hal: match s.hal.backend {
                 t3_config::daemon::Backend::Sim => None,
                 t3_config::daemon::Backend::Serial => s.hal.serial.clone(),
@@ -311,6 +325,15 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         .duration_since(std::time::UNIX_EPOCH)
         .ok()
         .map(|d| d.as_secs_f64());
+    let log = match &cfg.log {
+        Some(l) if l.mode != crate::flight_log::LogMode::Off => {
+            let at_start: Vec<(usize, f64)> =
+                setup.params.iter().map(|(i, v)| (*i, v.as_f64())).collect();
+            Some(crate::flight_log::start(l.clone(), at_start)?.0)
+        }
+        _ => None,
+    };
+    let log2 = log.clone();
     let flight = match serial_hal {
         Some(hal) => std::thread::Builder::new()
             .name("flight".into())
@@ -322,7 +345,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
                          or an RLIMIT_RTPRIO, as the packaged systemd unit does)"
                     ),
                 }
-                run_flight(&vehicle, hal, flight_side, stop_flight, utc)
+                run_flight(&vehicle, hal, flight_side, stop_flight, utc, log2)
             })?,
         None => {
             let hal = SimHal::new(
@@ -339,7 +362,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
             )?;
             std::thread::Builder::new()
                 .name("flight".into())
-                .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight, utc))?
+                .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight, utc, log2))?
         }
     };
     let links = serve(

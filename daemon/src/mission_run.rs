@@ -41,6 +41,8 @@ pub struct RunOptions {
     /// UTC at the start of the run, Unix seconds: the vehicle's clock, which NAV_DELAY's
     /// time-of-day form waits for. 0 (midnight) by default, so a run is the same every day.
     pub utc_start: f64,
+    /// Write the flight's ULog (arm to disarm) into this directory.
+    pub log_dir: Option<std::path::PathBuf>,
 }
 
 impl Default for RunOptions {
@@ -55,6 +57,7 @@ impl Default for RunOptions {
             timeout_s: None,
             physics_hz: 1000.0,
             utc_start: 0.0,
+            log_dir: None,
         }
     }
 }
@@ -129,6 +132,9 @@ pub enum RunError {
     /// The plan has no mission.
     #[error("the plan has no mission items")]
     Empty,
+    /// The flight log could not be started.
+    #[error("flight log: {0}")]
+    Log(#[from] std::io::Error),
 }
 
 fn tilt_deg(r: &t3_sim::math::Mat3) -> f64 {
@@ -262,6 +268,17 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     )?;
     let mut fl = FlightLoop::new(&vehicle);
     fl.set_utc_at_zero(opts.utc_start);
+    let logger = match &opts.log_dir {
+        Some(dir) => Some(crate::flight_log::start(
+            crate::flight_log::LogConfig {
+                dir: dir.clone(),
+                mode: crate::flight_log::LogMode::OnArm,
+                max_bytes: u64::MAX,
+            },
+            Vec::new(),
+        )?),
+        None => None,
+    };
     if opts.fuselage != FuselageMode::Level {
         fl.request(Request::Fuselage(opts.fuselage));
     }
@@ -361,6 +378,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         }
         let cmd = fl.control(&tick);
         hal.write_actuators(&cmd)?;
+        if let Some((l, _)) = &logger {
+            l.send(crate::flight_log::LogRecord::Sample(
+                fl.log_sample(&tick, fl.snapshot(cmd, 0)),
+            ));
+        }
         let c = fl.commander();
         armed_once |= c.armed();
         let status = c.mission_status();
@@ -506,6 +528,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             "fuselage tilted {max_fp_level:.2}° in level mode (limit {:.1}°)",
             opts.level_tilt_deg
         ));
+    }
+    // The log is complete when its thread has written and closed it.
+    if let Some((l, handle)) = logger {
+        drop(l);
+        let _ = handle.join();
     }
     Ok(RunResult {
         passed: reasons.is_empty(),

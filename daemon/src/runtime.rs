@@ -322,6 +322,20 @@ impl FlightLoop {
         &self.commander
     }
 
+    /// One tick's state for the flight log.
+    pub fn log_sample(
+        &self,
+        tick: &t3_hal::types::Tick,
+        snapshot: Snapshot,
+    ) -> crate::flight_log::LogSample {
+        crate::flight_log::LogSample {
+            tick: *tick,
+            snapshot,
+            core: *self.core.status(),
+            utc: self.commander.utc(),
+        }
+    }
+
     /// Sets the vehicle's clock: UTC (Unix seconds) at flight time zero (see
     /// [`Commander::set_utc_at_zero`]).
     pub fn set_utc_at_zero(&mut self, utc: f64) {
@@ -444,6 +458,7 @@ pub fn run_flight<H: Hal>(
     ch: FlightChannels,
     stop: Arc<AtomicBool>,
     utc_at_zero: Option<f64>,
+    log: Option<crate::flight_log::LogSender>,
 ) -> Result<(), t3_hal::HalError> {
     let mut fl = FlightLoop::new(vehicle);
     if let Some(utc) = utc_at_zero {
@@ -483,6 +498,9 @@ pub fn run_flight<H: Hal>(
         }
         fl.observe(&tick);
         while let Ok(env) = ch.requests.try_recv() {
+            if let (Some(l), Request::Param { index, value }) = (&log, &env.request) {
+                l.send(crate::flight_log::LogRecord::Param(*index, *value));
+            }
             let outcome = fl.request(env.request);
             // The requester may have given up waiting: nothing to do then.
             let _ = env.reply.send(outcome);
@@ -494,6 +512,11 @@ pub fn run_flight<H: Hal>(
         snap.hal_note = note;
         snap.devices_ready = devices.iter().all(|d| d.ready);
         ch.snapshot.send_replace(snap);
+        if let Some(l) = &log {
+            l.send(crate::flight_log::LogRecord::Sample(
+                fl.log_sample(&tick, snap),
+            ));
+        }
     }
     Ok(())
 }

@@ -55,6 +55,12 @@ async fn daemon(dir: &Path) -> (t3_daemon::daemon::Running, common::Gcs, Cancell
         DaemonConfig {
             speed: 4.0,
             state_dir: Some(dir.to_path_buf()),
+            // The flight thread's logger, from start to stop (no arming in these tests).
+            log: Some(t3_daemon::flight_log::LogConfig {
+                dir: dir.join("log"),
+                mode: t3_daemon::flight_log::LogMode::Always,
+                max_bytes: 50_000_000,
+            }),
             ..DaemonConfig::default()
         },
         LinkKind::Gcs,
@@ -89,6 +95,16 @@ async fn a_parameter_set_over_mavlink_survives_a_restart_and_storage_resets_it()
     println!("{text}");
     cancel.cancel();
     running.stop().unwrap();
+    // The daemon's flight log of that run: a ULog file in the state directory's log folder.
+    let logs: Vec<_> = std::fs::read_dir(dir.join("log"))
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .collect();
+    assert_eq!(logs.len(), 1, "{logs:?}");
+    let bytes = std::fs::read(&logs[0]).unwrap();
+    assert_eq!(&bytes[..7], b"ULog\x01\x12\x35");
+    assert!(bytes.len() > 10_000, "{} bytes", bytes.len());
 
     // A new daemon on the same state directory has it.
     let (running, gcs, cancel) = daemon(&dir).await;
@@ -233,10 +249,15 @@ async fn the_mission_fence_and_rally_points_survive_a_restart() {
 
     // Restarted: the vehicle has a mission, not started, and lists its two items.
     let (running, gcs, cancel) = daemon(&dir).await;
-    assert_eq!(
-        gcs.current().await.map(|c| c.1),
-        Some(mav::MissionState::MISSION_STATE_NOT_STARTED)
-    );
+    // (The very first MISSION_CURRENT may come from before the flight thread's first tick.)
+    let mut state = None;
+    for _ in 0..3 {
+        state = gcs.current().await.map(|c| c.1);
+        if state == Some(mav::MissionState::MISSION_STATE_NOT_STARTED) {
+            break;
+        }
+    }
+    assert_eq!(state, Some(mav::MissionState::MISSION_STATE_NOT_STARTED));
     gcs.drain().await;
     gcs.send(&MavMessage::MISSION_REQUEST_LIST(
         mav::MISSION_REQUEST_LIST_DATA {

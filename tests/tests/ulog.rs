@@ -107,3 +107,94 @@ fn pyulog_reads_what_the_writer_writes() {
     assert!(!report.to_lowercase().contains("error"), "{report}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_flown_mission_logs_every_topic_and_pyulog_reads_it() {
+    let dir = std::env::temp_dir().join(format!("t3-ulog-flight-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let plan =
+        t3_mission::Plan::load(support::root().join("../examples/missions/square.plan")).unwrap();
+    let r = t3_daemon::mission_run::run(
+        &plan,
+        &t3_daemon::mission_run::RunOptions {
+            log_dir: Some(dir.clone()),
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert!(r.passed, "{:?}", r.reasons);
+    let logs: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .filter_map(Result::ok)
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|x| x == "ulg"))
+        .collect();
+    assert_eq!(logs.len(), 1, "one log, arm to disarm: {logs:?}");
+    let name = logs[0].file_name().unwrap().to_string_lossy().into_owned();
+    assert!(
+        name.starts_with("1970-01-01_00-00"),
+        "named by the vehicle's UTC: {name}"
+    );
+    let py = support::venv_python();
+    let out = std::process::Command::new(&py)
+        .arg(support::root().join("python/ulog_check.py"))
+        .arg(&logs[0])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout).into_owned();
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_str(text.trim()).unwrap();
+    for topic in [
+        "vehicle_attitude",
+        "t3_tgp_attitude",
+        "vehicle_angular_velocity",
+        "vehicle_local_position",
+        "t3_joint",
+        "t3_attitude_setpoint",
+        "t3_torque_setpoint",
+        "t3_allocation",
+        "t3_joint_force",
+        "actuator_motors",
+        "t3_servo",
+        "sensor_combined",
+        "t3_sensor_fp",
+        "vehicle_gps_position",
+        "vehicle_air_data",
+        "vehicle_magnetometer",
+        "vehicle_status",
+        "t3_fuselage_mode",
+    ] {
+        assert!(
+            j["topics"].as_array().unwrap().iter().any(|t| t == topic),
+            "{topic} missing from {}",
+            j["topics"]
+        );
+    }
+    // Armed for most of the flight at 500 Hz.
+    let n = j["samples"]["vehicle_attitude"].as_u64().unwrap();
+    println!(
+        "{n} attitude samples over {:.1} s simulated; {}",
+        r.sim_time_s, j["topics"]
+    );
+    assert!(
+        n as f64 > 0.8 * 500.0 * r.sim_time_s - 2000.0 && (n as f64) < 500.0 * r.sim_time_s,
+        "{n} samples"
+    );
+    assert_eq!(j["params"]["MPC_XY_P"], 1.5, "the parameters at start");
+    assert_eq!(j["dropouts"], 0);
+    let info = std::process::Command::new(py.with_file_name("ulog_info"))
+        .arg(&logs[0])
+        .output()
+        .unwrap();
+    let report =
+        String::from_utf8_lossy(&info.stdout).into_owned() + &String::from_utf8_lossy(&info.stderr);
+    assert!(
+        info.status.success() && !report.to_lowercase().contains("error"),
+        "{report}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}

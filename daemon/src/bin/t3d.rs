@@ -26,6 +26,9 @@ struct Cli {
     /// Where parameters persist (overrides the file's `state_dir`).
     #[arg(long, value_name = "DIR")]
     state_dir: Option<std::path::PathBuf>,
+    /// Where flight logs go (overrides the file's `log_dir`; default: `log/` in the state dir).
+    #[arg(long, value_name = "DIR")]
+    log_dir: Option<std::path::PathBuf>,
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -95,6 +98,9 @@ enum MissionCommand {
         /// form (default 0, midnight, so a run does not depend on when it runs).
         #[arg(long, default_value_t = 0.0)]
         utc_start: f64,
+        /// Write each mission's flight log (ULog, arm to disarm) into this folder.
+        #[arg(long, value_name = "DIR")]
+        log_dir: Option<std::path::PathBuf>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -187,6 +193,7 @@ fn run_daemon(
     speed: Option<f64>,
     config: Option<&std::path::Path>,
     state_dir: Option<std::path::PathBuf>,
+    log_dir: Option<std::path::PathBuf>,
 ) -> ExitCode {
     let mut cfg = match config {
         None => t3_daemon::daemon::DaemonConfig::default(),
@@ -210,8 +217,24 @@ fn run_daemon(
     if let Some(s) = speed {
         cfg.speed = s;
     }
-    if state_dir.is_some() {
-        cfg.state_dir = state_dir;
+    if let Some(dir) = &state_dir {
+        cfg.state_dir = Some(dir.clone());
+        if cfg.log.is_none() {
+            cfg.log = Some(t3_daemon::flight_log::LogConfig {
+                dir: dir.join("log"),
+                mode: t3_daemon::flight_log::LogMode::OnArm,
+                max_bytes: 2_048_000_000,
+            });
+        }
+    }
+    if let Some(dir) = log_dir {
+        let mut l = cfg.log.take().unwrap_or(t3_daemon::flight_log::LogConfig {
+            dir: dir.clone(),
+            mode: t3_daemon::flight_log::LogMode::OnArm,
+            max_bytes: 2_048_000_000,
+        });
+        l.dir = dir;
+        cfg.log = Some(l);
     }
     let speed = cfg.speed;
     let rt = match tokio::runtime::Builder::new_multi_thread()
@@ -262,7 +285,7 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let Some(command) = cli.command else {
-        return run_daemon(cli.speed, cli.config.as_deref(), cli.state_dir);
+        return run_daemon(cli.speed, cli.config.as_deref(), cli.state_dir, cli.log_dir);
     };
     let command = match command {
         Command::Mission { command } => return run_mission(command, cli.speed),
@@ -624,6 +647,7 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         corridor,
         physics_hz,
         utc_start,
+        log_dir,
         json,
     } = command;
     if !utc_start.is_finite() {
@@ -672,10 +696,15 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         utc_start,
         ..Default::default()
     };
+
     let fly = |file: &std::path::Path| -> Result<(t3_daemon::mission_run::RunResult, f64), String> {
         let plan = t3_mission::Plan::load(file).map_err(|e| e.to_string())?;
         // Criteria: the flags, else the plan's companion file, else the defaults.
         let mut opts = opts.clone();
+        // One folder per mission: a batch's logs never collide.
+        opts.log_dir = log_dir
+            .as_ref()
+            .map(|d| d.join(file.file_stem().unwrap_or_default()));
         if let Some(c) = t3_mission::Criteria::beside(file).map_err(|e| e.to_string())? {
             opts.corridor_m = c.corridor_m.unwrap_or(opts.corridor_m);
             opts.level_tilt_deg = c.level_tilt_deg.unwrap_or(opts.level_tilt_deg);

@@ -1,0 +1,566 @@
+//! Flight logs: the flight thread hands each tick's state to a logger thread through a bounded
+//! queue (never waiting: a full queue drops the sample and counts it), and the logger writes ULog
+//! files (`crate::ulog`) into the log directory — from arm to disarm by default, or always — named
+//! by the vehicle's UTC date and time, the oldest removed when the directory exceeds its size limit.
+//!
+//! Topics carry PX4's names where one exists (`vehicle_attitude`, `vehicle_local_position`,
+//! `actuator_motors`, `sensor_combined`, `vehicle_gps_position`, `vehicle_air_data`,
+//! `vehicle_magnetometer`, `vehicle_status`) and a `t3_` prefix for ours (the thrust part's
+//! attitude, the joint, the setpoints, the allocation, the force estimate, the servos, the
+//! fuselage mode).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
+
+use crate::core::{CoreStatus, FuselageMode};
+use crate::runtime::Snapshot;
+use crate::ulog::{FieldType as T, Format, Level, Writer};
+
+/// When a log is written.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LogMode {
+    /// From arming to disarming (PX4's default).
+    #[default]
+    OnArm,
+    /// From start to stop.
+    Always,
+    /// Never.
+    Off,
+}
+
+/// Where and how logs are written.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LogConfig {
+    /// The directory.
+    pub dir: PathBuf,
+    /// When.
+    pub mode: LogMode,
+    /// Largest total size of the directory's logs, bytes; the oldest go first.
+    pub max_bytes: u64,
+}
+
+/// One tick's state, as the flight thread hands it over.
+#[derive(Debug, Clone, Copy)]
+pub struct LogSample {
+    /// The hardware's samples of the tick.
+    pub tick: t3_hal::types::Tick,
+    /// The vehicle's state after it.
+    pub snapshot: Snapshot,
+    /// What the flight core computed.
+    pub core: CoreStatus,
+    /// UTC now, Unix seconds (file names), when the vehicle has a clock.
+    pub utc: Option<f64>,
+}
+
+/// What goes to the logger (moved through a preallocated queue: nothing is allocated per tick).
+#[derive(Debug, Clone, Copy)]
+#[allow(clippy::large_enum_variant)] // a sample is the common case; boxing it would allocate
+pub enum LogRecord {
+    /// A tick.
+    Sample(LogSample),
+    /// A parameter changed (index into the table, value).
+    Param(usize, f64),
+}
+
+/// The flight thread's end: sends without waiting.
+#[derive(Debug, Clone)]
+pub struct LogSender {
+    tx: SyncSender<LogRecord>,
+    dropped: Arc<AtomicU64>,
+}
+
+impl LogSender {
+    /// Hands a record over; drops (and counts) it when the queue is full.
+    pub fn send(&self, r: LogRecord) {
+        match self.tx.try_send(r) {
+            Ok(()) => {}
+            Err(TrySendError::Full(_)) => {
+                self.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+            Err(TrySendError::Disconnected(_)) => {}
+        }
+    }
+
+    /// Records dropped so far.
+    pub fn dropped(&self) -> u64 {
+        self.dropped.load(Ordering::Relaxed)
+    }
+}
+
+/// Starts the logger thread; `params` are the values at start (index, value).
+pub fn start(
+    cfg: LogConfig,
+    params: Vec<(usize, f64)>,
+) -> std::io::Result<(LogSender, std::thread::JoinHandle<()>)> {
+    // One second of ticks at 500 Hz.
+    let (tx, rx) = std::sync::mpsc::sync_channel(512);
+    let dropped = Arc::new(AtomicU64::new(0));
+    let d = dropped.clone();
+    let handle = std::thread::Builder::new()
+        .name("logger".into())
+        .spawn(move || run(cfg, params, rx, d))?;
+    Ok((LogSender { tx, dropped }, handle))
+}
+
+/// A UTC time as `YYYY-MM-DD_HH-MM-SS` (the proleptic Gregorian calendar, no time zone).
+pub fn file_stamp(utc: f64) -> String {
+    let secs = if utc.is_finite() && utc > 0.0 {
+        utc as i64
+    } else {
+        0
+    };
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Days since 1970-01-01 to a civil date (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let y = yoe + era * 400;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = if m <= 2 { y + 1 } else { y };
+    format!(
+        "{y:04}-{m:02}-{d:02}_{:02}-{:02}-{:02}",
+        rem / 3600,
+        (rem % 3600) / 60,
+        rem % 60
+    )
+}
+
+fn formats() -> Vec<Format> {
+    let f = |name, fields| Format { name, fields };
+    vec![
+        f("vehicle_attitude", vec![(T::F32, 4, "q")]),
+        f("t3_tgp_attitude", vec![(T::F32, 4, "q")]),
+        f(
+            "vehicle_angular_velocity",
+            vec![(T::F32, 3, "xyz"), (T::F32, 3, "tgp_xyz")],
+        ),
+        f(
+            "vehicle_local_position",
+            vec![
+                (T::F32, 1, "x"),
+                (T::F32, 1, "y"),
+                (T::F32, 1, "z"),
+                (T::F32, 1, "vx"),
+                (T::F32, 1, "vy"),
+                (T::F32, 1, "vz"),
+                (T::F32, 1, "ax"),
+                (T::F32, 1, "ay"),
+                (T::F32, 1, "az"),
+                (T::Bool, 1, "xy_valid"),
+            ],
+        ),
+        f("t3_joint", vec![(T::F32, 1, "roll"), (T::F32, 1, "pitch")]),
+        f(
+            "t3_attitude_setpoint",
+            vec![
+                (T::F32, 4, "q_tgp_d"),
+                (T::F32, 4, "q_fp_d"),
+                (T::F32, 1, "thrust"),
+            ],
+        ),
+        f(
+            "t3_torque_setpoint",
+            vec![(T::F32, 3, "tgp"), (T::F32, 3, "fp")],
+        ),
+        f(
+            "t3_allocation",
+            vec![
+                (T::F32, 1, "tau_roll"),
+                (T::F32, 1, "tau_pitch"),
+                (T::F32, 1, "tau_unproduced"),
+                (T::F32, 3, "tau_rotors"),
+            ],
+        ),
+        f(
+            "t3_joint_force",
+            vec![(T::F32, 3, "on_fp"), (T::F32, 3, "on_tgp")],
+        ),
+        f(
+            "actuator_motors",
+            vec![(T::F32, 4, "control"), (T::F32, 4, "thrust_n")],
+        ),
+        f("t3_servo", vec![(T::U8, 1, "mode"), (T::F32, 2, "value")]),
+        f(
+            "sensor_combined",
+            vec![(T::F32, 3, "gyro_rad"), (T::F32, 3, "accelerometer_m_s2")],
+        ),
+        f(
+            "t3_sensor_fp",
+            vec![(T::F32, 3, "gyro_rad"), (T::F32, 3, "accelerometer_m_s2")],
+        ),
+        f(
+            "vehicle_gps_position",
+            vec![
+                (T::F64, 1, "latitude_deg"),
+                (T::F64, 1, "longitude_deg"),
+                (T::F64, 1, "altitude_msl_m"),
+                (T::F32, 1, "vel_n_m_s"),
+                (T::F32, 1, "vel_e_m_s"),
+                (T::F32, 1, "vel_d_m_s"),
+                (T::F32, 1, "eph"),
+                (T::F32, 1, "epv"),
+                (T::U8, 1, "satellites_used"),
+            ],
+        ),
+        f(
+            "vehicle_air_data",
+            vec![
+                (T::F32, 1, "baro_alt_meter"),
+                (T::F32, 1, "baro_pressure_pa"),
+            ],
+        ),
+        f("vehicle_magnetometer", vec![(T::F32, 3, "magnetometer_ga")]),
+        f(
+            "vehicle_status",
+            vec![(T::U8, 1, "arming_state"), (T::U8, 1, "nav_state")],
+        ),
+        f(
+            "t3_fuselage_mode",
+            vec![
+                (T::U8, 1, "mode"),
+                (T::F32, 1, "roll"),
+                (T::F32, 1, "pitch"),
+            ],
+        ),
+        f(
+            "battery_status",
+            vec![(T::F32, 1, "voltage_v"), (T::F32, 1, "current_a")],
+        ),
+    ]
+}
+
+fn q(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
+    [q.w, q.i, q.j, q.k]
+}
+
+/// PX4's `nav_state` numbers of our modes.
+fn nav_state(m: crate::commander::FlightMode) -> f64 {
+    use crate::commander::FlightMode as F;
+    f64::from(match m {
+        F::Manual => 0u8,
+        F::Altitude => 1,
+        F::Position => 2,
+        F::Mission => 3,
+        F::Hold => 4,
+        F::Return => 5,
+        F::Stabilized => 15,
+        F::Offboard => 14,
+        F::Takeoff => 17,
+        F::Land => 18,
+    })
+}
+
+/// Writes one tick's topics.
+fn write_sample(w: &mut Writer, s: &LogSample) {
+    let t = s.tick.now.as_micros();
+    let e = &s.snapshot.estimate;
+    let c = &s.core;
+    w.data("vehicle_attitude", t, &q(&e.q_fp));
+    w.data("t3_tgp_attitude", t, &q(&e.q_tgp));
+    let r = [e.rates_fp, e.rates_tgp];
+    w.data(
+        "vehicle_angular_velocity",
+        t,
+        &[r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2]],
+    );
+    let (p, v, a) = (e.position, e.velocity, e.acceleration);
+    w.data(
+        "vehicle_local_position",
+        t,
+        &[
+            p[0],
+            p[1],
+            p[2],
+            v[0],
+            v[1],
+            v[2],
+            a[0],
+            a[1],
+            a[2],
+            f64::from(u8::from(e.healthy)),
+        ],
+    );
+    w.data("t3_joint", t, &[e.joint[0], e.joint[1]]);
+    let unit = nalgebra::UnitQuaternion::identity();
+    let mut sp = q(&c.q_tgp_sp.unwrap_or(unit)).to_vec();
+    sp.extend(q(&c.q_fp_sp.unwrap_or(unit)));
+    sp.push(c.thrust);
+    w.data("t3_attitude_setpoint", t, &sp);
+    let (tt, tf) = (c.tau_tgp_total, c.tau_fp_total);
+    w.data(
+        "t3_torque_setpoint",
+        t,
+        &[tt[0], tt[1], tt[2], tf[0], tf[1], tf[2]],
+    );
+    let al = &c.allocation;
+    w.data(
+        "t3_allocation",
+        t,
+        &[
+            al.tau_roll,
+            al.tau_pitch,
+            al.tau_unproduced,
+            al.tau_rotors[0],
+            al.tau_rotors[1],
+            al.tau_rotors[2],
+        ],
+    );
+    let (ff, ft) = (c.forces.on_fp, c.forces.on_tgp);
+    w.data(
+        "t3_joint_force",
+        t,
+        &[ff[0], ff[1], ff[2], ft[0], ft[1], ft[2]],
+    );
+    let m = s.snapshot.actuators.motors();
+    let n = c.mixer.thrust;
+    w.data(
+        "actuator_motors",
+        t,
+        &[m[0], m[1], m[2], m[3], n[0], n[1], n[2], n[3]],
+    );
+    let (mode, val) = match c.servo {
+        t3_hal::types::ServoOutput::Off => (0.0, [0.0; 2]),
+        t3_hal::types::ServoOutput::Angle(a) => (1.0, a),
+        t3_hal::types::ServoOutput::Torque(x) => (2.0, x),
+    };
+    w.data("t3_servo", t, &[mode, val[0], val[1]]);
+    if let Some(i) = s.tick.imu_tgp {
+        let (g, a) = (i.gyro_frd, i.accel_frd);
+        w.data("sensor_combined", t, &[g[0], g[1], g[2], a[0], a[1], a[2]]);
+    }
+    if let Some(i) = s.tick.imu_fp {
+        let (g, a) = (i.gyro_frd, i.accel_frd);
+        w.data("t3_sensor_fp", t, &[g[0], g[1], g[2], a[0], a[1], a[2]]);
+    }
+    if let Some(g) = s.tick.gnss {
+        let v = g.velocity_ned;
+        w.data(
+            "vehicle_gps_position",
+            t,
+            &[
+                g.position.lat_deg,
+                g.position.lon_deg,
+                g.position.alt_m,
+                v[0],
+                v[1],
+                v[2],
+                g.h_acc,
+                g.v_acc,
+                f64::from(g.satellites),
+            ],
+        );
+    }
+    if let Some(b) = s.tick.baro {
+        w.data("vehicle_air_data", t, &[b.altitude_m, b.pressure_pa]);
+    }
+    if let Some(m) = s.tick.mag {
+        let f = m.field_frd;
+        w.data("vehicle_magnetometer", t, &[f[0], f[1], f[2]]);
+    }
+    if let Some(b) = s.tick.battery {
+        w.data("battery_status", t, &[b.voltage, b.current]);
+    }
+}
+
+/// The per-tick topics that change rarely, written when they change.
+fn write_state(w: &mut Writer, t: u64, s: &Snapshot) {
+    let arming = if s.armed { 2.0 } else { 1.0 };
+    w.data("vehicle_status", t, &[arming, nav_state(s.mode)]);
+    let (mode, r, p) = match s.fuselage {
+        FuselageMode::Level => (0.0, 0.0, 0.0),
+        FuselageMode::Follow => (1.0, 0.0, 0.0),
+        FuselageMode::Hold { roll, pitch } => (2.0, roll, pitch),
+    };
+    w.data("t3_fuselage_mode", t, &[mode, r, p]);
+}
+
+struct Open {
+    file: std::io::BufWriter<std::fs::File>,
+    writer: Writer,
+    path: PathBuf,
+    last_state: Option<(bool, crate::commander::FlightMode, FuselageMode)>,
+    last_event: u32,
+    last_note: u32,
+}
+
+fn open(cfg: &LogConfig, s: &LogSample, params: &[(usize, f64)]) -> std::io::Result<Open> {
+    std::fs::create_dir_all(&cfg.dir)?;
+    let stamp = file_stamp(s.utc.unwrap_or(0.0));
+    let mut path = cfg.dir.join(format!("{stamp}.ulg"));
+    let mut k = 1;
+    while path.exists() {
+        path = cfg.dir.join(format!("{stamp}_{k}.ulg"));
+        k += 1;
+    }
+    let file = std::io::BufWriter::new(std::fs::File::create(&path)?);
+    let mut writer = Writer::new(s.tick.now.as_micros());
+    writer.info("sys_name", "t3d");
+    writer.info("ver_sw", env!("CARGO_PKG_VERSION"));
+    writer.info("ver_hw", "T3-multirotor");
+    for f in formats() {
+        writer.format(f);
+    }
+    // Every parameter of the table: its value at start where one was set, else its default.
+    for (i, def) in crate::params::PARAMS.iter().enumerate() {
+        let v = params
+            .iter()
+            .rev()
+            .find(|(k, _)| *k == i)
+            .map_or(def.default.as_f64(), |(_, v)| *v);
+        param(&mut writer, i, v);
+    }
+    Ok(Open {
+        file,
+        writer,
+        path,
+        last_state: None,
+        last_event: s.snapshot.event.0,
+        last_note: s.snapshot.hal_note.seq,
+    })
+}
+
+fn param(w: &mut Writer, index: usize, value: f64) {
+    if let Some(def) = crate::params::PARAMS.get(index) {
+        if def.default.is_int() {
+            w.param_i32(def.name, value as i32);
+        } else {
+            w.param_f32(def.name, value as f32);
+        }
+    }
+}
+
+fn flush(o: &mut Open) -> std::io::Result<()> {
+    use std::io::Write as _;
+    let bytes = o.writer.take();
+    o.file.write_all(&bytes)
+}
+
+fn close(mut o: Open, dropped: u64) {
+    use std::io::Write as _;
+    if dropped > 0 {
+        let t = 0;
+        o.writer.log(
+            Level::Warning,
+            t,
+            &format!("{dropped} log samples dropped (the logger fell behind)"),
+        );
+    }
+    let r = flush(&mut o)
+        .and_then(|()| o.file.flush())
+        .and_then(|()| o.file.get_ref().sync_all());
+    match r {
+        Ok(()) => tracing::info!("flight log {}", o.path.display()),
+        Err(e) => tracing::error!("flight log {}: {e}", o.path.display()),
+    }
+}
+
+/// Removes the oldest logs until the directory holds at most `max` bytes of them.
+fn rotate(dir: &Path, max: u64) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    let mut logs: Vec<(PathBuf, u64)> = entries
+        .filter_map(Result::ok)
+        .filter(|e| e.path().extension().is_some_and(|x| x == "ulg"))
+        .filter_map(|e| Some((e.path(), e.metadata().ok()?.len())))
+        .collect();
+    logs.sort(); // names are date and time: oldest first
+    let mut total: u64 = logs.iter().map(|l| l.1).sum();
+    for (p, n) in logs {
+        if total <= max {
+            break;
+        }
+        if std::fs::remove_file(&p).is_ok() {
+            tracing::info!(
+                "flight log {} removed (log directory above its size limit)",
+                p.display()
+            );
+            total -= n;
+        }
+    }
+}
+
+fn run(
+    cfg: LogConfig,
+    mut params: Vec<(usize, f64)>,
+    rx: Receiver<LogRecord>,
+    dropped: Arc<AtomicU64>,
+) {
+    let mut log: Option<Open> = None;
+    let mut n = 0u64;
+    while let Ok(r) = rx.recv() {
+        let s = match r {
+            LogRecord::Param(i, v) => {
+                params.retain(|(k, _)| *k != i);
+                params.push((i, v));
+                if let Some(o) = log.as_mut() {
+                    param(&mut o.writer, i, v);
+                }
+                continue;
+            }
+            LogRecord::Sample(s) => s,
+        };
+        let want = match cfg.mode {
+            LogMode::Off => false,
+            LogMode::Always => true,
+            LogMode::OnArm => s.snapshot.armed,
+        };
+        if want && log.is_none() {
+            match open(&cfg, &s, &params) {
+                Ok(o) => log = Some(o),
+                Err(e) => tracing::error!("flight log in {}: {e}", cfg.dir.display()),
+            }
+        }
+        if !want && let Some(mut o) = log.take() {
+            let t = s.tick.now.as_micros();
+            write_state(&mut o.writer, t, &s.snapshot);
+            close(o, dropped.swap(0, Ordering::Relaxed));
+            rotate(&cfg.dir, cfg.max_bytes);
+            continue;
+        }
+        let Some(o) = log.as_mut() else { continue };
+        let t = s.tick.now.as_micros();
+        let state = (s.snapshot.armed, s.snapshot.mode, s.snapshot.fuselage);
+        if o.last_state != Some(state) {
+            write_state(&mut o.writer, t, &s.snapshot);
+            o.last_state = Some(state);
+        }
+        if s.snapshot.event.0 != o.last_event {
+            o.last_event = s.snapshot.event.0;
+            o.writer.log(Level::Warning, t, s.snapshot.event.1);
+        }
+        if s.snapshot.hal_note.seq != o.last_note {
+            o.last_note = s.snapshot.hal_note.seq;
+            o.writer.log(Level::Error, t, s.snapshot.hal_note.text());
+        }
+        write_sample(&mut o.writer, &s);
+        n += 1;
+        if n.is_multiple_of(50)
+            && let Err(e) = flush(o)
+        {
+            tracing::error!("flight log {}: {e}", o.path.display());
+        }
+    }
+    if let Some(o) = log.take() {
+        close(o, dropped.swap(0, Ordering::Relaxed));
+        rotate(&cfg.dir, cfg.max_bytes);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn file_names_are_utc_dates() {
+        assert_eq!(file_stamp(0.0), "1970-01-01_00-00-00");
+        assert_eq!(file_stamp(1_797_170_709.0), "2026-12-13_14-05-09");
+        assert_eq!(file_stamp(951_782_400.0), "2000-02-29_00-00-00");
+    }
+}
