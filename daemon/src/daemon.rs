@@ -316,6 +316,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         params,
         state_dir: cfg.state_dir.clone(),
         lists,
+        log_dir: cfg.log.as_ref().map(|l| l.dir.clone()),
     };
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flight = stop.clone();

@@ -8,6 +8,7 @@
 
 mod command;
 mod gimbal;
+mod logs;
 mod mission;
 mod param;
 mod setpoint;
@@ -259,6 +260,9 @@ struct Shared {
     param_saver: Option<tokio::sync::watch::Sender<String>>,
     /// The same for the mission, fence and rally points.
     mission_saver: Option<tokio::sync::watch::Sender<String>>,
+    /// The flight logs' directory, and the transfer in progress.
+    log_dir: Option<std::path::PathBuf>,
+    log_stream: Mutex<Option<tokio::task::AbortHandle>>,
     state_dir: Option<std::path::PathBuf>,
     missions: Mutex<t3_mission::MissionServer<Route>>,
     gimbal: Mutex<gimbal::GimbalControl>,
@@ -425,6 +429,8 @@ pub struct LinkSetup {
     pub state_dir: Option<std::path::PathBuf>,
     /// The lists at start (restored from the state directory).
     pub lists: Vec<(t3_mission::MissionType, Vec<t3_mission::MissionItem>)>,
+    /// The flight logs' directory, for the log-transfer service.
+    pub log_dir: Option<std::path::PathBuf>,
 }
 
 impl Shared {
@@ -504,6 +510,8 @@ pub async fn serve(
         params: Mutex::new(store),
         param_saver,
         mission_saver,
+        log_dir: setup.log_dir.clone(),
+        log_stream: Mutex::new(None),
         state_dir: setup.state_dir.clone(),
         missions: Mutex::new(missions),
         gimbal: Mutex::new(gimbal::GimbalControl::default()),
@@ -940,6 +948,10 @@ async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr
         m @ (MavMessage::PARAM_REQUEST_LIST(_)
         | MavMessage::PARAM_REQUEST_READ(_)
         | MavMessage::PARAM_SET(_)) => handle_param(link, shared, &header, m, from).await,
+        m @ (MavMessage::LOG_REQUEST_LIST(_)
+        | MavMessage::LOG_REQUEST_DATA(_)
+        | MavMessage::LOG_REQUEST_END(_)
+        | MavMessage::LOG_ERASE(_)) => logs::handle(link, shared, m, from).await,
         m @ (MavMessage::MISSION_COUNT(_)
         | MavMessage::MISSION_ITEM_INT(_)
         | MavMessage::MISSION_ITEM(_)
