@@ -18,17 +18,8 @@ use crate::core::{CoreStatus, FuselageMode};
 use crate::runtime::Snapshot;
 use crate::ulog::{FieldType as T, Format, Level, Writer};
 
-/// When a log is written.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum LogMode {
-    /// From arming to disarming (PX4's default).
-    #[default]
-    OnArm,
-    /// From start to stop.
-    Always,
-    /// Never.
-    Off,
-}
+/// When a log is written (the configuration's type: arm to disarm by default, always, off).
+pub use t3_config::daemon::LogMode;
 
 /// Where and how logs are written.
 #[derive(Debug, Clone, PartialEq)]
