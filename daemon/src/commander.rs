@@ -904,6 +904,11 @@ impl Commander {
         self.posture.take()
     }
 
+    /// The position setpoint of the last tick.
+    pub fn setpoint(&self) -> PositionSetpoint {
+        self.sp
+    }
+
     /// Whether a ground station is heard (`None` until one has been): the links' heartbeat
     /// monitor says so; the failsafe that acts on it comes with the safety issue.
     pub fn gcs_connected(&self) -> Option<bool> {

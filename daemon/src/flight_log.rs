@@ -43,6 +43,23 @@ pub struct LogSample {
     pub core: CoreStatus,
     /// UTC now, Unix seconds (file names), when the vehicle has a clock.
     pub utc: Option<f64>,
+    /// The commander's position setpoint.
+    pub setpoint: crate::core::position_control::PositionSetpoint,
+    /// In simulation, the truth.
+    pub truth: Option<Truth>,
+}
+
+/// The simulator's truth of a tick (logged as `t3_truth`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Truth {
+    /// FP position, local NED of the simulator, m.
+    pub fp_position: [f64; 3],
+    /// FP and TGP attitude quaternions (w, x, y, z).
+    pub q_fp: [f64; 4],
+    /// See `q_fp`.
+    pub q_tgp: [f64; 4],
+    /// Joint angles (roll, pitch), rad.
+    pub joint: [f64; 2],
 }
 
 /// What goes to the logger (moved through a preallocated queue: nothing is allocated per tick).
@@ -223,6 +240,29 @@ fn formats() -> Vec<Format> {
             "battery_status",
             vec![(T::F32, 1, "voltage_v"), (T::F32, 1, "current_a")],
         ),
+        f(
+            "vehicle_local_position_setpoint",
+            vec![
+                (T::F32, 1, "x"),
+                (T::F32, 1, "y"),
+                (T::F32, 1, "z"),
+                (T::F32, 1, "vx"),
+                (T::F32, 1, "vy"),
+                (T::F32, 1, "vz"),
+                (T::F32, 3, "acceleration"),
+                (T::F32, 1, "yaw"),
+            ],
+        ),
+        f("t3_servo_feedback", vec![(T::F32, 2, "shaft_angle")]),
+        f(
+            "t3_truth",
+            vec![
+                (T::F32, 3, "fp_position"),
+                (T::F32, 4, "q_fp"),
+                (T::F32, 4, "q_tgp"),
+                (T::F32, 2, "joint"),
+            ],
+        ),
     ]
 }
 
@@ -356,6 +396,23 @@ fn write_sample(w: &mut Writer, s: &LogSample) {
     }
     if let Some(b) = s.tick.battery {
         w.data("battery_status", t, &[b.voltage, b.current]);
+    }
+    let sp = &s.setpoint;
+    let (p, v, a) = (sp.position, sp.velocity, sp.acceleration);
+    w.data(
+        "vehicle_local_position_setpoint",
+        t,
+        &[p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], sp.yaw],
+    );
+    if let Some(f) = s.tick.servo {
+        w.data("t3_servo_feedback", t, &f.shaft_angle);
+    }
+    if let Some(tr) = &s.truth {
+        let mut v = tr.fp_position.to_vec();
+        v.extend(tr.q_fp);
+        v.extend(tr.q_tgp);
+        v.extend(tr.joint);
+        w.data("t3_truth", t, &v);
     }
 }
 

@@ -333,6 +333,8 @@ impl FlightLoop {
             snapshot,
             core: *self.core.status(),
             utc: self.commander.utc(),
+            setpoint: self.commander.setpoint(),
+            truth: None,
         }
     }
 

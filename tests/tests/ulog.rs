@@ -167,6 +167,9 @@ fn a_flown_mission_logs_every_topic_and_pyulog_reads_it() {
         "vehicle_magnetometer",
         "vehicle_status",
         "t3_fuselage_mode",
+        "vehicle_local_position_setpoint",
+        "t3_servo_feedback",
+        "t3_truth",
     ] {
         assert!(
             j["topics"].as_array().unwrap().iter().any(|t| t == topic),
