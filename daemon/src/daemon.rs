@@ -330,7 +330,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         Some(l) if l.mode != crate::flight_log::LogMode::Off => {
             let at_start: Vec<(usize, f64)> =
                 setup.params.iter().map(|(i, v)| (*i, v.as_f64())).collect();
-            Some(crate::flight_log::start(l.clone(), at_start)?.0)
+            Some(crate::flight_log::start(l.clone(), at_start, &vehicle)?.0)
         }
         _ => None,
     };

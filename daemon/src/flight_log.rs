@@ -47,6 +47,21 @@ pub struct LogSample {
     pub setpoint: crate::core::position_control::PositionSetpoint,
     /// In simulation, the truth.
     pub truth: Option<Truth>,
+    /// What the flight core was given besides the tick (replay feeds it back).
+    pub core_input: CoreInput,
+}
+
+/// The flight core's inputs of a tick besides the hardware's samples.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreInput {
+    /// The position setpoint (`None`: none, disarmed).
+    pub setpoint: Option<crate::core::position_control::PositionSetpoint>,
+    /// The collective thrust limit, N.
+    pub thrust_limit: Option<f64>,
+    /// The fuselage mode.
+    pub fuselage: FuselageMode,
+    /// The servo mode.
+    pub servo_mode: crate::core::ServoMode,
 }
 
 /// The simulator's truth of a tick (logged as `t3_truth`).
@@ -101,14 +116,17 @@ impl LogSender {
 pub fn start(
     cfg: LogConfig,
     params: Vec<(usize, f64)>,
+    vehicle: &t3_config::Vehicle,
 ) -> std::io::Result<(LogSender, std::thread::JoinHandle<()>)> {
+    // The vehicle as TOML in every log (`t3_vehicle`): replay rebuilds the same flight core.
+    let vehicle = toml::to_string(vehicle).unwrap_or_default();
     // One second of ticks at 500 Hz.
     let (tx, rx) = std::sync::mpsc::sync_channel(512);
     let dropped = Arc::new(AtomicU64::new(0));
     let d = dropped.clone();
     let handle = std::thread::Builder::new()
         .name("logger".into())
-        .spawn(move || run(cfg, params, rx, d))?;
+        .spawn(move || run(cfg, params, vehicle, rx, d))?;
     Ok((LogSender { tx, dropped }, handle))
 }
 
@@ -254,6 +272,9 @@ fn formats() -> Vec<Format> {
             ],
         ),
         f("t3_servo_feedback", vec![(T::F32, 2, "shaft_angle")]),
+        // Replay: the core's inputs and outputs of every tick, exact (doubles).
+        f("t3_core_input", vec![(T::F64, CORE_INPUT_LEN, "v")]),
+        f("t3_core_output", vec![(T::F64, CORE_OUTPUT_LEN, "v")]),
         f(
             "t3_truth",
             vec![
@@ -264,6 +285,240 @@ fn formats() -> Vec<Format> {
             ],
         ),
     ]
+}
+
+/// Doubles in a `t3_core_input` row.
+pub const CORE_INPUT_LEN: usize = 62;
+/// Doubles in a `t3_core_output` row.
+pub const CORE_OUTPUT_LEN: usize = 8;
+
+/// A tick and the core's other inputs as one row of doubles (presence flags first per sample).
+pub fn core_input_row(tick: &t3_hal::types::Tick, c: &CoreInput) -> [f64; CORE_INPUT_LEN] {
+    use t3_hal::types::FixType;
+    let mut r = [0.0; CORE_INPUT_LEN];
+    let mut k = 0;
+    let mut put = |vals: &[f64]| {
+        for v in vals {
+            r[k] = *v;
+            k += 1;
+        }
+    };
+    for imu in [tick.imu_tgp, tick.imu_fp] {
+        match imu {
+            Some(i) => put(&[
+                1.0,
+                i.t.as_micros() as f64,
+                i.gyro_frd[0],
+                i.gyro_frd[1],
+                i.gyro_frd[2],
+                i.accel_frd[0],
+                i.accel_frd[1],
+                i.accel_frd[2],
+                f64::from(i.count),
+            ]),
+            None => put(&[0.0; 9]),
+        }
+    }
+    match tick.gnss {
+        Some(g) => put(&[
+            1.0,
+            g.t.as_micros() as f64,
+            g.position.lat_deg,
+            g.position.lon_deg,
+            g.position.alt_m,
+            g.velocity_ned[0],
+            g.velocity_ned[1],
+            g.velocity_ned[2],
+            g.h_acc,
+            g.v_acc,
+            g.s_acc,
+            match g.fix {
+                FixType::None => 0.0,
+                FixType::Fix2d => 2.0,
+                FixType::Fix3d => 3.0,
+                FixType::RtkFloat => 5.0,
+                FixType::RtkFixed => 6.0,
+            },
+            f64::from(g.satellites),
+        ]),
+        None => put(&[0.0; 13]),
+    }
+    match tick.baro {
+        Some(b) => put(&[
+            1.0,
+            b.t.as_micros() as f64,
+            b.pressure_pa,
+            b.altitude_m,
+            b.temperature_c,
+        ]),
+        None => put(&[0.0; 5]),
+    }
+    match tick.mag {
+        Some(m) => put(&[
+            1.0,
+            m.t.as_micros() as f64,
+            m.field_frd[0],
+            m.field_frd[1],
+            m.field_frd[2],
+        ]),
+        None => put(&[0.0; 5]),
+    }
+    match tick.servo {
+        Some(s) => put(&[
+            1.0,
+            s.t.as_micros() as f64,
+            s.shaft_angle[0],
+            s.shaft_angle[1],
+        ]),
+        None => put(&[0.0; 4]),
+    }
+    match c.setpoint {
+        Some(sp) => put(&[
+            1.0,
+            sp.position[0],
+            sp.position[1],
+            sp.position[2],
+            sp.velocity[0],
+            sp.velocity[1],
+            sp.velocity[2],
+            sp.acceleration[0],
+            sp.acceleration[1],
+            sp.acceleration[2],
+            sp.yaw,
+        ]),
+        None => put(&[0.0; 11]),
+    }
+    put(&[
+        c.thrust_limit.map_or(0.0, |_| 1.0),
+        c.thrust_limit.unwrap_or(0.0),
+    ]);
+    let (m, a, b) = match c.fuselage {
+        FuselageMode::Level => (0.0, 0.0, 0.0),
+        FuselageMode::Follow => (1.0, 0.0, 0.0),
+        FuselageMode::Hold { roll, pitch } => (2.0, roll, pitch),
+    };
+    put(&[m, a, b]);
+    put(&[match c.servo_mode {
+        crate::core::ServoMode::Torque => 0.0,
+        crate::core::ServoMode::Position => 1.0,
+    }]);
+    r
+}
+
+/// The tick, the core's other inputs and the tick's time back from a row.
+pub fn core_input_from_row(t_us: u64, r: &[f64]) -> Option<(t3_hal::types::Tick, CoreInput)> {
+    use t3_hal::types::*;
+    if r.len() != CORE_INPUT_LEN {
+        return None;
+    }
+    let ts = |x: f64| Timestamp::from_micros(x as u64);
+    let v3 = |a: f64, b: f64, c: f64| nalgebra::Vector3::new(a, b, c);
+    let imu = |o: usize| {
+        (r[o] == 1.0).then(|| ImuSample {
+            t: ts(r[o + 1]),
+            gyro_frd: v3(r[o + 2], r[o + 3], r[o + 4]),
+            accel_frd: v3(r[o + 5], r[o + 6], r[o + 7]),
+            count: r[o + 8] as u32,
+        })
+    };
+    let g = 18;
+    let gnss = (r[g] == 1.0).then(|| GnssSample {
+        t: ts(r[g + 1]),
+        position: t3_hal::geo::GeoPoint {
+            lat_deg: r[g + 2],
+            lon_deg: r[g + 3],
+            alt_m: r[g + 4],
+        },
+        velocity_ned: v3(r[g + 5], r[g + 6], r[g + 7]),
+        h_acc: r[g + 8],
+        v_acc: r[g + 9],
+        s_acc: r[g + 10],
+        fix: match r[g + 11] as u8 {
+            2 => FixType::Fix2d,
+            3 => FixType::Fix3d,
+            5 => FixType::RtkFloat,
+            6 => FixType::RtkFixed,
+            _ => FixType::None,
+        },
+        satellites: r[g + 12] as u8,
+    });
+    let b = 31;
+    let baro = (r[b] == 1.0).then(|| BaroSample {
+        t: ts(r[b + 1]),
+        pressure_pa: r[b + 2],
+        altitude_m: r[b + 3],
+        temperature_c: r[b + 4],
+    });
+    let m = 36;
+    let mag = (r[m] == 1.0).then(|| MagSample {
+        t: ts(r[m + 1]),
+        field_frd: v3(r[m + 2], r[m + 3], r[m + 4]),
+    });
+    let s = 41;
+    let servo = (r[s] == 1.0).then(|| ServoFeedback {
+        t: ts(r[s + 1]),
+        shaft_angle: [r[s + 2], r[s + 3]],
+    });
+    let p = 45;
+    let setpoint = (r[p] == 1.0).then(|| crate::core::position_control::PositionSetpoint {
+        position: v3(r[p + 1], r[p + 2], r[p + 3]),
+        velocity: v3(r[p + 4], r[p + 5], r[p + 6]),
+        acceleration: v3(r[p + 7], r[p + 8], r[p + 9]),
+        yaw: r[p + 10],
+    });
+    let l = 56;
+    let thrust_limit = (r[l] == 1.0).then_some(r[l + 1]);
+    let fuselage = match r[58] as u8 {
+        1 => FuselageMode::Follow,
+        2 => FuselageMode::Hold {
+            roll: r[59],
+            pitch: r[60],
+        },
+        _ => FuselageMode::Level,
+    };
+    let servo_mode = if r[61] == 1.0 {
+        crate::core::ServoMode::Position
+    } else {
+        crate::core::ServoMode::Torque
+    };
+    let tick = Tick {
+        now: Timestamp::from_micros(t_us),
+        imu_tgp: imu(0),
+        imu_fp: imu(9),
+        gnss,
+        baro,
+        mag,
+        servo,
+        battery: None,
+        rc: None,
+    };
+    Some((
+        tick,
+        CoreInput {
+            setpoint,
+            thrust_limit,
+            fuselage,
+            servo_mode,
+        },
+    ))
+}
+
+/// The core's output of a tick as a row: armed, four motors, the servo command's kind and values.
+pub fn core_output_row(cmd: &t3_hal::types::ActuatorCommand) -> [f64; CORE_OUTPUT_LEN] {
+    use t3_hal::types::{ActuatorCommand, ServoOutput};
+    match cmd {
+        ActuatorCommand::Disarmed => [0.0; CORE_OUTPUT_LEN],
+        ActuatorCommand::Armed { motors, servos } => {
+            let (k, v) = match servos {
+                ServoOutput::Off => (0.0, [0.0; 2]),
+                ServoOutput::Angle(a) => (1.0, *a),
+                ServoOutput::Torque(x) => (2.0, *x),
+            };
+            [
+                1.0, motors[0], motors[1], motors[2], motors[3], k, v[0], v[1],
+            ]
+        }
+    }
 }
 
 fn q(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
@@ -407,6 +662,8 @@ fn write_sample(w: &mut Writer, s: &LogSample) {
     if let Some(f) = s.tick.servo {
         w.data("t3_servo_feedback", t, &f.shaft_angle);
     }
+    w.data("t3_core_input", t, &core_input_row(&s.tick, &s.core_input));
+    w.data("t3_core_output", t, &core_output_row(&s.snapshot.actuators));
     if let Some(tr) = &s.truth {
         let mut v = tr.fp_position.to_vec();
         v.extend(tr.q_fp);
@@ -437,7 +694,12 @@ struct Open {
     last_note: u32,
 }
 
-fn open(cfg: &LogConfig, s: &LogSample, params: &[(usize, f64)]) -> std::io::Result<Open> {
+fn open(
+    cfg: &LogConfig,
+    s: &LogSample,
+    params: &[(usize, f64)],
+    vehicle: &str,
+) -> std::io::Result<Open> {
     std::fs::create_dir_all(&cfg.dir)?;
     let stamp = file_stamp(s.utc.unwrap_or(0.0));
     let mut path = cfg.dir.join(format!("{stamp}.ulg"));
@@ -451,6 +713,9 @@ fn open(cfg: &LogConfig, s: &LogSample, params: &[(usize, f64)]) -> std::io::Res
     writer.info("sys_name", "t3d");
     writer.info("ver_sw", env!("CARGO_PKG_VERSION"));
     writer.info("ver_hw", "T3-multirotor");
+    if !vehicle.is_empty() {
+        writer.info("t3_vehicle", vehicle);
+    }
     for f in formats() {
         writer.format(f);
     }
@@ -537,6 +802,7 @@ fn rotate(dir: &Path, max: u64) {
 fn run(
     cfg: LogConfig,
     mut params: Vec<(usize, f64)>,
+    vehicle: String,
     rx: Receiver<LogRecord>,
     dropped: Arc<AtomicU64>,
 ) {
@@ -560,7 +826,7 @@ fn run(
             LogMode::OnArm => s.snapshot.armed,
         };
         if want && log.is_none() {
-            match open(&cfg, &s, &params) {
+            match open(&cfg, &s, &params, &vehicle) {
                 Ok(o) => log = Some(o),
                 Err(e) => tracing::error!("flight log in {}: {e}", cfg.dir.display()),
             }

@@ -28,6 +28,7 @@ pub mod link;
 pub mod mission_run;
 pub mod params;
 pub mod persist;
+pub mod replay;
 pub mod report;
 pub mod runtime;
 pub mod scenario;

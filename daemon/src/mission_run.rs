@@ -41,7 +41,8 @@ pub struct RunOptions {
     /// UTC at the start of the run, Unix seconds: the vehicle's clock, which NAV_DELAY's
     /// time-of-day form waits for. 0 (midnight) by default, so a run is the same every day.
     pub utc_start: f64,
-    /// Write the flight's ULog (arm to disarm) into this directory.
+    /// Write the flight's ULog (from the first tick, so that it can be replayed) into this
+    /// directory.
     pub log_dir: Option<std::path::PathBuf>,
 }
 
@@ -272,10 +273,12 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         Some(dir) => Some(crate::flight_log::start(
             crate::flight_log::LogConfig {
                 dir: dir.clone(),
-                mode: crate::flight_log::LogMode::OnArm,
+                // From the first tick: a replay needs the core's whole history.
+                mode: crate::flight_log::LogMode::Always,
                 max_bytes: u64::MAX,
             },
             Vec::new(),
+            &vehicle,
         )?),
         None => None,
     };

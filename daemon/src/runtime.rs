@@ -235,7 +235,12 @@ pub fn initial_snapshot() -> Snapshot {
 }
 
 /// Applies a validated parameter to the core or the commander.
-fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usize, value: f64) {
+pub(crate) fn apply_param(
+    core: &mut FlightCore,
+    commander: &mut Commander,
+    index: usize,
+    value: f64,
+) {
     let Some(def) = crate::params::PARAMS.get(index) else {
         return;
     };
@@ -282,6 +287,8 @@ pub struct FlightLoop {
     last: [f64; 4],
     /// Home is set once the estimate is good (as PX4 does), and again at each arming.
     home_pre_arm: Option<nalgebra::Vector3<f64>>,
+    /// The setpoint the core flew this tick (the flight log records it for replay).
+    core_setpoint: Option<crate::core::position_control::PositionSetpoint>,
     now: f64,
     /// Joint travel (roll, pitch), rad: bounds a fuselage posture.
     joint_travel: [f64; 2],
@@ -304,6 +311,7 @@ impl FlightLoop {
             max_collective: 4.0 * vehicle.rotors.max_thrust,
             last: [f64::NEG_INFINITY; 4],
             home_pre_arm: None,
+            core_setpoint: None,
             now: 0.0,
             joint_travel: [
                 vehicle.joint.roll_travel_deg.to_radians(),
@@ -335,6 +343,12 @@ impl FlightLoop {
             utc: self.commander.utc(),
             setpoint: self.commander.setpoint(),
             truth: None,
+            core_input: crate::flight_log::CoreInput {
+                setpoint: self.core_setpoint,
+                thrust_limit: self.core.thrust_limit(),
+                fuselage: self.core.fuselage_mode(),
+                servo_mode: self.core.servo_mode(),
+            },
         }
     }
 
@@ -399,6 +413,7 @@ impl FlightLoop {
                 .set_fuselage_mode(FuselageMode::posture(roll, pitch, self.joint_travel));
         }
         let cmd = self.core.update(tick, guidance.setpoint.as_ref());
+        self.core_setpoint = guidance.setpoint;
         let est_now = self.core.estimate();
         if self.home_pre_arm.is_none() && est_now.healthy {
             self.home_pre_arm = Some(est_now.position);

@@ -253,3 +253,152 @@ mod tests {
         assert!(!w.data("no_such_topic", 0, &[]));
     }
 }
+
+/// What [`read`] found in a file, in file order where order matters.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Log {
+    /// Info strings.
+    pub info: Vec<(String, String)>,
+    /// The parameters and their changes, with the data around them, in file order.
+    pub events: Vec<Event>,
+}
+
+/// A message of the data section, decoded.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// A parameter (at start or a change).
+    Param(String, f64),
+    /// A sample: topic, timestamp, its fields as doubles (arrays flattened).
+    Data(String, u64, Vec<f64>),
+}
+
+/// Why a file was not read.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReadError {
+    /// Not a ULog file.
+    #[error("not a ULog file (no header)")]
+    NotUlog,
+    /// A message runs past the end of the file or does not parse.
+    #[error("corrupt at byte {0}")]
+    Corrupt(usize),
+}
+
+fn parse_format(text: &str) -> Option<(String, Vec<(String, usize)>)> {
+    let (name, fields) = text.split_once(':')?;
+    let mut out = Vec::new();
+    for f in fields.split(';').filter(|f| !f.is_empty()) {
+        let (ty, _) = f.split_once(' ')?;
+        let (base, n) = match ty.split_once('[') {
+            Some((b, rest)) => (b, rest.trim_end_matches(']').parse().ok()?),
+            None => (ty, 1),
+        };
+        out.push((base.to_string(), n));
+    }
+    Some((name.to_string(), out))
+}
+
+fn field_size(ty: &str) -> Option<usize> {
+    Some(match ty {
+        "uint64_t" | "int64_t" | "double" => 8,
+        "uint32_t" | "int32_t" | "float" => 4,
+        "uint16_t" | "int16_t" => 2,
+        "uint8_t" | "int8_t" | "bool" | "char" => 1,
+        _ => return None,
+    })
+}
+
+fn value(ty: &str, b: &[u8]) -> f64 {
+    let a = |n: usize| -> [u8; 8] {
+        let mut x = [0u8; 8];
+        x[..n].copy_from_slice(&b[..n]);
+        x
+    };
+    match ty {
+        "uint64_t" => u64::from_le_bytes(a(8)) as f64,
+        "int64_t" => i64::from_le_bytes(a(8)) as f64,
+        "double" => f64::from_le_bytes(a(8)),
+        "uint32_t" => f64::from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+        "int32_t" => f64::from(i32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+        "float" => f64::from(f32::from_le_bytes([b[0], b[1], b[2], b[3]])),
+        "uint16_t" => f64::from(u16::from_le_bytes([b[0], b[1]])),
+        "int16_t" => f64::from(i16::from_le_bytes([b[0], b[1]])),
+        "int8_t" => f64::from(b[0] as i8),
+        _ => f64::from(b[0]),
+    }
+}
+
+/// Reads a ULog file (ours, or any with scalar and array fields of the basic types; nested
+/// types are passed over).
+pub fn read(bytes: &[u8]) -> Result<Log, ReadError> {
+    if bytes.len() < 16 || &bytes[..7] != b"ULog\x01\x12\x35" {
+        return Err(ReadError::NotUlog);
+    }
+    let mut log = Log::default();
+    let mut formats: Vec<(String, Vec<(String, usize)>)> = Vec::new();
+    let mut subs: Vec<(u16, usize)> = Vec::new();
+    let mut at = 16;
+    while at + 3 <= bytes.len() {
+        let n = usize::from(u16::from_le_bytes([bytes[at], bytes[at + 1]]));
+        let kind = bytes[at + 2];
+        let body = bytes
+            .get(at + 3..at + 3 + n)
+            .ok_or(ReadError::Corrupt(at))?;
+        match kind {
+            b'F' => {
+                if let Some(f) = std::str::from_utf8(body).ok().and_then(parse_format) {
+                    formats.push(f);
+                }
+            }
+            b'I' | b'P' if !body.is_empty() => {
+                let kl = usize::from(body[0]);
+                let key = body.get(1..1 + kl).ok_or(ReadError::Corrupt(at))?;
+                let key = String::from_utf8_lossy(key).into_owned();
+                let val = &body[1 + kl..];
+                let (ty, name) = key.split_once(' ').unwrap_or(("", key.as_str()));
+                if kind == b'I' {
+                    log.info
+                        .push((name.to_string(), String::from_utf8_lossy(val).into_owned()));
+                } else if val.len() >= 4 {
+                    log.events
+                        .push(Event::Param(name.to_string(), value(ty, val)));
+                }
+            }
+            b'A' if body.len() >= 3 => {
+                let id = u16::from_le_bytes([body[1], body[2]]);
+                let name = String::from_utf8_lossy(&body[3..]);
+                if let Some(i) = formats.iter().position(|f| f.0 == name) {
+                    subs.push((id, i));
+                }
+            }
+            b'D' if body.len() >= 2 => {
+                let id = u16::from_le_bytes([body[0], body[1]]);
+                if let Some(&(_, fi)) = subs.iter().find(|s| s.0 == id) {
+                    let (name, fields) = &formats[fi];
+                    let mut p = 2;
+                    let mut vals = Vec::new();
+                    let mut ok = true;
+                    for (ty, cnt) in fields {
+                        let Some(sz) = field_size(ty) else {
+                            ok = false;
+                            break;
+                        };
+                        for _ in 0..*cnt {
+                            let Some(b) = body.get(p..p + sz) else {
+                                return Err(ReadError::Corrupt(at));
+                            };
+                            vals.push(value(ty, b));
+                            p += sz;
+                        }
+                    }
+                    if ok && !vals.is_empty() {
+                        let t = vals.remove(0) as u64;
+                        log.events.push(Event::Data(name.clone(), t, vals));
+                    }
+                }
+            }
+            _ => {}
+        }
+        at += 3 + n;
+    }
+    Ok(log)
+}

@@ -129,7 +129,7 @@ fn a_flown_mission_logs_every_topic_and_pyulog_reads_it() {
         .map(|e| e.path())
         .filter(|p| p.extension().is_some_and(|x| x == "ulg"))
         .collect();
-    assert_eq!(logs.len(), 1, "one log, arm to disarm: {logs:?}");
+    assert_eq!(logs.len(), 1, "one log: {logs:?}");
     let name = logs[0].file_name().unwrap().to_string_lossy().into_owned();
     assert!(
         name.starts_with("1970-01-01_00-00"),
@@ -177,14 +177,14 @@ fn a_flown_mission_logs_every_topic_and_pyulog_reads_it() {
             j["topics"]
         );
     }
-    // Armed for most of the flight at 500 Hz.
+    // Logged from the first tick (a mission run's log can be replayed), at 500 Hz.
     let n = j["samples"]["vehicle_attitude"].as_u64().unwrap();
     println!(
         "{n} attitude samples over {:.1} s simulated; {}",
         r.sim_time_s, j["topics"]
     );
     assert!(
-        n as f64 > 0.8 * 500.0 * r.sim_time_s - 2000.0 && (n as f64) < 500.0 * r.sim_time_s,
+        n as f64 > 0.95 * 500.0 * r.sim_time_s && (n as f64) <= 500.0 * r.sim_time_s + 10.0,
         "{n} samples"
     );
     assert_eq!(j["params"]["MPC_XY_P"], 1.5, "the parameters at start");

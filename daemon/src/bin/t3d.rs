@@ -146,6 +146,22 @@ enum Command {
         #[arg(long)]
         props_off: bool,
     },
+    /// Feed a flight log's recorded inputs through the flight core again and compare its outputs
+    /// with the recorded ones (bit for bit with the recorded vehicle and parameters).
+    Replay {
+        /// The log (a t3d ULog written from the first tick: `log_mode = "always"` or
+        /// `t3d mission run --log-dir`).
+        log: std::path::PathBuf,
+        /// A configuration whose vehicle and [params] replace the recorded ones.
+        #[arg(long, value_name = "FILE")]
+        config: Option<std::path::PathBuf>,
+        /// A parameter to change, NAME=VALUE (repeatable).
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
+        /// Write the replayed outputs as a ULog (topic t3_core_output).
+        #[arg(long, value_name = "NEW.ulg")]
+        out: Option<std::path::PathBuf>,
+    },
     /// Missions: `t3d mission run FILE`.
     Mission {
         #[command(subcommand)]
@@ -289,6 +305,12 @@ fn main() -> ExitCode {
     };
     let command = match command {
         Command::Mission { command } => return run_mission(command, cli.speed),
+        Command::Replay {
+            log,
+            config,
+            params,
+            out,
+        } => return run_replay(&log, config.as_deref(), &params, out.as_deref()),
         Command::CheckConfig { file } => {
             return bench(t3_daemon::hardware::check_config(&file).map(|r| r.lines));
         }
@@ -427,6 +449,104 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// `t3d replay LOG.ulg`.
+fn run_replay(
+    log: &std::path::Path,
+    config: Option<&std::path::Path>,
+    params: &[String],
+    out: Option<&std::path::Path>,
+) -> ExitCode {
+    let bytes = match std::fs::read(log) {
+        Ok(b) => b,
+        Err(e) => {
+            eprintln!("t3d: {}: {e}", log.display());
+            return ExitCode::from(2);
+        }
+    };
+    let parsed = match t3_daemon::ulog::read(&bytes) {
+        Ok(l) => l,
+        Err(e) => {
+            eprintln!("t3d: {}: {e}", log.display());
+            return ExitCode::from(2);
+        }
+    };
+    let mut overrides: Vec<(String, f64)> = Vec::new();
+    let vehicle = match config {
+        Some(path) => match t3_config::DaemonSettings::from_file(path) {
+            Ok(s) => {
+                overrides.extend(s.params.iter().map(|(k, v)| (k.clone(), *v)));
+                s.vehicle
+            }
+            Err(e) => {
+                eprintln!("t3d: {e}");
+                return ExitCode::from(2);
+            }
+        },
+        None => match t3_daemon::replay::recorded_vehicle(&parsed) {
+            Ok(Some(v)) => v,
+            Ok(None) => t3_daemon::scenario::scenario_vehicle(
+                &t3_config::Vehicle::default(),
+                t3_daemon::scenario::GnssGrade::Rtk,
+            ),
+            Err(e) => {
+                eprintln!("t3d: {e}");
+                return ExitCode::from(2);
+            }
+        },
+    };
+    for p in params {
+        let Some((k, v)) = p.split_once('=') else {
+            eprintln!("t3d: --param {p}: expected NAME=VALUE");
+            return ExitCode::from(2);
+        };
+        let Ok(v) = v.trim().parse::<f64>() else {
+            eprintln!("t3d: --param {p}: not a number");
+            return ExitCode::from(2);
+        };
+        if !t3_daemon::params::PARAMS.iter().any(|d| d.name == k.trim()) {
+            eprintln!("t3d: --param {p}: no such parameter");
+            return ExitCode::from(2);
+        }
+        overrides.push((k.trim().to_string(), v));
+    }
+    let r = match t3_daemon::replay::replay(&parsed, &vehicle, &overrides) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("t3d: {}: {e}", log.display());
+            return ExitCode::from(2);
+        }
+    };
+    println!(
+        "{}: {} ticks replayed, {} with outputs that differ from the recorded ones (motors by up to {:.6}, servos by up to {:.6})",
+        log.display(),
+        r.ticks,
+        r.differing,
+        r.max_motor_diff,
+        r.max_servo_diff
+    );
+    if let Some(path) = out {
+        let mut w = t3_daemon::ulog::Writer::new(r.outputs.first().map_or(0, |o| o.0));
+        w.info("sys_name", "t3d replay");
+        w.format(t3_daemon::ulog::Format {
+            name: "t3_core_output",
+            fields: vec![(
+                t3_daemon::ulog::FieldType::F64,
+                t3_daemon::flight_log::CORE_OUTPUT_LEN,
+                "v",
+            )],
+        });
+        for (t, row) in &r.outputs {
+            w.data("t3_core_output", *t, row);
+        }
+        if let Err(e) = std::fs::write(path, w.take()) {
+            eprintln!("t3d: {}: {e}", path.display());
+            return ExitCode::from(1);
+        }
+        println!("wrote {}", path.display());
+    }
+    ExitCode::SUCCESS
 }
 
 /// Prints a bench command's lines, or its error with the exit code it calls for.

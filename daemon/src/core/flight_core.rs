@@ -259,6 +259,16 @@ impl FlightCore {
         self.pos_ctrl.params_mut()
     }
 
+    /// The servo mode.
+    pub fn servo_mode(&self) -> ServoMode {
+        self.servo_mode
+    }
+
+    /// The collective thrust limit in force, N.
+    pub fn thrust_limit(&self) -> Option<f64> {
+        self.thrust_limit
+    }
+
     /// Changes the servo mode (between ticks).
     pub fn set_servo_mode(&mut self, mode: ServoMode) {
         self.servo_mode = mode;
