@@ -65,17 +65,7 @@ pub struct CoreInput {
 }
 
 /// The simulator's truth of a tick (logged as `t3_truth`).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Truth {
-    /// FP position, local NED of the simulator, m.
-    pub fp_position: [f64; 3],
-    /// FP and TGP attitude quaternions (w, x, y, z).
-    pub q_fp: [f64; 4],
-    /// See `q_fp`.
-    pub q_tgp: [f64; 4],
-    /// Joint angles (roll, pitch), rad.
-    pub joint: [f64; 2],
-}
+pub use t3_hal::TruthSample as Truth;
 
 /// What goes to the logger (moved through a preallocated queue: nothing is allocated per tick).
 #[derive(Debug, Clone, Copy)]
@@ -104,6 +94,12 @@ impl LogSender {
             }
             Err(TrySendError::Disconnected(_)) => {}
         }
+    }
+
+    /// Hands a record over, waiting for room: for lockstep runs (the mission runner), where time
+    /// is not real and a replayable log must have every tick.
+    pub fn send_blocking(&self, r: LogRecord) {
+        let _ = self.tx.send(r);
     }
 
     /// Records dropped so far.
@@ -189,6 +185,10 @@ fn formats() -> Vec<Format> {
                 (T::F32, 4, "q_fp_d"),
                 (T::F32, 1, "thrust"),
             ],
+        ),
+        f(
+            "vehicle_rates_setpoint",
+            vec![(T::F32, 3, "xyz"), (T::F32, 3, "tgp_xyz")],
         ),
         f(
             "t3_torque_setpoint",
@@ -578,6 +578,12 @@ fn write_sample(w: &mut Writer, s: &LogSample) {
     sp.extend(q(&c.q_fp_sp.unwrap_or(unit)));
     sp.push(c.thrust);
     w.data("t3_attitude_setpoint", t, &sp);
+    let (rf, rt) = (c.rates_fp_sp, c.rates_tgp_sp);
+    w.data(
+        "vehicle_rates_setpoint",
+        t,
+        &[rf[0], rf[1], rf[2], rt[0], rt[1], rt[2]],
+    );
     let (tt, tf) = (c.tau_tgp_total, c.tau_fp_total);
     w.data(
         "t3_torque_setpoint",
@@ -870,6 +876,40 @@ fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rotation_removes_the_oldest_logs_above_the_limit() {
+        let dir = std::env::temp_dir().join(format!("t3-rotate-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap_or_default();
+        for (name, n) in [
+            ("2026-01-01_00-00-00", 400),
+            ("2026-01-02_00-00-00", 300),
+            ("2026-01-03_00-00-00", 200),
+        ] {
+            std::fs::write(dir.join(format!("{name}.ulg")), vec![0u8; n]).unwrap_or_default();
+        }
+        std::fs::write(dir.join("notes.txt"), vec![0u8; 1000]).unwrap_or_default();
+        rotate(&dir, 600);
+        let mut left: Vec<String> = std::fs::read_dir(&dir)
+            .map(|rd| {
+                rd.filter_map(Result::ok)
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .collect()
+            })
+            .unwrap_or_default();
+        left.sort();
+        assert_eq!(
+            left,
+            [
+                "2026-01-02_00-00-00.ulg",
+                "2026-01-03_00-00-00.ulg",
+                "notes.txt"
+            ],
+            "the oldest log went, other files stay"
+        );
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 
     #[test]
     fn file_names_are_utc_dates() {

@@ -383,23 +383,8 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         hal.write_actuators(&cmd)?;
         if let Some((l, _)) = &logger {
             let mut sample = fl.log_sample(&tick, fl.snapshot(cmd, 0));
-            let tr = hal.world().truth();
-            let q = |r: &t3_sim::math::Mat3| {
-                let m = nalgebra::Matrix3::from_fn(|i, j| r[(i, j)]);
-                let u = nalgebra::UnitQuaternion::from_matrix(&m);
-                [u.w, u.i, u.j, u.k]
-            };
-            sample.truth = Some(crate::flight_log::Truth {
-                fp_position: [
-                    tr.fp.position_ned[0],
-                    tr.fp.position_ned[1],
-                    tr.fp.position_ned[2],
-                ],
-                q_fp: q(&tr.fp.rotation),
-                q_tgp: q(&tr.tgp.rotation),
-                joint: [tr.joint.angles.roll, tr.joint.angles.pitch],
-            });
-            l.send(crate::flight_log::LogRecord::Sample(sample));
+            sample.truth = hal.truth();
+            l.send_blocking(crate::flight_log::LogRecord::Sample(sample));
         }
         let c = fl.commander();
         armed_once |= c.armed();

@@ -530,9 +530,9 @@ pub fn run_flight<H: Hal>(
         snap.devices_ready = devices.iter().all(|d| d.ready);
         ch.snapshot.send_replace(snap);
         if let Some(l) = &log {
-            l.send(crate::flight_log::LogRecord::Sample(
-                fl.log_sample(&tick, snap),
-            ));
+            let mut sample = fl.log_sample(&tick, snap);
+            sample.truth = hal.truth();
+            l.send(crate::flight_log::LogRecord::Sample(sample));
         }
     }
     Ok(())

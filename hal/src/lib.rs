@@ -79,6 +79,24 @@ pub trait Hal {
     fn devices(&self) -> Vec<DeviceStatus> {
         Vec::new()
     }
+
+    /// In simulation, the truth after the last tick (flight logs record it); `None` on hardware.
+    fn truth(&self) -> Option<TruthSample> {
+        None
+    }
+}
+
+/// The simulator's truth of a tick, as flight logs record it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TruthSample {
+    /// FP position, local NED of the simulator, m.
+    pub fp_position: [f64; 3],
+    /// FP attitude quaternion (w, x, y, z).
+    pub q_fp: [f64; 4],
+    /// TGP attitude quaternion (w, x, y, z).
+    pub q_tgp: [f64; 4],
+    /// Joint angles (roll, pitch), rad.
+    pub joint: [f64; 2],
 }
 
 /// One device's state, as a backend reports it.

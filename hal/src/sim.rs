@@ -253,4 +253,20 @@ impl Hal for SimHal {
     fn late_ticks(&self) -> u64 {
         self.late_ticks
     }
+
+    fn truth(&self) -> Option<crate::TruthSample> {
+        let tr = self.world.truth();
+        let q = |r: &t3_sim::math::Mat3| {
+            let m = nalgebra::Matrix3::from_fn(|i, j| r[(i, j)]);
+            let u = nalgebra::UnitQuaternion::from_matrix(&m);
+            [u.w, u.i, u.j, u.k]
+        };
+        let p = tr.fp.position_ned;
+        Some(crate::TruthSample {
+            fp_position: [p[0], p[1], p[2]],
+            q_fp: q(&tr.fp.rotation),
+            q_tgp: q(&tr.tgp.rotation),
+            joint: [tr.joint.angles.roll, tr.joint.angles.pitch],
+        })
+    }
 }

@@ -156,6 +156,7 @@ fn a_flown_mission_logs_every_topic_and_pyulog_reads_it() {
         "t3_joint",
         "t3_attitude_setpoint",
         "t3_torque_setpoint",
+        "vehicle_rates_setpoint",
         "t3_allocation",
         "t3_joint_force",
         "actuator_motors",

@@ -102,6 +102,10 @@ pub struct CoreStatus {
     pub tau_tgp_total: V3,
     /// `τ_f,tot^des`, FP frame, N·m.
     pub tau_fp_total: V3,
+    /// The TGP attitude loop's rate setpoint, rad/s (body).
+    pub rates_tgp_sp: V3,
+    /// The FP attitude loop's rate setpoint, rad/s (body; zero in `follow`).
+    pub rates_fp_sp: V3,
     /// Force estimate (eq. 18–19).
     pub forces: ForceEstimate,
     /// Allocation (eq. 20–21).
@@ -419,7 +423,7 @@ impl FlightCore {
         };
         let forces = estimate_forces(self.m_f, &self.accel_fp, &r_f, &r_t);
 
-        let (alloc, tau_t_tot, tau_f_tot, q_fp_sp, servo) = match self.fuselage {
+        let (alloc, tau_t_tot, tau_f_tot, q_fp_sp, servo, rates_sp) = match self.fuselage {
             FuselageMode::Follow => {
                 let tau = self.tgp_follow_ctrl.update(
                     &tgp_sp,
@@ -433,7 +437,8 @@ impl FlightCore {
                     tau_rotors: tau.torque_frd,
                     ..Allocation::default()
                 };
-                (alloc, tau.torque_frd, V3::zeros(), None, servo)
+                let rates = (tau.rate_sp, V3::zeros());
+                (alloc, tau.torque_frd, V3::zeros(), None, servo, rates)
             }
             FuselageMode::Level | FuselageMode::Hold { .. } => {
                 let (roll, pitch) = match self.fuselage {
@@ -471,6 +476,7 @@ impl FlightCore {
                     tau_f.torque_frd,
                     Some(q_fp_sp),
                     servo,
+                    (tau_t.rate_sp, tau_f.rate_sp),
                 )
             }
         };
@@ -488,6 +494,8 @@ impl FlightCore {
             q_fp_sp,
             tau_tgp_total: tau_t_tot,
             tau_fp_total: tau_f_tot,
+            rates_tgp_sp: rates_sp.0,
+            rates_fp_sp: rates_sp.1,
             forces,
             allocation: alloc,
             mixer: mix,
