@@ -152,7 +152,7 @@ enum Command {
         /// The log (a t3d ULog written from the first tick: `log_mode = "always"` or
         /// `t3d mission run --log-dir`).
         log: std::path::PathBuf,
-        /// A configuration whose vehicle and [params] replace the recorded ones.
+        /// A configuration whose vehicle and `[params]` replace the recorded ones.
         #[arg(long, value_name = "FILE")]
         config: Option<std::path::PathBuf>,
         /// A parameter to change, NAME=VALUE (repeatable).
