@@ -257,9 +257,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         .serial_hal
         .as_ref()
         .is_some_and(t3_config::daemon::SerialSettings::servos_position_only)
-        && let Some(i) = crate::params::PARAMS
-            .iter()
-            .position(|p| p.name == "T3_SERVO_MODE")
+        && let Some(i) = crate::params::index_of("T3_SERVO_MODE")
         && !cfg.params.iter().any(|(k, _)| *k == i)
         && !params.iter().any(|(k, _)| *k == i)
     {

@@ -250,6 +250,16 @@ pub enum ParamRefusal {
     TypeMismatch,
 }
 
+/// The index of the parameter called `name` in [`PARAMS`].
+pub fn index_of(name: &str) -> Option<usize> {
+    PARAMS.iter().position(|p| p.name == name)
+}
+
+/// Every parameter at its default, as (index, value).
+pub fn defaults() -> Vec<(usize, ParamValue)> {
+    PARAMS.iter().map(|p| p.default).enumerate().collect()
+}
+
 /// The present values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ParamStore {
@@ -275,7 +285,7 @@ impl ParamStore {
     }
     /// Index of a name.
     pub fn index_of(&self, name: &str) -> Option<usize> {
-        PARAMS.iter().position(|p| p.name == name)
+        index_of(name)
     }
     /// Name and value of an index.
     pub fn get(&self, index: usize) -> Option<(&'static str, ParamValue)> {

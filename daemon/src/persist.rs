@@ -192,7 +192,7 @@ pub fn decode_params(text: &str, path: &Path) -> Result<StoredParams, PersistErr
         let Some((name, value)) = line.split_once(' ') else {
             return Err(corrupt("a line without a value"));
         };
-        let Some(i) = PARAMS.iter().position(|p| p.name == name) else {
+        let Some(i) = crate::params::index_of(name) else {
             out.skipped.push(format!("{name}: no such parameter now"));
             continue;
         };

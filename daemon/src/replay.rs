@@ -63,7 +63,7 @@ pub fn replay(
         4.0 * vehicle.rotors.max_thrust,
     );
     let param = |core: &mut FlightCore, commander: &mut Commander, name: &str, v: f64| {
-        if let Some(i) = crate::params::PARAMS.iter().position(|p| p.name == name) {
+        if let Some(i) = crate::params::index_of(name) {
             crate::runtime::apply_param(core, commander, i, v);
         }
     };

@@ -411,11 +411,7 @@ async fn preflight_storage(link: &Link, shared: &Shared, action: f32) -> mav::Ma
         0 => match tokio::task::spawn_blocking(move || crate::persist::load_params(&dir)).await {
             Ok(Ok(Some(stored))) => {
                 // Unlisted parameters are at their defaults.
-                let mut all: Vec<(usize, ParamValue)> = crate::params::PARAMS
-                    .iter()
-                    .enumerate()
-                    .map(|(i, p)| (i, p.default))
-                    .collect();
+                let mut all = crate::params::defaults();
                 for (i, v) in stored.values {
                     all[i] = (i, v);
                 }
@@ -428,11 +424,7 @@ async fn preflight_storage(link: &Link, shared: &Shared, action: f32) -> mav::Ma
             }
             Err(_) => return R::MAV_RESULT_FAILED,
         },
-        2 => crate::params::PARAMS
-            .iter()
-            .enumerate()
-            .map(|(i, p)| (i, p.default))
-            .collect(),
+        2 => crate::params::defaults(),
         _ => return R::MAV_RESULT_UNSUPPORTED,
     };
     {
