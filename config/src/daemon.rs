@@ -407,8 +407,11 @@ struct Raw {
     log_max_mb: f64,
 }
 
+/// The logs' total size limit when the configuration gives none, MB.
+pub const DEFAULT_LOG_MAX_MB: f64 = 2048.0;
+
 fn log_max_mb() -> f64 {
-    2048.0
+    DEFAULT_LOG_MAX_MB
 }
 
 /// When the daemon writes a flight log.
@@ -489,7 +492,7 @@ impl Default for DaemonSettings {
             state_dir: None,
             log_dir: None,
             log_mode: LogMode::OnArm,
-            log_max_mb: 2048.0,
+            log_max_mb: DEFAULT_LOG_MAX_MB,
         })
     }
 }

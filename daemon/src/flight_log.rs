@@ -32,6 +32,17 @@ pub struct LogConfig {
     pub max_bytes: u64,
 }
 
+impl LogConfig {
+    /// Logs in `dir`, arm to disarm, within the configuration's default size limit.
+    pub fn with_defaults(dir: PathBuf) -> Self {
+        Self {
+            dir,
+            mode: LogMode::OnArm,
+            max_bytes: (t3_config::daemon::DEFAULT_LOG_MAX_MB * 1e6) as u64,
+        }
+    }
+}
+
 /// One tick's state, as the flight thread hands it over.
 #[derive(Debug, Clone, Copy)]
 pub struct LogSample {

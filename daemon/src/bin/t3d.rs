@@ -233,24 +233,17 @@ fn run_daemon(
     if let Some(s) = speed {
         cfg.speed = s;
     }
+    use t3_daemon::flight_log::LogConfig;
     if let Some(dir) = &state_dir {
         cfg.state_dir = Some(dir.clone());
-        if cfg.log.is_none() {
-            cfg.log = Some(t3_daemon::flight_log::LogConfig {
-                dir: dir.join("log"),
-                mode: t3_daemon::flight_log::LogMode::OnArm,
-                max_bytes: 2_048_000_000,
-            });
-        }
+        cfg.log
+            .get_or_insert_with(|| LogConfig::with_defaults(dir.join("log")));
     }
     if let Some(dir) = log_dir {
-        let mut l = cfg.log.take().unwrap_or(t3_daemon::flight_log::LogConfig {
-            dir: dir.clone(),
-            mode: t3_daemon::flight_log::LogMode::OnArm,
-            max_bytes: 2_048_000_000,
-        });
-        l.dir = dir;
-        cfg.log = Some(l);
+        match cfg.log.as_mut() {
+            Some(l) => l.dir = dir,
+            None => cfg.log = Some(LogConfig::with_defaults(dir)),
+        }
     }
     let speed = cfg.speed;
     let rt = match tokio::runtime::Builder::new_multi_thread()
@@ -505,7 +498,7 @@ fn run_replay(
             eprintln!("t3d: --param {p}: not a number");
             return ExitCode::from(2);
         };
-        if !t3_daemon::params::PARAMS.iter().any(|d| d.name == k.trim()) {
+        if t3_daemon::params::index_of(k.trim()).is_none() {
             eprintln!("t3d: --param {p}: no such parameter");
             return ExitCode::from(2);
         }
