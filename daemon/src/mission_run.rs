@@ -382,8 +382,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         let cmd = fl.control(&tick);
         hal.write_actuators(&cmd)?;
         if let Some((l, _)) = &logger {
-            let mut sample = fl.log_sample(&tick, fl.snapshot(cmd, 0));
-            sample.truth = hal.truth();
+            let sample = fl.log_sample(&tick, fl.snapshot(cmd, 0), hal.truth());
             l.send_blocking(crate::flight_log::LogRecord::Sample(sample));
         }
         let c = fl.commander();

@@ -330,11 +330,12 @@ impl FlightLoop {
         &self.commander
     }
 
-    /// One tick's state for the flight log.
+    /// One tick's state for the flight log (`truth`: the simulator's, where there is one).
     pub fn log_sample(
         &self,
         tick: &t3_hal::types::Tick,
         snapshot: Snapshot,
+        truth: Option<t3_hal::TruthSample>,
     ) -> crate::flight_log::LogSample {
         crate::flight_log::LogSample {
             tick: *tick,
@@ -342,7 +343,7 @@ impl FlightLoop {
             core: *self.core.status(),
             utc: self.commander.utc(),
             setpoint: self.commander.setpoint(),
-            truth: None,
+            truth,
             core_input: crate::flight_log::CoreInput {
                 setpoint: self.core_setpoint,
                 thrust_limit: self.core.thrust_limit(),
@@ -530,8 +531,7 @@ pub fn run_flight<H: Hal>(
         snap.devices_ready = devices.iter().all(|d| d.ready);
         ch.snapshot.send_replace(snap);
         if let Some(l) = &log {
-            let mut sample = fl.log_sample(&tick, snap);
-            sample.truth = hal.truth();
+            let sample = fl.log_sample(&tick, snap, hal.truth());
             l.send(crate::flight_log::LogRecord::Sample(sample));
         }
     }
