@@ -322,10 +322,7 @@ impl StsBus {
     /// What the servos do now (angles, rad, or off).
     pub fn demand(&self) -> ServoDemand {
         if self.torque.iter().all(|&t| t) {
-            ServoDemand::Angle(
-                self.goal
-                    .map(|g| (f64::from(g) - 2048.0) / 4096.0 * std::f64::consts::TAU),
-            )
+            ServoDemand::Angle(self.goal.map(sts::steps_to_angle))
         } else {
             ServoDemand::Off
         }

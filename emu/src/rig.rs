@@ -18,7 +18,7 @@ use t3_config::daemon::{
     UbxSettings, VescSettings, VnSettings,
 };
 use t3_hal::geo::{GeoPoint, LocalFrame};
-use t3_hal::serial::{crsf, dxl, nmea, sbus, ubx, vn};
+use t3_hal::serial::{crsf, dxl, nmea, sbus, sts, ubx, vn};
 use t3_sim::linkage::Pair;
 use t3_sim::servo::ServoCommand;
 use t3_sim::world::{Input, World, WorldParams};
@@ -472,7 +472,7 @@ fn run(
         if let Some(p) = &d.servos_sts {
             let mut b = lock(p.shared());
             for i in 0..2 {
-                b.device.present[i] = dxl::angle_to_steps(tr.servo.shaft_angle[i]).clamp(0, 4095);
+                b.device.present[i] = sts::angle_to_steps(tr.servo.shaft_angle[i]);
             }
         }
         if let Some(p) = &d.vesc {

@@ -476,16 +476,6 @@ async fn dxl_session(
 
 // ---- Feetech STS ------------------------------------------------------------------------------
 
-/// Feetech STS3215: 4096 steps a turn, centre 2048, sign-magnitude words.
-fn sts_steps(angle: f64) -> i32 {
-    let s = 2048.0 + angle / std::f64::consts::TAU * 4096.0;
-    if s.is_finite() {
-        s.round().clamp(0.0, 4095.0) as i32
-    } else {
-        2048
-    }
-}
-
 async fn sts_exchange(
     port: &mut SerialStream,
     buf: &mut BytesMut,
@@ -599,7 +589,7 @@ async fn sts_session(
                 }
                 // SyncWritePosEx: acceleration, position, time, speed (0: the fastest).
                 let block = |x: f64| {
-                    let w = sts::word(sts_steps(x));
+                    let w = sts::word(sts::angle_to_steps(x));
                     [0, w[0], w[1], 0, 0, 0, 0]
                 };
                 let (b0, b1) = (block(a[0]), block(a[1]));
@@ -625,7 +615,7 @@ async fn sts_session(
                 Some(p) if p.code == 0 && p.params.len() == 2 => {
                     health.frame();
                     let steps = sts::from_word([p.params[0], p.params[1]]);
-                    angles[k] = (f64::from(steps) - 2048.0) / 4096.0 * std::f64::consts::TAU;
+                    angles[k] = sts::steps_to_angle(steps);
                 }
                 _ => health.timeout(),
             }

@@ -37,6 +37,15 @@ pub mod addr {
     pub const PRESENT_POSITION: u8 = 56;
 }
 
+/// A shaft angle, rad (0 at the centre), as a position: the STS3215's encoder counts 4096 a turn
+/// from 0 to 4095 with the centre at 2048, as an X-series DYNAMIXEL does within one turn.
+pub fn angle_to_steps(angle: f64) -> i32 {
+    super::dxl::angle_to_steps(angle).clamp(0, 4095)
+}
+
+/// A position as a shaft angle, rad.
+pub use super::dxl::steps_to_angle;
+
 /// The checksum: the inverted low byte of the sum of id, length, instruction and parameters.
 pub fn checksum(bytes: &[u8]) -> u8 {
     !bytes.iter().fold(0u8, |a, &b| a.wrapping_add(b))
