@@ -103,7 +103,8 @@ impl Level {
 pub struct Writer {
     buf: Vec<u8>,
     formats: Vec<Format>,
-    subscribed: Vec<&'static str>,
+    /// Subscribed topics in id order, with their format's index.
+    subscribed: Vec<(&'static str, usize)>,
 }
 
 impl Writer {
@@ -160,30 +161,29 @@ impl Writer {
         self.key_value(b'P', &format!("int32_t {name}"), &value.to_le_bytes());
     }
 
-    /// The id of topic `name`'s data, subscribing it on first use (`None`: no such format).
-    fn msg_id(&mut self, name: &'static str) -> Option<u16> {
-        if let Some(i) = self.subscribed.iter().position(|s| *s == name) {
-            return Some(i as u16);
+    /// The id of topic `name`'s data and the index of its format, subscribing it on first use
+    /// (`None`: no such format).
+    fn msg_id(&mut self, name: &'static str) -> Option<(u16, usize)> {
+        if let Some(i) = self.subscribed.iter().position(|s| s.0 == name) {
+            return Some((i as u16, self.subscribed[i].1));
         }
-        self.formats.iter().find(|f| f.name == name)?;
+        let format = self.formats.iter().position(|f| f.name == name)?;
         let id = self.subscribed.len() as u16;
         let mut body = vec![0u8]; // multi_id
         body.extend_from_slice(&id.to_le_bytes());
         body.extend_from_slice(name.as_bytes());
         self.message(b'A', &body);
-        self.subscribed.push(name);
-        Some(id)
+        self.subscribed.push((name, format));
+        Some((id, format))
     }
 
     /// A sample of topic `name` at `timestamp_us`: `values` fill its fields in order (each
     /// converted to the field's type; missing values are 0). `false` when there is no such topic.
     pub fn data(&mut self, name: &'static str, timestamp_us: u64, values: &[f64]) -> bool {
-        let Some(id) = self.msg_id(name) else {
+        let Some((id, format)) = self.msg_id(name) else {
             return false;
         };
-        let Some(f) = self.formats.iter().find(|f| f.name == name) else {
-            return false;
-        };
+        let f = &self.formats[format];
         let mut body = Vec::with_capacity(2 + f.size());
         body.extend_from_slice(&id.to_le_bytes());
         body.extend_from_slice(&timestamp_us.to_le_bytes());
