@@ -403,7 +403,7 @@ pub struct Maestro {
     pub errors: u16,
     /// Target commands received.
     pub commands: u64,
-    /// Emulator time of the last target command, s.
+    /// Emulator time of the last valid command (a target or a query), s.
     pub last_command: f64,
     /// When the last target command arrived (wall clock, for the latency measurement).
     pub last_command_at: Option<std::time::Instant>,
@@ -444,6 +444,9 @@ impl Protocol for Maestro {
     fn on_bytes(&mut self, bytes: &[u8], t: f64, send: &mut dyn FnMut(&[u8])) {
         let before = self.parser.protocol_errors;
         for c in self.parser.push(bytes) {
+            // Any valid command restarts the serial timeout (Pololu's guide: the error
+            // occurs when no valid serial command arrives for the period), a query too.
+            self.last_command = t;
             match c {
                 maestro::Command::Targets { first, quarter_us } => {
                     for (i, q) in quarter_us.iter().enumerate() {
@@ -454,7 +457,6 @@ impl Protocol for Maestro {
                         }
                     }
                     self.commands += 1;
-                    self.last_command = t;
                     #[allow(clippy::disallowed_methods)] // the latency is wall-clock time
                     let now = std::time::Instant::now();
                     self.last_command_at = Some(now);

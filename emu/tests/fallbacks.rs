@@ -168,3 +168,57 @@ fn four_vescs_one_on_the_uart_three_over_can() {
     drop(rig);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The hardware failsafes fire when the flight core stops commanding, even while the drivers
+/// live on: the Maestro's serial timeout sends the ESCs home and the servos' bus watchdog trips,
+/// and both stay so (no driver poll keeps them alive) until commands resume.
+#[test]
+fn hardware_failsafes_fire_when_commands_stop_and_clear_when_they_resume() {
+    use t3_hal::serial::maestro::error::SERIAL_TIMEOUT;
+    use t3_hal::types::ServoOutput;
+    let (rig, _rt, mut hal, dir) = open("quiet", 6, |_| {});
+    let thrust = [0.5; 4];
+    let command = |hal: &mut SerialHal, ticks: usize| {
+        for _ in 0..ticks {
+            hal.write_outputs(Some(&thrust), &ServoOutput::Angle([0.05, 0.0]))
+                .unwrap();
+            let _ = hal.wait_tick();
+        }
+    };
+    let failsafe = |rig: &Rig| {
+        let m = t3_emu::port::lock(rig.devices.motors.shared());
+        let b = t3_emu::port::lock(rig.devices.servos.shared());
+        (
+            m.device.errors & SERIAL_TIMEOUT != 0 && m.device.targets[..4] == [4000; 4],
+            b.device.servos.iter().all(|s| s.watchdog == 0xFF),
+        )
+    };
+    command(&mut hal, 1000);
+    assert_eq!(failsafe(&rig), (false, false), "flying: no failsafe");
+    let spinning = t3_emu::port::lock(rig.devices.motors.shared())
+        .device
+        .targets[0];
+    assert!(spinning > 4000, "motor 0 at {} quarter-µs", spinning);
+    // Quiet for 1.5 s: the ticks go on (the HAL reads the IMUs), no output is written.
+    for _ in 0..1500 {
+        let _ = hal.wait_tick();
+    }
+    let (esc_home, servos_off) = failsafe(&rig);
+    assert!(esc_home, "the Maestro's serial timeout sent the ESCs home");
+    assert!(
+        servos_off,
+        "the servos' bus watchdog tripped and stayed tripped"
+    );
+    // Commands again: the watchdog is cleared and the outputs follow.
+    command(&mut hal, 600);
+    assert_eq!(failsafe(&rig), (false, false), "commanding again");
+    {
+        let b = t3_emu::port::lock(rig.devices.servos.shared());
+        let goal = t3_hal::serial::dxl::angle_to_steps(0.05);
+        assert!(b.device.servos.iter().all(|s| s.watchdog == 5));
+        assert_eq!(b.device.servos[0].goal_position, goal);
+    }
+    drop(hal);
+    drop(rig);
+    let _ = std::fs::remove_dir_all(&dir);
+}

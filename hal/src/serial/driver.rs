@@ -384,6 +384,7 @@ async fn dxl_session(
     let mut check = tokio::time::interval(Duration::from_millis(200));
     let mut misses = 0u32;
     let mut corrupt_seen = 0;
+    let mut tripped = false;
     loop {
         tokio::select! {
             changed = commands.changed() => {
@@ -391,6 +392,17 @@ async fn dxl_session(
                     return Ok(()); // the HAL is gone
                 }
                 let cmd = *commands.borrow_and_update();
+                // The master is commanding again: a watchdog that tripped (the flight core had
+                // stopped, or the bus was cut) is cleared now, not while nothing commands it —
+                // the trip is the servos' failsafe for a master that went quiet.
+                if tripped && !matches!(cmd, ServoOutput::Off) {
+                    for id in ids {
+                        bus.write_reg(id, dxl::addr::BUS_WATCHDOG, &[0]).await?;
+                        bus.write_reg(id, dxl::addr::BUS_WATCHDOG, &[watchdog]).await?;
+                    }
+                    health.error("servos: bus watchdog had tripped; cleared".to_string());
+                    tripped = false;
+                }
                 match cmd {
                     ServoOutput::Off => {
                         if mode.is_some() {
@@ -456,14 +468,13 @@ async fn dxl_session(
                 }
             }
             _ = check.tick() => {
-                // A servo whose bus watchdog tripped reads −1 there and refuses goals: clear it.
+                // A servo whose bus watchdog tripped reads −1 there and refuses goals until it
+                // is written 0; the next command clears it.
                 for id in ids {
                     if let Ok(v) = bus.read_reg(id, dxl::addr::BUS_WATCHDOG, 1).await
                         && v.first() == Some(&0xFF)
                     {
-                        bus.write_reg(id, dxl::addr::BUS_WATCHDOG, &[0]).await?;
-                        bus.write_reg(id, dxl::addr::BUS_WATCHDOG, &[watchdog]).await?;
-                        health.error(format!("servo {id}: bus watchdog had tripped; cleared"));
+                        tripped = true;
                     }
                 }
             }
@@ -685,6 +696,7 @@ async fn maestro_session(
     health.set_ready();
     let mut poll = tokio::time::interval(Duration::from_millis(50));
     let mut misses = 0u32;
+    let mut commanded = false;
     loop {
         tokio::select! {
             changed = commands.changed() => {
@@ -693,8 +705,15 @@ async fn maestro_session(
                 }
                 let m = *commands.borrow_and_update();
                 send(&mut port, &maestro_targets(cfg, m)).await?;
+                commanded = true;
             }
             _ = poll.tick() => {
+                // Any valid command restarts the Maestro's serial timeout, a query too: poll
+                // only while the flight core commands, so that the timeout — the ESCs'
+                // hardware failsafe — fires when it stops, even with this task alive.
+                if !std::mem::take(&mut commanded) {
+                    continue;
+                }
                 match maestro_query(&mut port, &maestro::get_errors()).await? {
                     None => {
                         health.timeout();
