@@ -510,6 +510,10 @@ pub struct Commander {
     last_update: f64,
     event: (u32, &'static str),
     utc_at_zero: Option<f64>,
+    /// Offboard was left for lack of setpoints (until a setpoint comes again).
+    lost_offboard: bool,
+    /// A stick mode was left for lack of input (until input comes again).
+    lost_manual: bool,
 }
 
 /// How far a setpoint moving at `v` goes while braking to a stop at [`ACCEL`].
@@ -567,7 +571,64 @@ impl Commander {
             last_update: 0.0,
             event: (0, ""),
             utc_at_zero: None,
+            lost_offboard: false,
+            lost_manual: false,
         }
+    }
+
+    /// Offboard setpoints were lost and have not come back.
+    pub fn offboard_lost(&self) -> bool {
+        self.lost_offboard
+    }
+
+    /// Stick input was lost in a stick mode and has not come back.
+    pub fn manual_lost(&self) -> bool {
+        self.lost_manual
+    }
+
+    /// Outside the geofence now.
+    pub fn fence_breached(&self) -> bool {
+        self.breached
+    }
+
+    /// Acts on a failsafe the monitor raised: says so (STATUSTEXT), and holds, returns (or lands
+    /// when it cannot return), lands or disarms. A landing already under way goes on.
+    pub fn failsafe(
+        &mut self,
+        fault: crate::failsafe::Fault,
+        action: crate::failsafe::Action,
+        est: &Estimate,
+    ) {
+        use crate::failsafe::Action;
+        if !self.armed {
+            return;
+        }
+        let landing = self.mode == FlightMode::Land
+            || (self.mode == FlightMode::Return && matches!(self.ret, ReturnPhase::Land));
+        let action = match action {
+            Action::Return if self.home.is_none() || self.landed || self.frame.is_none() => {
+                Action::Land
+            }
+            a => a,
+        };
+        match action {
+            Action::None => return,
+            Action::Warn => {}
+            Action::Hold if !landing && !self.landed => {
+                self.mode = FlightMode::Hold;
+                self.leg = Some(self.stop_at(self.sp.position, est.position, self.now));
+            }
+            Action::Return if !landing => {
+                self.mode = FlightMode::Return;
+                self.ret = ReturnPhase::Climb(None);
+                self.leg = None;
+                self.land_from = None;
+            }
+            Action::Land if !landing && !self.landed => self.start_land(est),
+            Action::Disarm => self.disarm(),
+            _ => {}
+        }
+        self.tell(fault.text(action));
     }
 
     /// The navigation tunables, to change between ticks.
@@ -870,10 +931,12 @@ impl Commander {
                 }
             }
             Request::Offboard(sp) => {
+                self.lost_offboard = false;
                 self.offboard = Some((self.now, sp));
                 Outcome::Accepted
             }
             Request::Manual(input) => {
+                self.lost_manual = false;
                 self.manual = Some((self.now, input));
                 Outcome::Accepted
             }
@@ -1034,6 +1097,8 @@ impl Commander {
 
     fn disarm(&mut self) {
         self.armed = false;
+        self.lost_offboard = false;
+        self.lost_manual = false;
         self.takeoff_from = None;
         self.land_from = None;
         self.leg = None;
@@ -1056,6 +1121,7 @@ impl Commander {
         // Losses: offboard setpoints and stick input time out into Hold (PX4's default action).
         if self.mode == FlightMode::Offboard && self.offboard_setpoint().is_none() {
             self.tell("Offboard setpoints lost: holding");
+            self.lost_offboard = true;
             self.mode = FlightMode::Hold;
             self.leg = Some(self.stop_at(self.sp.position, est.position, now));
         }
@@ -1065,6 +1131,7 @@ impl Commander {
             && !self.landed
         {
             self.tell("Manual control lost: holding");
+            self.lost_manual = true;
             self.manual = None;
             self.mode = FlightMode::Hold;
             self.leg = Some(self.stop_at(est.position, est.position, now));

@@ -60,6 +60,8 @@ pub struct LogSample {
     pub truth: Option<Truth>,
     /// What the flight core was given besides the tick (replay feeds it back).
     pub core_input: CoreInput,
+    /// The failsafe monitor's decision, and its estimate of the battery's charge (fraction).
+    pub failsafe: (crate::failsafe::Decision, f64),
 }
 
 /// The flight core's inputs of a tick besides the hardware's samples.
@@ -73,6 +75,10 @@ pub struct CoreInput {
     pub fuselage: FuselageMode,
     /// The servo mode.
     pub servo_mode: crate::core::ServoMode,
+    /// The IMU the failsafe monitor declared failed.
+    pub failed_imu: Option<t3_hal::types::Part>,
+    /// The servos were declared failed.
+    pub servo_failed: bool,
 }
 
 /// The simulator's truth of a tick (logged as `t3_truth`).
@@ -255,7 +261,15 @@ fn formats() -> Vec<Format> {
         f("vehicle_magnetometer", vec![(T::F32, 3, "magnetometer_ga")]),
         f(
             "vehicle_status",
-            vec![(T::U8, 1, "arming_state"), (T::U8, 1, "nav_state")],
+            vec![
+                (T::U8, 1, "arming_state"),
+                (T::U8, 1, "nav_state"),
+                (T::U8, 1, "failsafe"),
+            ],
+        ),
+        f(
+            "t3_failsafe",
+            vec![(T::I32, 1, "active"), (T::U8, 1, "action")],
         ),
         f(
             "t3_fuselage_mode",
@@ -267,7 +281,11 @@ fn formats() -> Vec<Format> {
         ),
         f(
             "battery_status",
-            vec![(T::F32, 1, "voltage_v"), (T::F32, 1, "current_a")],
+            vec![
+                (T::F32, 1, "voltage_v"),
+                (T::F32, 1, "current_a"),
+                (T::F32, 1, "remaining"),
+            ],
         ),
         f(
             "vehicle_local_position_setpoint",
@@ -299,7 +317,7 @@ fn formats() -> Vec<Format> {
 }
 
 /// Doubles in a `t3_core_input` row.
-pub const CORE_INPUT_LEN: usize = 62;
+pub const CORE_INPUT_LEN: usize = 63;
 /// Doubles in a `t3_core_output` row.
 pub const CORE_OUTPUT_LEN: usize = 8;
 
@@ -413,15 +431,24 @@ pub fn core_input_row(tick: &t3_hal::types::Tick, c: &CoreInput) -> [f64; CORE_I
         crate::core::ServoMode::Torque => 0.0,
         crate::core::ServoMode::Position => 1.0,
     }]);
+    // The failsafe monitor's degradations: bit 0 TGP IMU failed, 1 FP IMU failed, 2 servos.
+    let imu = match c.failed_imu {
+        Some(t3_hal::types::Part::Tgp) => 1,
+        Some(t3_hal::types::Part::Fp) => 2,
+        None => 0,
+    };
+    put(&[f64::from(imu | (u8::from(c.servo_failed) << 2))]);
     r
 }
 
 /// The tick, the core's other inputs and the tick's time back from a row.
 pub fn core_input_from_row(t_us: u64, r: &[f64]) -> Option<(t3_hal::types::Tick, CoreInput)> {
     use t3_hal::types::*;
-    if r.len() != CORE_INPUT_LEN {
+    // 62: written before the failsafe monitor's degradations were logged (none then).
+    if r.len() != CORE_INPUT_LEN && r.len() != 62 {
         return None;
     }
+    let degraded = r.get(62).map_or(0, |x| *x as u8);
     let ts = |x: f64| Timestamp::from_micros(x as u64);
     let v3 = |a: f64, b: f64, c: f64| nalgebra::Vector3::new(a, b, c);
     let imu = |o: usize| {
@@ -492,6 +519,12 @@ pub fn core_input_from_row(t_us: u64, r: &[f64]) -> Option<(t3_hal::types::Tick,
     } else {
         crate::core::ServoMode::Torque
     };
+    let failed_imu = match degraded & 3 {
+        1 => Some(t3_hal::types::Part::Tgp),
+        2 => Some(t3_hal::types::Part::Fp),
+        _ => None,
+    };
+    let servo_failed = degraded & 4 != 0;
     let tick = Tick {
         now: Timestamp::from_micros(t_us),
         imu_tgp: imu(0),
@@ -510,6 +543,8 @@ pub fn core_input_from_row(t_us: u64, r: &[f64]) -> Option<(t3_hal::types::Tick,
             thrust_limit,
             fuselage,
             servo_mode,
+            failed_imu,
+            servo_failed,
         },
     ))
 }
@@ -667,7 +702,7 @@ fn write_sample(w: &mut Writer, s: &LogSample) {
         w.data("vehicle_magnetometer", t, &[f[0], f[1], f[2]]);
     }
     if let Some(b) = s.tick.battery {
-        w.data("battery_status", t, &[b.voltage, b.current]);
+        w.data("battery_status", t, &[b.voltage, b.current, s.failsafe.1]);
     }
     let sp = &s.setpoint;
     let (p, v, a) = (sp.position, sp.velocity, sp.acceleration);
@@ -691,9 +726,27 @@ fn write_sample(w: &mut Writer, s: &LogSample) {
 }
 
 /// The per-tick topics that change rarely, written when they change.
-fn write_state(w: &mut Writer, t: u64, s: &Snapshot) {
+fn write_state(w: &mut Writer, t: u64, sample: &LogSample) {
+    let s = &sample.snapshot;
     let arming = if s.armed { 2.0 } else { 1.0 };
-    w.data("vehicle_status", t, &[arming, nav_state(s.mode)]);
+    let decision = sample.failsafe.0;
+    w.data(
+        "vehicle_status",
+        t,
+        &[
+            arming,
+            nav_state(s.mode),
+            f64::from(u8::from(decision.action > crate::failsafe::Action::Warn)),
+        ],
+    );
+    w.data(
+        "t3_failsafe",
+        t,
+        &[
+            f64::from(decision.active.0),
+            f64::from(decision.action as u8),
+        ],
+    );
     let (mode, r, p) = match s.fuselage {
         FuselageMode::Level => (0.0, 0.0, 0.0),
         FuselageMode::Follow => (1.0, 0.0, 0.0),
@@ -706,7 +759,13 @@ struct Open {
     file: std::io::BufWriter<std::fs::File>,
     writer: Writer,
     path: PathBuf,
-    last_state: Option<(bool, crate::commander::FlightMode, FuselageMode)>,
+    last_state: Option<(
+        bool,
+        crate::commander::FlightMode,
+        FuselageMode,
+        crate::failsafe::FaultSet,
+        crate::failsafe::Action,
+    )>,
     last_event: u32,
     last_note: u32,
 }
@@ -850,16 +909,22 @@ fn run(
         }
         if !want && let Some(mut o) = log.take() {
             let t = s.tick.now.as_micros();
-            write_state(&mut o.writer, t, &s.snapshot);
+            write_state(&mut o.writer, t, &s);
             close(o, dropped.swap(0, Ordering::Relaxed));
             rotate(&cfg.dir, cfg.max_bytes);
             continue;
         }
         let Some(o) = log.as_mut() else { continue };
         let t = s.tick.now.as_micros();
-        let state = (s.snapshot.armed, s.snapshot.mode, s.snapshot.fuselage);
+        let state = (
+            s.snapshot.armed,
+            s.snapshot.mode,
+            s.snapshot.fuselage,
+            s.failsafe.0.active,
+            s.failsafe.0.action,
+        );
         if o.last_state != Some(state) {
-            write_state(&mut o.writer, t, &s.snapshot);
+            write_state(&mut o.writer, t, &s);
             o.last_state = Some(state);
         }
         if s.snapshot.event.0 != o.last_event {

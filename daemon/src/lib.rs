@@ -22,6 +22,7 @@
 pub mod commander;
 pub mod core;
 pub mod daemon;
+pub mod failsafe;
 pub mod flight_log;
 pub mod hardware;
 pub mod link;

@@ -44,6 +44,114 @@ pub struct RunOptions {
     /// Write the flight's ULog (from the first tick, so that it can be replayed) into this
     /// directory.
     pub log_dir: Option<std::path::PathBuf>,
+    /// Faults to inject, each at its time: the run then passes when the failsafe the fault
+    /// calls for fired and the vehicle ended on the ground, disarmed (and at home when it
+    /// returned), instead of flying the mission.
+    pub faults: Vec<FaultSpec>,
+    /// Parameters set before the flight (name, value), as over MAVLink.
+    pub params: Vec<(String, f64)>,
+}
+
+/// A fault `t3d mission run --fault KIND@T` injects.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InjectedFault {
+    /// A simulator fault.
+    Sim(t3_hal::sim::SimFault),
+    /// The battery's charge drops to this fraction.
+    Battery(f64),
+    /// The ground station falls silent.
+    GcsLoss,
+}
+
+/// A fault and when it strikes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultSpec {
+    /// Simulated time, s.
+    pub at: f64,
+    /// What.
+    pub fault: InjectedFault,
+}
+
+/// The kinds `--fault` takes, for the help and the errors.
+pub const FAULT_KINDS: &str = "gcs-loss, battery:FRACTION, gnss-loss, gnss-degraded, \
+imu-tgp-stale, imu-fp-stale, imu-tgp-stuck, imu-fp-stuck, imu-tgp-implausible, \
+imu-fp-implausible, accel-bias:M_S2, servo-stuck, servo-feedback, motor:INDEX, motor-weak:FRACTION";
+
+impl std::str::FromStr for FaultSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        use t3_hal::sim::SimFault as F;
+        use t3_hal::types::Part;
+        let (kind, at) = s
+            .rsplit_once('@')
+            .ok_or_else(|| format!("{s:?}: expected KIND@SECONDS (kinds: {FAULT_KINDS})"))?;
+        let at: f64 = at
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite() && *t >= 0.0)
+            .ok_or_else(|| format!("{s:?}: {at:?} is not a time in seconds"))?;
+        let (name, arg) = match kind.split_once(':') {
+            Some((n, a)) => (n, Some(a)),
+            None => (kind, None),
+        };
+        let num = |lo: f64, hi: f64| -> Result<f64, String> {
+            arg.and_then(|a| a.parse::<f64>().ok())
+                .filter(|x| (lo..=hi).contains(x))
+                .ok_or_else(|| format!("{s:?}: {name} takes a number in {lo}..={hi}"))
+        };
+        let fault = match name {
+            "gcs-loss" => InjectedFault::GcsLoss,
+            "battery" => InjectedFault::Battery(num(0.0, 1.0)?),
+            "gnss-loss" => InjectedFault::Sim(F::GnssLoss),
+            "gnss-degraded" => InjectedFault::Sim(F::GnssDegraded),
+            "imu-tgp-stale" => InjectedFault::Sim(F::ImuStale(Part::Tgp)),
+            "imu-fp-stale" => InjectedFault::Sim(F::ImuStale(Part::Fp)),
+            "imu-tgp-stuck" => InjectedFault::Sim(F::ImuStuck(Part::Tgp)),
+            "imu-fp-stuck" => InjectedFault::Sim(F::ImuStuck(Part::Fp)),
+            "imu-tgp-implausible" => InjectedFault::Sim(F::ImuImplausible(Part::Tgp)),
+            "imu-fp-implausible" => InjectedFault::Sim(F::ImuImplausible(Part::Fp)),
+            "accel-bias" => {
+                InjectedFault::Sim(F::AccelBias(Part::Fp, [num(-50.0, 50.0)?, 0.0, 0.0]))
+            }
+            "servo-stuck" => InjectedFault::Sim(F::ServoStuck),
+            "servo-feedback" => InjectedFault::Sim(F::ServoFeedbackLoss),
+            "motor" => InjectedFault::Sim(F::MotorFailure(num(0.0, 3.0)? as usize)),
+            "motor-weak" => InjectedFault::Sim(F::MotorWeak(num(0.0, 1.0)?)),
+            _ => {
+                return Err(format!(
+                    "{s:?}: unknown fault {name:?} (kinds: {FAULT_KINDS})"
+                ));
+            }
+        };
+        Ok(FaultSpec { at, fault })
+    }
+}
+
+impl FaultSpec {
+    /// The failsafe this fault must raise.
+    pub fn expected(&self) -> crate::failsafe::Fault {
+        use crate::failsafe::Fault;
+        use t3_hal::sim::SimFault as F;
+        use t3_hal::types::Part;
+        match self.fault {
+            InjectedFault::GcsLoss => Fault::GcsLink,
+            InjectedFault::Battery(_) => Fault::BatteryLow,
+            InjectedFault::Sim(f) => match f {
+                F::GnssLoss => Fault::GnssLost,
+                F::GnssDegraded => Fault::GnssDegraded,
+                F::ImuStale(Part::Tgp) | F::ImuStuck(Part::Tgp) | F::ImuImplausible(Part::Tgp) => {
+                    Fault::ImuTgp
+                }
+                F::ImuStale(Part::Fp) | F::ImuStuck(Part::Fp) | F::ImuImplausible(Part::Fp) => {
+                    Fault::ImuFp
+                }
+                F::AccelBias(..) => Fault::Estimator,
+                F::ServoStuck | F::ServoFeedbackLoss => Fault::Servo,
+                F::MotorFailure(_) => Fault::MotorFailure,
+                F::MotorWeak(_) => Fault::MotorSaturation,
+            },
+        }
+    }
 }
 
 impl Default for RunOptions {
@@ -59,6 +167,8 @@ impl Default for RunOptions {
             physics_hz: 1000.0,
             utc_start: 0.0,
             log_dir: None,
+            faults: Vec::new(),
+            params: Vec::new(),
         }
     }
 }
@@ -122,6 +232,19 @@ pub struct RunResult {
     pub planned: Vec<V3>,
     /// The signals at 10 Hz.
     pub samples: Vec<RunSample>,
+    /// The failsafes that fired: time, fault, action.
+    pub failsafes: Vec<(f64, crate::failsafe::Fault, crate::failsafe::Action)>,
+    /// Every fault the monitor saw active during the flight.
+    pub faults_seen: crate::failsafe::FaultSet,
+    /// The commander's messages (STATUSTEXT): time and text.
+    pub events: Vec<(f64, &'static str)>,
+    /// Where the vehicle ended, NED about the planned home, m (truth).
+    pub final_position: V3,
+    /// With faults injected: the largest speed from the disarm until at rest, m/s (a controlled
+    /// landing disarms at rest; a termination in the air falls).
+    pub impact_speed: f64,
+    /// With faults injected: it came down too fast or ended on its side.
+    pub crashed: bool,
 }
 
 /// Why a run could not start.
@@ -136,6 +259,9 @@ pub enum RunError {
     /// The flight log could not be started.
     #[error("flight log: {0}")]
     Log(#[from] std::io::Error),
+    /// A parameter that does not exist or is out of its range.
+    #[error("parameter {0}: {1}")]
+    Param(String, String),
 }
 
 fn tilt_deg(r: &t3_sim::math::Mat3) -> f64 {
@@ -285,6 +411,35 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     if opts.fuselage != FuselageMode::Level {
         fl.request(Request::Fuselage(opts.fuselage));
     }
+    for (name, value) in &opts.params {
+        let index = crate::params::index_of(name)
+            .ok_or_else(|| RunError::Param(name.clone(), "no such parameter".into()))?;
+        let def = &crate::params::PARAMS[index];
+        if !(value.is_finite() && (def.min..=def.max).contains(value)) {
+            return Err(RunError::Param(
+                name.clone(),
+                format!("{value} is outside {}..={}", def.min, def.max),
+            ));
+        }
+        fl.request(Request::Param {
+            index,
+            value: *value,
+        });
+    }
+    let mut pending_faults = opts.faults.clone();
+    pending_faults.sort_by(|a, b| a.at.total_cmp(&b.at));
+    let injecting = !opts.faults.is_empty();
+    if opts
+        .faults
+        .iter()
+        .any(|f| f.fault == InjectedFault::GcsLoss)
+    {
+        // A ground station is there until the fault silences it.
+        fl.request(Request::GroundStation { connected: true });
+    }
+    let mut failsafes = Vec::new();
+    let mut faults_seen = crate::failsafe::FaultSet::default();
+    let mut events = Vec::new();
     let length: f64 = planned.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
     let holds: f64 = plan
         .mission
@@ -357,6 +512,16 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         };
         let dt = tick.now.as_secs_f64() - t;
         t = tick.now.as_secs_f64();
+        while pending_faults.first().is_some_and(|f| f.at <= t) {
+            let f = pending_faults.remove(0);
+            match f.fault {
+                InjectedFault::Sim(x) => hal.inject(x),
+                InjectedFault::Battery(x) => hal.world_mut().battery_mut().set_remaining(x),
+                InjectedFault::GcsLoss => {
+                    fl.request(Request::GroundStation { connected: false });
+                }
+            }
+        }
         fl.observe(&tick);
         let snap_before = fl.commander().armed();
         if !loaded && fl.core().estimate().healthy && fl.core().origin().is_some() {
@@ -385,6 +550,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             let sample = fl.log_sample(&tick, fl.snapshot(cmd, 0), hal.truth());
             l.send_blocking(crate::flight_log::LogRecord::Sample(sample));
         }
+        let d = fl.failsafe();
+        faults_seen.0 |= d.active.0;
+        if let Some((f, a)) = d.new {
+            failsafes.push((t, f, a));
+        }
         let c = fl.commander();
         armed_once |= c.armed();
         let status = c.mission_status();
@@ -407,6 +577,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         if ev_count != last_event {
             last_event = ev_count;
             failsafe = Some(ev);
+            events.push((t, ev));
         }
         // A mission that ends in the air: land (what a script does next).
         if completed && c.armed() && !land_sent && c.mode() != FlightMode::Land && !c.landed() {
@@ -476,10 +647,82 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             break;
         }
     }
+    // After a failsafe the vehicle may have been stopped in the air: let it come to rest and
+    // see how it came down.
+    let mut impact_speed = 0.0f64;
+    if injecting && diverged.is_none() {
+        let end = t + 5.0;
+        while t < end {
+            match hal.wait_tick() {
+                Ok(tick) => t = tick.now.as_secs_f64(),
+                Err(t3_hal::HalError::Sim(e)) => {
+                    diverged = Some(e.to_string());
+                    break;
+                }
+                Err(e) => return Err(e.into()),
+            }
+            let cmd = t3_hal::types::ActuatorCommand::Disarmed;
+            hal.write_actuators(&cmd)?;
+            let v = hal.world().truth().fp.velocity_ned;
+            impact_speed = impact_speed.max((v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt());
+            if let Some(last) = track.last_mut() {
+                let p = hal.world().truth().fp.position_ned;
+                *last = (t, V3::new(p[0], p[1], p[2]));
+            }
+        }
+    }
+    let final_tilt =
+        tilt_deg(&hal.world().truth().fp.rotation).max(tilt_deg(&hal.world().truth().tgp.rotation));
+    let terminated = failsafes
+        .iter()
+        .any(|(_, _, a)| *a == crate::failsafe::Action::Disarm);
+    let crashed = injecting && (final_tilt > 45.0 || impact_speed > 3.0);
+    if crashed && !terminated {
+        reasons.push(format!(
+            "crashed: {impact_speed:.1} m/s after the disarm, {final_tilt:.0}° tilt at rest"
+        ));
+    }
     if let Some(e) = diverged {
         reasons.push(format!("the vehicle left the model's domain: {e}"));
     }
-    if !completed {
+    let final_position = track.last().map_or(V3::zeros(), |(_, p)| *p);
+    if injecting {
+        // Judged on the failsafe, not on the mission.
+        for f in &opts.faults {
+            let want = f.expected();
+            if !faults_seen.contains(want) {
+                reasons.push(format!(
+                    "the {} failsafe did not fire after the fault at {:.1} s",
+                    want.name(),
+                    f.at
+                ));
+            }
+        }
+        let returned = failsafes
+            .iter()
+            .map(|(_, _, a)| *a)
+            .max()
+            .is_some_and(|a| a == crate::failsafe::Action::Return);
+        // Return goes to the nearest of home and the rally points.
+        let from_return_point = plan
+            .rally
+            .iter()
+            .map(|r| {
+                let n = frame_home.to_ned(&GeoPoint {
+                    lat_deg: r.lat(),
+                    lon_deg: r.lon(),
+                    alt_m: home.alt_m,
+                });
+                (final_position.xy() - nalgebra::Vector2::new(n[0], n[1])).norm()
+            })
+            .fold(final_position.xy().norm(), f64::min);
+        if returned && from_return_point > 3.0 {
+            reasons.push(format!(
+                "returned, but landed {from_return_point:.1} m from home and the rally points"
+            ));
+        }
+    }
+    if !completed && !injecting {
         reasons.push("the mission did not complete".into());
     }
     let waypoints: Vec<WaypointResult> = nav
@@ -496,7 +739,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             },
         })
         .collect();
-    for w in &waypoints {
+    for w in waypoints.iter().filter(|_| !injecting) {
         if w.reached_at.is_none() || w.error_m > w.acceptance_m {
             reasons.push(format!(
                 "waypoint {} not reached within {:.1} m (closest {:.2} m)",
@@ -507,7 +750,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     if fl.commander().armed() || !fl.commander().landed() {
         reasons.push("not landed and disarmed at the end".into());
     }
-    if let Some(f) = failsafe {
+    if let Some(f) = failsafe.filter(|_| !injecting) {
         reasons.push(format!("failsafe: {f}"));
     }
     if !fence.is_empty() {
@@ -519,13 +762,13 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             ));
         }
     }
-    if max_track > opts.corridor_m {
+    if max_track > opts.corridor_m && !injecting {
         reasons.push(format!(
             "left the {:.2} m corridor: {max_track:.2} m from the planned track",
             opts.corridor_m
         ));
     }
-    if opts.fuselage == FuselageMode::Level && max_fp_level > opts.level_tilt_deg {
+    if opts.fuselage == FuselageMode::Level && max_fp_level > opts.level_tilt_deg && !injecting {
         reasons.push(format!(
             "fuselage tilted {max_fp_level:.2}° in level mode (limit {:.1}°)",
             opts.level_tilt_deg
@@ -549,5 +792,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         track,
         planned,
         samples,
+        failsafes,
+        faults_seen,
+        events,
+        final_position,
+        impact_speed,
+        crashed,
     })
 }

@@ -91,6 +91,10 @@ pub fn replay(
                 let Some((tick, input)) = pending.take() else {
                     continue;
                 };
+                if input.servo_failed && !core.servo_failed() {
+                    core.set_servo_failed();
+                }
+                core.set_failed_imu(input.failed_imu);
                 core.set_thrust_limit(input.thrust_limit);
                 core.set_fuselage_mode(input.fuselage);
                 core.set_servo_mode(input.servo_mode);

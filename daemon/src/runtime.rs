@@ -292,6 +292,9 @@ pub struct FlightLoop {
     now: f64,
     /// Joint travel (roll, pitch), rad: bounds a fuselage posture.
     joint_travel: [f64; 2],
+    /// The failsafe monitor, and its last decision.
+    monitor: crate::failsafe::Monitor,
+    decision: crate::failsafe::Decision,
 }
 
 impl FlightLoop {
@@ -317,7 +320,22 @@ impl FlightLoop {
                 vehicle.joint.roll_travel_deg.to_radians(),
                 vehicle.joint.pitch_travel_deg.to_radians(),
             ],
+            monitor: crate::failsafe::Monitor::new(
+                crate::failsafe::FailsafeParams::default(),
+                crate::failsafe::BatteryModel::of(vehicle),
+            ),
+            decision: crate::failsafe::Decision::default(),
         }
+    }
+
+    /// The failsafe monitor.
+    pub fn monitor(&self) -> &crate::failsafe::Monitor {
+        &self.monitor
+    }
+
+    /// The failsafe monitor's decision of the last tick.
+    pub fn failsafe(&self) -> crate::failsafe::Decision {
+        self.decision
     }
 
     /// The flight core.
@@ -349,7 +367,10 @@ impl FlightLoop {
                 thrust_limit: self.core.thrust_limit(),
                 fuselage: self.core.fuselage_mode(),
                 servo_mode: self.core.servo_mode(),
+                failed_imu: self.core.failed_imu(),
+                servo_failed: self.core.servo_failed(),
             },
+            failsafe: (self.decision, self.monitor.battery_remaining()),
         }
     }
 
@@ -363,6 +384,9 @@ impl FlightLoop {
     pub fn request(&mut self, request: Request) -> Outcome {
         match request {
             Request::Param { index, value } => {
+                if let Some(def) = crate::params::PARAMS.get(index) {
+                    crate::failsafe::apply_param(self.monitor.params_mut(), def.name, value);
+                }
                 apply_param(&mut self.core, &mut self.commander, index, value)
             }
             Request::Fuselage(mode) => self.core.set_fuselage_mode(mode),
@@ -405,6 +429,7 @@ impl FlightLoop {
     /// command to write.
     pub fn control(&mut self, tick: &t3_hal::types::Tick) -> t3_hal::types::ActuatorCommand {
         let est = self.core.estimate();
+        self.check_failsafes(tick, &est);
         let guidance = self
             .commander
             .update(self.now, &est, self.core.status().thrust);
@@ -420,6 +445,57 @@ impl FlightLoop {
             self.home_pre_arm = Some(est_now.position);
         }
         cmd
+    }
+
+    /// The failsafe monitor's look at this tick: the flight core degrades around a failed IMU or
+    /// servo, and the commander acts on a new fault.
+    fn check_failsafes(&mut self, tick: &t3_hal::types::Tick, est: &Estimate) {
+        use crate::failsafe::Fault;
+        use t3_hal::types::Part;
+        let c = &self.commander;
+        let (roll, pitch, _) = est.q_tgp.euler_angles();
+        let (fr, fp, _) = est.q_fp.euler_angles();
+        let mixer = &self.core.status().mixer;
+        let obs = crate::failsafe::Observation {
+            now: self.now,
+            armed: c.armed(),
+            flying: c.armed() && !c.landed(),
+            tick,
+            gcs_connected: c.gcs_connected(),
+            offboard_lost: c.offboard_lost(),
+            manual_lost: c.manual_lost(),
+            fence_breached: c.fence_breached(),
+            tgp_roll_pitch: [roll, pitch],
+            fp_tilt: (fr.cos() * fp.cos()).clamp(-1.0, 1.0).acos(),
+            fuselage_level: self.core.fuselage_mode() == FuselageMode::Level,
+            tgp_attitude_error: self
+                .core
+                .status()
+                .q_tgp_sp
+                .map_or(0.0, |sp| sp.angle_to(&est.q_tgp)),
+            saturated: mixer.thrust_saturated || mixer.saturated[0] || mixer.saturated[1],
+            ekf: self.core.ekf().status(),
+            battery: self.battery,
+        };
+        let d = self.monitor.update(&obs);
+        self.decision = d;
+        let failed_imu = if d.active.contains(Fault::ImuTgp) {
+            Some(Part::Tgp)
+        } else if d.active.contains(Fault::ImuFp) {
+            Some(Part::Fp)
+        } else {
+            None
+        };
+        if failed_imu != self.core.failed_imu() {
+            self.core.set_failed_imu(failed_imu);
+        }
+        if d.active.contains(Fault::Servo) && !self.core.servo_failed() {
+            self.core.set_servo_failed();
+        }
+        if let Some((fault, action)) = d.new {
+            tracing::warn!(fault = fault.name(), action = action.name(), "failsafe");
+            self.commander.failsafe(fault, action, est);
+        }
     }
 
     /// The telemetry snapshot after a tick.

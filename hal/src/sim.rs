@@ -55,6 +55,32 @@ impl Default for SimHalConfig {
     }
 }
 
+/// A fault the simulator injects from the tick it is set until it is cleared, deterministically
+/// (the failsafe scenarios of `t3d mission run --fault`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SimFault {
+    /// The GNSS receiver gives no more fixes.
+    GnssLoss,
+    /// The GNSS fixes degrade: accuracies of several metres, a wandering position, few satellites.
+    GnssDegraded,
+    /// An IMU stops sending.
+    ImuStale(crate::types::Part),
+    /// An IMU's readings freeze (the samples keep coming, with the same values).
+    ImuStuck(crate::types::Part),
+    /// An IMU reads far outside what the vehicle can do (a broken sensor, a loose connector).
+    ImuImplausible(crate::types::Part),
+    /// A bias step on an IMU's accelerometer, m/s², body FRD (the estimator is led astray).
+    AccelBias(crate::types::Part, [f64; 3]),
+    /// Both servos jam where they are (the gears hold whatever is commanded).
+    ServoStuck,
+    /// The servos' position feedback stops (they still take commands).
+    ServoFeedbackLoss,
+    /// A motor (index 0–3) stops.
+    MotorFailure(usize),
+    /// Every motor gives only this fraction of its thrust (worn, or too heavy a payload).
+    MotorWeak(f64),
+}
+
 /// The simulator as a HAL.
 pub struct SimHal {
     world: World,
@@ -67,6 +93,12 @@ pub struct SimHal {
     min_thrust: f64,
     max_thrust: f64,
     late_ticks: u64,
+    faults: Vec<SimFault>,
+    /// What a stuck IMU keeps reading (TGP, FP).
+    frozen: [Option<ImuSample>; 2],
+    /// Where jammed servos hold, rad.
+    jammed: Option<[f64; 2]>,
+    last_servo: [f64; 2],
 }
 
 impl SimHal {
@@ -100,7 +132,72 @@ impl SimHal {
             min_thrust: vehicle.rotors.min_thrust,
             max_thrust: vehicle.rotors.max_thrust,
             late_ticks: 0,
+            faults: Vec::new(),
+            frozen: [None; 2],
+            jammed: None,
+            last_servo: [0.0; 2],
         })
+    }
+
+    /// Injects `fault` from the next tick on (a second of the same kind replaces the first).
+    pub fn inject(&mut self, fault: SimFault) {
+        self.faults
+            .retain(|f| std::mem::discriminant(f) != std::mem::discriminant(&fault) || f == &fault);
+        if !self.faults.contains(&fault) {
+            self.faults.push(fault);
+        }
+        if fault == SimFault::ServoStuck {
+            self.jammed = Some(self.last_servo);
+        }
+    }
+
+    /// Clears every injected fault.
+    pub fn clear_faults(&mut self) {
+        self.faults.clear();
+        self.frozen = [None; 2];
+        self.jammed = None;
+    }
+
+    /// The faults injected now.
+    pub fn faults(&self) -> &[SimFault] {
+        &self.faults
+    }
+
+    fn has(&self, fault: SimFault) -> bool {
+        self.faults.contains(&fault)
+    }
+
+    /// An IMU sample as the faults of `part` make it.
+    fn faulty_imu(&mut self, part: crate::types::Part, s: Option<ImuSample>) -> Option<ImuSample> {
+        use crate::types::Part;
+        let k = usize::from(part == Part::Fp);
+        let mut s = s?;
+        if self.has(SimFault::ImuStale(part)) {
+            return None;
+        }
+        if self.has(SimFault::ImuStuck(part)) {
+            let f = *self.frozen[k].get_or_insert(s);
+            s.gyro_frd = f.gyro_frd;
+            s.accel_frd = f.accel_frd;
+        }
+        if self.has(SimFault::ImuImplausible(part)) {
+            // A sign that flips every sample: rates and forces no airframe reaches.
+            let sign = if s.t.as_micros() / 2000 % 2 == 0 {
+                1.0
+            } else {
+                -1.0
+            };
+            s.gyro_frd = Vector3::new(40.0, -35.0, 30.0) * sign;
+            s.accel_frd = Vector3::new(-120.0, 90.0, 200.0) * sign;
+        }
+        for f in &self.faults {
+            if let SimFault::AccelBias(p, b) = f
+                && *p == part
+            {
+                s.accel_frd += Vector3::new(b[0], b[1], b[2]);
+            }
+        }
+        Some(s)
     }
 
     fn tick_period(&self) -> f64 {
@@ -132,8 +229,29 @@ impl SimHal {
             },
             ActuatorCommand::Armed { servos, .. } => {
                 let m = self.command.motors();
+                let mut thrust =
+                    m.map(|u| self.min_thrust + u * (self.max_thrust - self.min_thrust));
+                for f in &self.faults {
+                    match *f {
+                        SimFault::MotorFailure(i) => {
+                            if let Some(t) = thrust.get_mut(i) {
+                                *t = 0.0;
+                            }
+                        }
+                        SimFault::MotorWeak(k) => {
+                            thrust = thrust.map(|t| t * k.clamp(0.0, 1.0));
+                        }
+                        _ => {}
+                    }
+                }
+                if let Some(a) = self.jammed {
+                    return Input {
+                        thrust,
+                        servo: ServoCommand::ShaftAngle(a.into()),
+                    };
+                }
                 Input {
-                    thrust: m.map(|u| self.min_thrust + u * (self.max_thrust - self.min_thrust)),
+                    thrust,
                     servo: match servos {
                         ServoOutput::Off => ServoCommand::Off,
                         ServoOutput::Angle(a) => ServoCommand::ShaftAngle(a.into()),
@@ -157,6 +275,35 @@ impl SimHal {
                 // More than a whole tick behind the wall clock: a missed deadline.
                 self.late_ticks += 1;
             }
+        }
+    }
+}
+
+impl SimHal {
+    fn apply_faults(&mut self, tick: &mut Tick) {
+        use crate::types::Part;
+        tick.imu_tgp = self.faulty_imu(Part::Tgp, tick.imu_tgp);
+        tick.imu_fp = self.faulty_imu(Part::Fp, tick.imu_fp);
+        if self.has(SimFault::ServoFeedbackLoss) {
+            tick.servo = None;
+        }
+        if self.has(SimFault::GnssLoss) {
+            tick.gnss = None;
+        }
+        if self.has(SimFault::GnssDegraded)
+            && let Some(g) = tick.gnss.as_mut()
+        {
+            // Multipath: the position wanders by metres over tens of seconds.
+            let t = g.t.as_secs_f64();
+            let n = 4.0 * (t / 7.0).sin();
+            let e = 3.0 * (t / 11.0).cos();
+            let p = self.frame.to_ned(&g.position);
+            g.position = self.frame.to_geo(&[p[0] + n, p[1] + e, p[2]]);
+            g.h_acc = g.h_acc.max(8.0);
+            g.v_acc = g.v_acc.max(12.0);
+            g.s_acc = g.s_acc.max(1.5);
+            g.fix = FixType::Fix2d;
+            g.satellites = 4;
         }
     }
 }
@@ -237,6 +384,12 @@ impl Hal for SimHal {
         tick.now = self.now;
         tick.imu_tgp = tgp.take();
         tick.imu_fp = fp.take();
+        if let Some(s) = tick.servo {
+            self.last_servo = s.shaft_angle;
+        }
+        if !self.faults.is_empty() {
+            self.apply_faults(&mut tick);
+        }
         self.pace();
         Ok(tick)
     }

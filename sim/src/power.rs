@@ -50,6 +50,17 @@ impl Battery {
         self.consumed_mah += self.current * dt / 3.6;
     }
 
+    /// Sets the charge left to `fraction` of the capacity (clamped to 0…1): a pack that starts
+    /// part-used, or a cell that fails.
+    pub fn set_remaining(&mut self, fraction: f64) {
+        let f = if fraction.is_finite() {
+            fraction.clamp(0.0, 1.0)
+        } else {
+            1.0
+        };
+        self.consumed_mah = (1.0 - f) * self.cfg.capacity_mah;
+    }
+
     /// The battery's truth.
     pub fn truth(&self) -> BatteryTruth {
         BatteryTruth {

@@ -504,6 +504,10 @@ impl World {
         self.k1 = None; // the wind enters the forces
         &mut self.wind
     }
+    /// The battery, to change its charge (fault injection: a pack that is nearly empty).
+    pub fn battery_mut(&mut self) -> &mut Battery {
+        &mut self.battery
+    }
     /// The sensor models (their hidden state, e.g. IMU biases, for estimator tests).
     pub fn sensor_suite(&self) -> &SensorSuite {
         &self.sensors

@@ -101,6 +101,15 @@ enum MissionCommand {
         /// Write each mission's flight log (ULog, arm to disarm) into this folder.
         #[arg(long, value_name = "DIR")]
         log_dir: Option<std::path::PathBuf>,
+        /// Inject a fault at a time of the flight, KIND@SECONDS (repeatable): gcs-loss,
+        /// battery:FRACTION, gnss-loss, gnss-degraded, imu-{tgp,fp}-{stale,stuck,implausible},
+        /// accel-bias:M_S2, servo-stuck, servo-feedback, motor:INDEX, motor-weak:FRACTION. The
+        /// run then passes when the failsafe fired and the vehicle ended on the ground, disarmed.
+        #[arg(long = "fault", value_name = "KIND@SECONDS")]
+        faults: Vec<String>,
+        /// Set a parameter before the flight, NAME=VALUE (repeatable), e.g. NAV_DLL_ACT=2.
+        #[arg(long = "param", value_name = "NAME=VALUE")]
+        params: Vec<String>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
@@ -444,6 +453,20 @@ fn main() -> ExitCode {
     }
 }
 
+/// A `--param NAME=VALUE` of an existing parameter.
+fn parse_param(p: &str) -> Result<(String, f64), String> {
+    let Some((k, v)) = p.split_once('=') else {
+        return Err(format!("--param {p}: expected NAME=VALUE"));
+    };
+    let Ok(v) = v.trim().parse::<f64>() else {
+        return Err(format!("--param {p}: not a number"));
+    };
+    if t3_daemon::params::index_of(k.trim()).is_none() {
+        return Err(format!("--param {p}: no such parameter"));
+    }
+    Ok((k.trim().to_string(), v))
+}
+
 /// `t3d replay LOG.ulg`.
 fn run_replay(
     log: &std::path::Path,
@@ -490,19 +513,13 @@ fn run_replay(
         },
     };
     for p in params {
-        let Some((k, v)) = p.split_once('=') else {
-            eprintln!("t3d: --param {p}: expected NAME=VALUE");
-            return ExitCode::from(2);
-        };
-        let Ok(v) = v.trim().parse::<f64>() else {
-            eprintln!("t3d: --param {p}: not a number");
-            return ExitCode::from(2);
-        };
-        if t3_daemon::params::index_of(k.trim()).is_none() {
-            eprintln!("t3d: --param {p}: no such parameter");
-            return ExitCode::from(2);
+        match parse_param(p) {
+            Ok(kv) => overrides.push(kv),
+            Err(e) => {
+                eprintln!("t3d: {e}");
+                return ExitCode::from(2);
+            }
         }
-        overrides.push((k.trim().to_string(), v));
     }
     let r = match t3_daemon::replay::replay(&parsed, &vehicle, &overrides) {
         Ok(r) => r,
@@ -708,6 +725,16 @@ fn print_result(
                 "max_tgp_tilt_deg": r.max_tgp_tilt_deg,
                 "max_track_error_m": r.max_track_error_m,
                 "energy_wh": r.energy_wh,
+                "failsafes": r.failsafes.iter().map(|(t, f, a)| serde_json::json!({
+                    "t_s": t, "fault": f.name(), "action": a.name(),
+                })).collect::<Vec<_>>(),
+                "faults_seen": r.faults_seen.iter().map(|f| f.name()).collect::<Vec<_>>(),
+                "events": r.events.iter().map(|(t, e)| serde_json::json!({
+                    "t_s": t, "text": e,
+                })).collect::<Vec<_>>(),
+                "final_position_m": [r.final_position[0], r.final_position[1], r.final_position[2]],
+                "impact_speed_m_s": r.impact_speed,
+                "crashed": r.crashed,
             })
         );
         return;
@@ -736,6 +763,9 @@ fn print_result(
         r.max_tgp_tilt_deg,
         r.energy_wh
     );
+    for (t, f, a) in &r.failsafes {
+        println!("  failsafe at {t:7.2} s: {} -> {}", f.name(), a.name());
+    }
     for why in &r.reasons {
         println!("  FAIL: {why}");
     }
@@ -761,8 +791,30 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         physics_hz,
         utc_start,
         log_dir,
+        faults,
+        params,
         json,
     } = command;
+    let mut fault_specs = Vec::new();
+    for f in &faults {
+        match f.parse::<t3_daemon::mission_run::FaultSpec>() {
+            Ok(spec) => fault_specs.push(spec),
+            Err(e) => {
+                eprintln!("t3d: --fault {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
+    let mut param_values = Vec::new();
+    for p in &params {
+        match parse_param(p) {
+            Ok(kv) => param_values.push(kv),
+            Err(e) => {
+                eprintln!("t3d: {e}");
+                return ExitCode::from(2);
+            }
+        }
+    }
     if !utc_start.is_finite() {
         eprintln!("t3d: --utc-start must be a number of seconds, got {utc_start}");
         return ExitCode::from(2);
@@ -807,6 +859,8 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         fuselage: fuselage.mode(),
         physics_hz,
         utc_start,
+        faults: fault_specs,
+        params: param_values,
         ..Default::default()
     };
 

@@ -150,6 +150,26 @@ pub struct FlightCore {
     thrust_saturated: bool,
     thrust_limit: Option<f64>,
     status: CoreStatus,
+    /// An IMU the failsafe monitor found failed: the other stands in for it through the joint.
+    failed_imu: Option<t3_hal::types::Part>,
+    /// The servos failed: no joint angles are trusted.
+    servo_failed: bool,
+    /// Joint rates (roll, pitch), rad/s, filtered from the servo feedback, and the feedback's
+    /// last time.
+    joint_rate: Vector2<f64>,
+    joint_at: Option<Timestamp>,
+}
+
+/// Does a tick carry an IMU sample no airframe could produce?
+fn tick_has_wild_imu(tick: &Tick) -> bool {
+    [tick.imu_tgp, tick.imu_fp].iter().flatten().any(|s| {
+        !(s.gyro_frd
+            .iter()
+            .chain(s.accel_frd.iter())
+            .all(|x| x.is_finite())
+            && s.gyro_frd.norm() <= 25.0
+            && s.accel_frd.norm() <= 100.0)
+    })
 }
 
 impl FlightCore {
@@ -246,6 +266,10 @@ impl FlightCore {
             saturated: [false; 3],
             thrust_saturated: false,
             thrust_limit: None,
+            failed_imu: None,
+            servo_failed: false,
+            joint_rate: Vector2::zeros(),
+            joint_at: None,
             status: CoreStatus::default(),
         }
     }
@@ -254,9 +278,12 @@ impl FlightCore {
     pub fn fuselage_mode(&self) -> FuselageMode {
         self.fuselage
     }
-    /// Changes the fuselage mode (between ticks).
+    /// Changes the fuselage mode (between ticks; after a servo or IMU failure it stays
+    /// `follow`).
     pub fn set_fuselage_mode(&mut self, mode: FuselageMode) {
-        self.fuselage = mode;
+        if !self.servo_failed && self.failed_imu.is_none() {
+            self.fuselage = mode;
+        }
     }
     /// The outer loop's gains and limits (parameters change them between ticks).
     pub fn position_params_mut(&mut self) -> &mut super::position_control::PositionControlParams {
@@ -273,9 +300,21 @@ impl FlightCore {
         self.thrust_limit
     }
 
-    /// Changes the servo mode (between ticks).
+    /// Changes the servo mode (between ticks; after a servo failure it stays `position`).
     pub fn set_servo_mode(&mut self, mode: ServoMode) {
-        self.servo_mode = mode;
+        if !self.servo_failed {
+            self.servo_mode = mode;
+        }
+    }
+
+    /// The IMU declared failed, if any.
+    pub fn failed_imu(&self) -> Option<t3_hal::types::Part> {
+        self.failed_imu
+    }
+
+    /// The servos were declared failed.
+    pub fn servo_failed(&self) -> bool {
+        self.servo_failed
     }
 
     /// Limits the collective thrust (N) — the spool-up before a take-off, while the TGP levels on
@@ -314,8 +353,99 @@ impl FlightCore {
         }
     }
 
+    /// Declares an IMU failed (the failsafe monitor): from now on the other part's IMU, carried
+    /// through the measured joint angles, stands in for it, and the fuselage is locked to the
+    /// thrust part (`follow`). `None` trusts both again.
+    pub fn set_failed_imu(&mut self, part: Option<t3_hal::types::Part>) {
+        self.failed_imu = part;
+        if part.is_some() {
+            // The joint locked at its centre: the stand-in then differs from the lost sensor
+            // by nothing but noise (a moving joint's rates would enter it).
+            self.fuselage = FuselageMode::Follow;
+        }
+    }
+
+    /// Declares the servos failed (no feedback, or jammed): the joint angles are no longer
+    /// trusted, the thrust part's attitude comes from its own IMU, and the servos are held at
+    /// the joint's centre by their own position loop (`follow`).
+    pub fn set_servo_failed(&mut self) {
+        self.servo_failed = true;
+        self.joint_measured = false;
+        self.servo_mode = ServoMode::Position;
+        self.fuselage = FuselageMode::Follow;
+    }
+
+    /// The joint's rotation from the TGP frame to the FP frame.
+    fn joint_rotation(&self) -> nalgebra::Rotation3<f64> {
+        nalgebra::Rotation3::from_euler_angles(0.0, self.joint[1], 0.0)
+            * nalgebra::Rotation3::from_euler_angles(self.joint[0], 0.0, 0.0)
+    }
+
+    /// The tick as the estimators use it: a failed IMU's sample replaced by the other's, rotated
+    /// through the joint (the joint's own rates and the lever arm between the parts neglected —
+    /// enough to keep the vehicle level while it lands).
+    fn substitute_imu(&self, tick: &Tick) -> Tick {
+        use t3_hal::types::Part;
+        let mut tick = *tick;
+        let was = (tick.imu_tgp.is_some(), tick.imu_fp.is_some());
+        // A sample no airframe could produce is dropped before it reaches an estimator (the
+        // failsafe monitor declares the IMU failed when that goes on).
+        let plausible = |s: &t3_hal::types::ImuSample| {
+            s.gyro_frd
+                .iter()
+                .chain(s.accel_frd.iter())
+                .all(|x| x.is_finite())
+                && s.gyro_frd.norm() <= 25.0
+                && s.accel_frd.norm() <= 100.0
+        };
+        tick.imu_tgp = tick.imu_tgp.filter(plausible);
+        tick.imu_fp = tick.imu_fp.filter(plausible);
+        // Declared failed, or dropped just now as implausible: the other stands in.
+        let failed = self.failed_imu.or(match (tick.imu_tgp, tick.imu_fp) {
+            (Some(_), None) if was.1 => Some(Part::Fp),
+            (None, Some(_)) if was.0 => Some(Part::Tgp),
+            _ => None,
+        });
+        let r = self.joint_rotation();
+        // The TGP's rotation relative to the FP, FP frame: pitch about the FP's y axis, roll
+        // about the TGP's x axis carried through the pitch.
+        let rel = V3::y() * self.joint_rate[1]
+            + nalgebra::Rotation3::from_euler_angles(0.0, self.joint[1], 0.0)
+                * (V3::x() * self.joint_rate[0]);
+        match failed {
+            Some(Part::Fp) => {
+                tick.imu_fp = tick.imu_tgp.filter(|_| self.joint_measured).map(|s| {
+                    t3_hal::types::ImuSample {
+                        gyro_frd: r * (s.gyro_frd - self.att_tgp.gyro_bias()) - rel,
+                        accel_frd: r * s.accel_frd,
+                        ..s
+                    }
+                });
+            }
+            Some(Part::Tgp) => {
+                tick.imu_tgp =
+                    tick.imu_fp
+                        .filter(|_| self.joint_measured)
+                        .map(|s| t3_hal::types::ImuSample {
+                            gyro_frd: r.transpose() * (s.gyro_frd - self.ekf.gyro_bias() + rel),
+                            accel_frd: r.transpose() * s.accel_frd,
+                            ..s
+                        });
+            }
+            None => {}
+        }
+        tick
+    }
+
     fn estimate_tick(&mut self, tick: &Tick, dt: f64) {
         let t = tick.now.as_secs_f64();
+        let substituted;
+        let tick = if self.failed_imu.is_some() || tick_has_wild_imu(tick) {
+            substituted = self.substitute_imu(tick);
+            &substituted
+        } else {
+            tick
+        };
         if let Some(imu) = tick.imu_fp {
             self.ekf.predict(t, &imu.gyro_frd, &imu.accel_frd, dt);
             self.accel_fp = imu.accel_frd - self.ekf.accel_bias();
@@ -352,12 +482,22 @@ impl FlightCore {
                 self.ekf.fuse_mag(&m.field_frd, self.field_yaw);
             }
         }
-        if let Some(s) = tick.servo
+        if let Some(s) = tick.servo.filter(|_| !self.servo_failed)
             && let Ok(x) = self.linkage.forward_from(
                 &Vector2::new(s.shaft_angle[0], s.shaft_angle[1]),
                 &self.joint,
             )
         {
+            if let Some(at) = self.joint_at {
+                let h = s.t.secs_since(at);
+                if h > 0.0 && h < 0.1 {
+                    // Differentiated and low-passed (τ 10 ms): the joint's own rates.
+                    let raw = (x - self.joint) / h;
+                    let k = (h / 0.01).min(1.0);
+                    self.joint_rate += (raw - self.joint_rate) * k;
+                }
+            }
+            self.joint_at = Some(s.t);
             self.joint = x;
             self.joint_measured = true;
         }
@@ -365,8 +505,7 @@ impl FlightCore {
             if self.joint_measured {
                 // The TGP attitude is the FP's carried through the measured joint angles; the TGP
                 // gyro fills in between and its bias is estimated against that reference.
-                let r_rel = nalgebra::Rotation3::from_euler_angles(0.0, self.joint[1], 0.0)
-                    * nalgebra::Rotation3::from_euler_angles(self.joint[0], 0.0, 0.0);
+                let r_rel = self.joint_rotation();
                 let q_ref = self.ekf.attitude() * UnitQuaternion::from_rotation_matrix(&r_rel);
                 self.att_tgp
                     .update_with_reference(&imu.gyro_frd, dt, &q_ref, 5.0);

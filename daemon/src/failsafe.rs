@@ -1,0 +1,838 @@
+//! The failsafe monitor: sans-IO detectors for every fault the vehicle can meet in flight, and
+//! the action each asks for, escalating as PX4 does (warn → hold → return → land → disarm).
+//!
+//! Each tick the flight loop gives the monitor an [`Observation`] (the tick's samples, the
+//! estimate, the commander's state, the core's outputs); the monitor keeps the faults that are
+//! active as a [`FaultSet`] and returns a [`Decision`]: the most severe action among them, and
+//! whether it is new. An action never steps down by itself during a flight: once returning, the
+//! vehicle returns even if the link comes back (the pilot can take over by changing mode; a
+//! fault then acts again only if it asks for more). Everything resets at disarm.
+//!
+//! The degradations that keep the vehicle flyable (the other IMU through the joint angles, the
+//! servos locked in `follow`) are the flight core's; the monitor says which are needed
+//! ([`FaultSet::contains`] of [`Fault::ImuTgp`], [`Fault::ImuFp`], [`Fault::Servo`]).
+
+use t3_hal::types::{FixType, ImuSample, Tick};
+
+/// A fault the monitor detects.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[repr(u8)]
+pub enum Fault {
+    /// The ground station's heartbeats stopped (after the link's loss time).
+    GcsLink = 0,
+    /// Offboard setpoints stopped in Offboard mode (the commander holds).
+    Offboard,
+    /// Stick input stopped in a stick mode, or the RC receiver reports failsafe.
+    Rc,
+    /// Battery below BAT_LOW_THR.
+    BatteryLow,
+    /// Battery below BAT_CRIT_THR.
+    BatteryCritical,
+    /// Battery below BAT_EMERGEN_THR.
+    BatteryEmergency,
+    /// Outside the geofence (the commander acts on GF_ACTION).
+    Geofence,
+    /// No GNSS fix for COM_POS_FS_DELAY.
+    GnssLost,
+    /// GNSS horizontal accuracy worse than COM_POS_FS_EPH.
+    GnssDegraded,
+    /// The thrust part's IMU is stale, stuck or implausible.
+    ImuTgp,
+    /// The fuselage's IMU is stale, stuck or implausible.
+    ImuFp,
+    /// The servos give no feedback, or the fuselage cannot be held level (jammed).
+    Servo,
+    /// The motors have been saturated for longer than FD_SAT_T.
+    MotorSaturation,
+    /// The attitude left what the controllers can hold (a motor failure): FD_FAIL_R/FD_FAIL_P.
+    MotorFailure,
+    /// The estimator disagrees with its measurements (GNSS rejected, or a reset in flight).
+    Estimator,
+}
+
+/// Every fault, in order.
+pub const FAULTS: [Fault; 15] = [
+    Fault::GcsLink,
+    Fault::Offboard,
+    Fault::Rc,
+    Fault::BatteryLow,
+    Fault::BatteryCritical,
+    Fault::BatteryEmergency,
+    Fault::Geofence,
+    Fault::GnssLost,
+    Fault::GnssDegraded,
+    Fault::ImuTgp,
+    Fault::ImuFp,
+    Fault::Servo,
+    Fault::MotorSaturation,
+    Fault::MotorFailure,
+    Fault::Estimator,
+];
+
+macro_rules! texts {
+    ($f:literal) => {
+        [
+            concat!($f),
+            concat!($f, ": warning"),
+            concat!($f, ": holding"),
+            concat!($f, ": returning"),
+            concat!($f, ": landing"),
+            concat!($f, ": disarming"),
+        ]
+    };
+}
+
+/// STATUSTEXT of each fault with each action.
+const TEXTS: [[&str; 6]; 15] = [
+    texts!("Failsafe: ground station link lost"),
+    texts!("Failsafe: offboard setpoints lost"),
+    texts!("Failsafe: manual control lost"),
+    texts!("Failsafe: battery low"),
+    texts!("Failsafe: battery critical"),
+    texts!("Failsafe: battery emergency"),
+    texts!("Failsafe: geofence breached"),
+    texts!("Failsafe: GNSS lost"),
+    texts!("Failsafe: GNSS accuracy degraded"),
+    texts!("Failsafe: thrust-part IMU failed, using the fuselage IMU through the joint"),
+    texts!("Failsafe: fuselage IMU failed, using the thrust-part IMU through the joint"),
+    texts!("Failsafe: servo failure, fuselage locked (follow)"),
+    texts!("Failsafe: motors saturated"),
+    texts!("Failsafe: attitude failure (motor?)"),
+    texts!("Failsafe: estimator inconsistent"),
+];
+
+impl Fault {
+    /// Short name (the log's and the scenarios').
+    pub fn name(self) -> &'static str {
+        match self {
+            Fault::GcsLink => "gcs_link",
+            Fault::Offboard => "offboard",
+            Fault::Rc => "rc",
+            Fault::BatteryLow => "battery_low",
+            Fault::BatteryCritical => "battery_critical",
+            Fault::BatteryEmergency => "battery_emergency",
+            Fault::Geofence => "geofence",
+            Fault::GnssLost => "gnss_lost",
+            Fault::GnssDegraded => "gnss_degraded",
+            Fault::ImuTgp => "imu_tgp",
+            Fault::ImuFp => "imu_fp",
+            Fault::Servo => "servo",
+            Fault::MotorSaturation => "motor_saturation",
+            Fault::MotorFailure => "motor_failure",
+            Fault::Estimator => "estimator",
+        }
+    }
+
+    /// The STATUSTEXT of this fault taking `action`.
+    pub fn text(self, action: Action) -> &'static str {
+        TEXTS[self as usize][action as usize]
+    }
+}
+
+/// What a failsafe does, least to most severe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Default)]
+#[repr(u8)]
+pub enum Action {
+    /// Nothing.
+    #[default]
+    None = 0,
+    /// Tell the ground station.
+    Warn,
+    /// Stop and hold position.
+    Hold,
+    /// Return to home (or the nearest rally point) and land.
+    Return,
+    /// Land where it is.
+    Land,
+    /// Stop the motors.
+    Disarm,
+}
+
+impl Action {
+    /// From PX4's NAV_DLL_ACT / NAV_RCL_ACT numbering: 0 disabled, 1 hold, 2 return, 3 land,
+    /// 5 terminate (disarm here), 6 disarm.
+    pub fn from_px4_link(v: i32) -> Self {
+        match v {
+            1 => Action::Hold,
+            2 => Action::Return,
+            3 => Action::Land,
+            5 | 6 => Action::Disarm,
+            _ => Action::None,
+        }
+    }
+
+    /// Name, for the log and the reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Action::None => "none",
+            Action::Warn => "warn",
+            Action::Hold => "hold",
+            Action::Return => "return",
+            Action::Land => "land",
+            Action::Disarm => "disarm",
+        }
+    }
+}
+
+/// A set of faults (a bit per [`Fault`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct FaultSet(pub u32);
+
+impl FaultSet {
+    /// Is `f` in it?
+    pub fn contains(self, f: Fault) -> bool {
+        self.0 & (1 << f as u32) != 0
+    }
+    fn set(&mut self, f: Fault, on: bool) {
+        if on {
+            self.0 |= 1 << f as u32;
+        } else {
+            self.0 &= !(1 << f as u32);
+        }
+    }
+    /// None at all?
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+    /// The faults in it, in order.
+    pub fn iter(self) -> impl Iterator<Item = Fault> {
+        FAULTS.into_iter().filter(move |f| self.contains(*f))
+    }
+}
+
+/// Thresholds and actions (parameters; PX4's names where PX4 has the same one).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FailsafeParams {
+    /// Ground-station link loss (NAV_DLL_ACT, PX4 numbering).
+    pub link_action: Action,
+    /// Manual-control loss in a stick mode (NAV_RCL_ACT).
+    pub rc_action: Action,
+    /// Battery action (COM_LOW_BAT_ACT): 0 warn only, 2 land at critical, 3 return at critical
+    /// and land at emergency.
+    pub battery_action: i32,
+    /// Remaining charge that is low, critical, emergency (BAT_LOW_THR, BAT_CRIT_THR,
+    /// BAT_EMERGEN_THR), fractions.
+    pub battery_thresholds: [f64; 3],
+    /// GNSS accuracy worse than this is degraded, m (COM_POS_FS_EPH).
+    pub gnss_eph: f64,
+    /// No fix (or a degraded one) for this long is a fault, s (COM_POS_FS_DELAY).
+    pub gnss_delay: f64,
+    /// Saturation for this long is a fault, s (FD_SAT_T).
+    pub saturation_time: f64,
+    /// Roll and pitch of the thrust part beyond which the attitude has failed, degrees
+    /// (FD_FAIL_R, FD_FAIL_P).
+    pub attitude_limit_deg: [f64; 2],
+    /// Tilt of the fuselage in `level` mode beyond which the servos have failed, degrees.
+    pub fuselage_limit_deg: f64,
+}
+
+impl Default for FailsafeParams {
+    fn default() -> Self {
+        Self {
+            link_action: Action::None,
+            rc_action: Action::Hold,
+            battery_action: 3,
+            battery_thresholds: [0.15, 0.07, 0.05],
+            gnss_eph: 5.0,
+            gnss_delay: 1.0,
+            saturation_time: 2.0,
+            attitude_limit_deg: [60.0, 60.0],
+            fuselage_limit_deg: 12.0,
+        }
+    }
+}
+
+/// What the monitor sees in one tick.
+#[derive(Debug, Clone, Copy)]
+pub struct Observation<'a> {
+    /// Time, s.
+    pub now: f64,
+    /// Armed.
+    pub armed: bool,
+    /// Armed and off the ground.
+    pub flying: bool,
+    /// The tick's samples.
+    pub tick: &'a Tick,
+    /// Ground station heard (`None`: never heard).
+    pub gcs_connected: Option<bool>,
+    /// The commander left Offboard for lack of setpoints (this tick or earlier in the flight).
+    pub offboard_lost: bool,
+    /// The commander left a stick mode for lack of input.
+    pub manual_lost: bool,
+    /// Outside the geofence.
+    pub fence_breached: bool,
+    /// Estimated roll and pitch of the thrust part, rad.
+    pub tgp_roll_pitch: [f64; 2],
+    /// Estimated tilt of the fuselage, rad.
+    pub fp_tilt: f64,
+    /// The fuselage is asked to be level (the servos hold it against the TGP's tilt).
+    pub fuselage_level: bool,
+    /// Angle between the thrust part's attitude setpoint and its estimate, rad (0 when none).
+    pub tgp_attitude_error: f64,
+    /// The mixer could not give the collective or the roll and pitch torques in full.
+    pub saturated: bool,
+    /// The estimator's counters.
+    pub ekf: crate::core::ekf::EkfStatus,
+    /// Battery voltage (NaN unknown), V, and current (NaN unknown), A.
+    pub battery: (f64, f64),
+}
+
+/// The monitor's answer for one tick.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Decision {
+    /// The faults active now.
+    pub active: FaultSet,
+    /// The action in force (the most severe taken this flight).
+    pub action: Action,
+    /// A fault that asks for more than was in force: it and its action (act on it now).
+    pub new: Option<(Fault, Action)>,
+}
+
+/// Battery model of the monitor: remaining charge from the load-compensated voltage and from
+/// the charge drawn, the smaller of the two (as PX4's battery estimator, simplified).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BatteryModel {
+    /// Series cells.
+    pub cells: f64,
+    /// Cell voltage full, V.
+    pub cell_full_v: f64,
+    /// Cell voltage empty, V.
+    pub cell_empty_v: f64,
+    /// Internal resistance of the pack, Ω.
+    pub internal_resistance: f64,
+    /// Capacity, mAh.
+    pub capacity_mah: f64,
+}
+
+impl BatteryModel {
+    /// The model of `vehicle`'s battery.
+    pub fn of(vehicle: &t3_config::Vehicle) -> Self {
+        let b = &vehicle.battery;
+        Self {
+            cells: b.cells as f64,
+            cell_full_v: b.cell_full_v,
+            cell_empty_v: b.cell_empty_v,
+            internal_resistance: b.internal_resistance,
+            capacity_mah: b.capacity_mah,
+        }
+    }
+
+    /// Remaining fraction by voltage (`current` NaN: no load compensation).
+    pub fn by_voltage(&self, voltage: f64, current: f64) -> f64 {
+        let i = if current.is_finite() {
+            current.max(0.0)
+        } else {
+            0.0
+        };
+        let cell = (voltage + i * self.internal_resistance) / self.cells.max(1.0);
+        ((cell - self.cell_empty_v) / (self.cell_full_v - self.cell_empty_v).max(1e-3))
+            .clamp(0.0, 1.0)
+    }
+}
+
+/// How an IMU looks.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct ImuCheck {
+    last: Option<f64>,
+    prev: Option<(nalgebra::Vector3<f64>, nalgebra::Vector3<f64>)>,
+    same: u32,
+    wild: u32,
+    seen: bool,
+}
+
+/// A gyro beyond this is implausible for this airframe, rad/s (≈ 1400 °/s).
+const GYRO_MAX: f64 = 25.0;
+/// A specific force beyond this is implausible, m/s² (≈ 10 g).
+const ACCEL_MAX: f64 = 100.0;
+/// Samples in a row that make a fault (stuck, implausible): 50 ms at 500 Hz.
+const IMU_BAD_SAMPLES: u32 = 25;
+/// An IMU silent for this long is stale, s.
+const IMU_STALE: f64 = 0.01;
+
+impl ImuCheck {
+    /// Is the IMU failed after this tick's sample (`None`: none came)?
+    fn update(&mut self, now: f64, s: Option<&ImuSample>) -> bool {
+        if let Some(s) = s {
+            self.seen = true;
+            self.last = Some(now);
+            let finite = s
+                .gyro_frd
+                .iter()
+                .chain(s.accel_frd.iter())
+                .all(|x| x.is_finite());
+            if !finite || s.gyro_frd.norm() > GYRO_MAX || s.accel_frd.norm() > ACCEL_MAX {
+                self.wild = self.wild.saturating_add(1);
+            } else {
+                self.wild = 0;
+            }
+            // Real sensors are noisy: readings equal to the last bit for bit, sample after
+            // sample, are a frozen sensor.
+            if self.prev == Some((s.gyro_frd, s.accel_frd)) {
+                self.same = self.same.saturating_add(1);
+            } else {
+                self.same = 0;
+            }
+            self.prev = Some((s.gyro_frd, s.accel_frd));
+        }
+        let stale = self.seen && self.last.is_some_and(|t| now - t > IMU_STALE);
+        stale || self.wild >= IMU_BAD_SAMPLES || self.same >= IMU_BAD_SAMPLES
+    }
+}
+
+/// Sets a failsafe parameter by name (`false`: not one of the monitor's).
+pub fn apply_param(p: &mut FailsafeParams, name: &str, value: f64) -> bool {
+    match name {
+        "NAV_DLL_ACT" => p.link_action = Action::from_px4_link(value as i32),
+        "NAV_RCL_ACT" => p.rc_action = Action::from_px4_link(value as i32),
+        "COM_LOW_BAT_ACT" => p.battery_action = value as i32,
+        "BAT_LOW_THR" => p.battery_thresholds[0] = value,
+        "BAT_CRIT_THR" => p.battery_thresholds[1] = value,
+        "BAT_EMERGEN_THR" => p.battery_thresholds[2] = value,
+        "COM_POS_FS_EPH" => p.gnss_eph = value,
+        "COM_POS_FS_DELAY" => p.gnss_delay = value,
+        "FD_FAIL_R" => p.attitude_limit_deg[0] = value,
+        "FD_FAIL_P" => p.attitude_limit_deg[1] = value,
+        "T3_FD_SAT_T" => p.saturation_time = value,
+        "T3_FD_FP_TILT" => p.fuselage_limit_deg = value,
+        _ => return false,
+    }
+    true
+}
+
+/// The monitor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Monitor {
+    params: FailsafeParams,
+    battery_model: BatteryModel,
+    active: FaultSet,
+    /// Faults latched for the flight (a failed IMU or servo stays failed until disarm).
+    latched: FaultSet,
+    taken: Action,
+    imu: [ImuCheck; 2],
+    last_fix: Option<f64>,
+    degraded_since: Option<f64>,
+    saturated_since: Option<f64>,
+    servo_last: Option<f64>,
+    servo_seen: bool,
+    tilted_since: Option<f64>,
+    /// Charge drawn since the start, mAh, and the charge at the start (fraction).
+    drawn_mah: f64,
+    initial: Option<f64>,
+    remaining: f64,
+    last_now: Option<f64>,
+    resets_at_arm: u32,
+    rejected: (u32, f64),
+}
+
+impl Monitor {
+    /// A monitor for a vehicle with `battery`.
+    pub fn new(params: FailsafeParams, battery: BatteryModel) -> Self {
+        Self {
+            params,
+            battery_model: battery,
+            active: FaultSet::default(),
+            latched: FaultSet::default(),
+            taken: Action::None,
+            imu: [ImuCheck::default(); 2],
+            last_fix: None,
+            degraded_since: None,
+            saturated_since: None,
+            servo_last: None,
+            servo_seen: false,
+            tilted_since: None,
+            drawn_mah: 0.0,
+            initial: None,
+            remaining: f64::NAN,
+            last_now: None,
+            resets_at_arm: 0,
+            rejected: (0, f64::NEG_INFINITY),
+        }
+    }
+
+    /// The parameters, to change.
+    pub fn params_mut(&mut self) -> &mut FailsafeParams {
+        &mut self.params
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &FailsafeParams {
+        &self.params
+    }
+
+    /// The faults active after the last tick.
+    pub fn active(&self) -> FaultSet {
+        self.active
+    }
+
+    /// The action in force.
+    pub fn action(&self) -> Action {
+        self.taken
+    }
+
+    /// Estimated remaining battery charge, fraction (NaN until a battery sample).
+    pub fn battery_remaining(&self) -> f64 {
+        self.remaining
+    }
+
+    /// One tick.
+    pub fn update(&mut self, o: &Observation<'_>) -> Decision {
+        let p = self.params;
+        let dt = self.last_now.map_or(0.0, |l| (o.now - l).clamp(0.0, 0.1));
+        self.last_now = Some(o.now);
+        if !o.armed {
+            // Disarmed: everything starts afresh at the next arming (the pre-arm checks see the
+            // faults that are still there).
+            self.taken = Action::None;
+            self.latched = FaultSet::default();
+            self.resets_at_arm = o.ekf.resets;
+            self.saturated_since = None;
+            self.tilted_since = None;
+        }
+        let mut f = FaultSet::default();
+        let t = o.tick;
+
+        f.set(Fault::GcsLink, o.gcs_connected == Some(false));
+        f.set(Fault::Offboard, o.offboard_lost);
+        f.set(Fault::Rc, o.manual_lost || t.rc.is_some_and(|r| r.failsafe));
+        f.set(Fault::Geofence, o.fence_breached);
+
+        // Battery.
+        let (v, i) = o.battery;
+        if v.is_finite() && v > 0.0 {
+            let by_v = self.battery_model.by_voltage(v, i);
+            let start = *self.initial.get_or_insert(by_v);
+            if i.is_finite() {
+                self.drawn_mah += i.max(0.0) * dt / 3.6;
+            }
+            let by_charge = start - self.drawn_mah / self.battery_model.capacity_mah.max(1.0);
+            // The voltage is noisy: filter it (τ ≈ 2 s).
+            let by_v = if self.remaining.is_finite() {
+                self.remaining + (by_v - self.remaining) * (dt / 2.0).min(1.0)
+            } else {
+                by_v
+            };
+            self.remaining = by_v.min(by_charge).clamp(0.0, 1.0);
+        }
+        let r = self.remaining;
+        let [low, crit, emerg] = p.battery_thresholds;
+        f.set(Fault::BatteryLow, r.is_finite() && r < low);
+        f.set(Fault::BatteryCritical, r.is_finite() && r < crit);
+        f.set(Fault::BatteryEmergency, r.is_finite() && r < emerg);
+
+        // GNSS.
+        if let Some(g) = t.gnss
+            && !matches!(g.fix, FixType::None)
+        {
+            self.last_fix = Some(o.now);
+            let bad = !g.h_acc.is_finite() || g.h_acc > p.gnss_eph;
+            if bad {
+                self.degraded_since.get_or_insert(o.now);
+            } else {
+                self.degraded_since = None;
+            }
+        }
+        let lost = self.last_fix.is_some_and(|l| o.now - l > p.gnss_delay);
+        f.set(Fault::GnssLost, lost);
+        f.set(
+            Fault::GnssDegraded,
+            !lost
+                && self
+                    .degraded_since
+                    .is_some_and(|s| o.now - s >= p.gnss_delay),
+        );
+
+        // IMUs: a failure stays for the flight (an IMU that failed once is not trusted again).
+        let bad_tgp = self.imu[0].update(o.now, t.imu_tgp.as_ref());
+        let bad_fp = self.imu[1].update(o.now, t.imu_fp.as_ref());
+        // Both at once cannot be flown: the estimator is then what fails.
+        self.latch(Fault::ImuTgp, o.armed && bad_tgp && !bad_fp);
+        self.latch(Fault::ImuFp, o.armed && bad_fp && !bad_tgp);
+
+        // Servos: feedback, and the fuselage held level while it is asked to be.
+        if t.servo.is_some() {
+            self.servo_seen = true;
+            self.servo_last = Some(o.now);
+        }
+        let no_feedback = self.servo_seen && self.servo_last.is_some_and(|l| o.now - l > 0.2);
+        // A jammed joint: the fuselage tilts with the thrust part, or the thrust part cannot
+        // follow its setpoint (the rotors then turn the whole vehicle, which the decoupled
+        // loops do not expect; `follow` flies it as the rigid body it has become).
+        let tilted = o.flying
+            && o.fuselage_level
+            && (o.fp_tilt > p.fuselage_limit_deg.to_radians()
+                || o.tgp_attitude_error > p.fuselage_limit_deg.to_radians());
+        let tilted_long = if tilted {
+            o.now - *self.tilted_since.get_or_insert(o.now) > 0.5
+        } else {
+            self.tilted_since = None;
+            false
+        };
+        self.latch(Fault::Servo, o.armed && (no_feedback || tilted_long));
+
+        // Motors.
+        let saturated = o.flying && o.saturated;
+        let saturated_long = if saturated {
+            o.now - *self.saturated_since.get_or_insert(o.now) > p.saturation_time
+        } else {
+            self.saturated_since = None;
+            false
+        };
+        f.set(Fault::MotorSaturation, saturated_long);
+        let [lr, lp] = p.attitude_limit_deg.map(f64::to_radians);
+        self.latch(
+            Fault::MotorFailure,
+            o.flying && (o.tgp_roll_pitch[0].abs() > lr || o.tgp_roll_pitch[1].abs() > lp),
+        );
+
+        // Estimator: a reset to GNSS in flight (its fusion timed out), or GNSS refused for 2 s.
+        if o.ekf.rejected != self.rejected.0 {
+            if self.rejected.1 == f64::NEG_INFINITY || o.ekf.rejected < self.rejected.0 {
+                self.rejected.1 = o.now;
+            }
+            self.rejected.0 = o.ekf.rejected;
+        } else if t.gnss.is_some() {
+            self.rejected.1 = f64::NEG_INFINITY;
+        }
+        let refusing = self.rejected.1.is_finite() && o.now - self.rejected.1 > 2.0;
+        self.latch(
+            Fault::Estimator,
+            o.flying && (o.ekf.resets > self.resets_at_arm || refusing) && !lost,
+        );
+
+        let active = FaultSet(f.0 | self.latched.0);
+        self.active = active;
+        // The action each asks for; the worst of them.
+        let mut worst: Option<(Fault, Action)> = None;
+        for fault in active.iter() {
+            let a = self.action_for(fault);
+            if worst.is_none_or(|(_, w)| a > w) {
+                worst = Some((fault, a));
+            }
+        }
+        let mut new = None;
+        if let Some((fault, a)) = worst
+            && a > self.taken
+            && o.armed
+        {
+            self.taken = a;
+            new = Some((fault, a));
+        }
+        Decision {
+            active,
+            action: self.taken,
+            new,
+        }
+    }
+
+    fn latch(&mut self, f: Fault, now_bad: bool) {
+        if now_bad {
+            self.latched.set(f, true);
+        }
+    }
+
+    /// The action `fault` asks for under the parameters.
+    pub fn action_for(&self, fault: Fault) -> Action {
+        let p = &self.params;
+        match fault {
+            Fault::GcsLink => p.link_action,
+            // The commander already holds when these happen; the monitor only records them.
+            Fault::Offboard | Fault::Geofence => Action::Warn,
+            Fault::Rc => p.rc_action,
+            Fault::BatteryLow => Action::Warn,
+            Fault::BatteryCritical => match p.battery_action {
+                2 => Action::Land,
+                3 => Action::Return,
+                _ => Action::Warn,
+            },
+            Fault::BatteryEmergency => match p.battery_action {
+                2 | 3 => Action::Land,
+                _ => Action::Warn,
+            },
+            // Without a position the vehicle cannot hold or return: it lands on the estimate's
+            // dead reckoning (baro height, the last velocity).
+            Fault::GnssLost | Fault::GnssDegraded | Fault::Estimator => Action::Land,
+            Fault::ImuTgp | Fault::ImuFp | Fault::Servo | Fault::MotorSaturation => Action::Land,
+            Fault::MotorFailure => Action::Disarm,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    fn obs(now: f64, tick: &Tick) -> Observation<'_> {
+        Observation {
+            now,
+            armed: true,
+            flying: true,
+            tick,
+            gcs_connected: Some(true),
+            offboard_lost: false,
+            manual_lost: false,
+            fence_breached: false,
+            tgp_roll_pitch: [0.0; 2],
+            fp_tilt: 0.0,
+            fuselage_level: true,
+            tgp_attitude_error: 0.0,
+            saturated: false,
+            ekf: Default::default(),
+            battery: (16.4, 10.0),
+        }
+    }
+
+    fn model() -> BatteryModel {
+        BatteryModel::of(&t3_config::Vehicle::default())
+    }
+
+    #[test]
+    fn every_fault_has_a_text_for_every_action() {
+        for f in FAULTS {
+            assert_eq!(FAULTS[f as usize], f);
+            assert!(f.text(Action::Land).ends_with(": landing"));
+            assert!(f.text(Action::None).starts_with("Failsafe: "));
+        }
+    }
+
+    #[test]
+    fn battery_escalates_warn_return_land_and_never_steps_down() {
+        let mut m = Monitor::new(FailsafeParams::default(), model());
+        let tick = Tick::default();
+        let cells = 4.0;
+        let mut seen = Vec::new();
+        // The voltage falls from 40 % to 2 % at no load; the action escalates once per step.
+        for k in 0..4000 {
+            let rem = 0.40 - 0.38 * f64::from(k) / 4000.0;
+            let v = cells * (3.3 + 0.9 * rem);
+            let mut o = obs(f64::from(k) * 0.01, &tick);
+            o.battery = (v, f64::NAN);
+            let d = m.update(&o);
+            if let Some(n) = d.new {
+                seen.push((n, (rem * 100.0).round()));
+            }
+        }
+        let actions: Vec<_> = seen.iter().map(|((f, a), _)| (*f, *a)).collect();
+        assert_eq!(
+            actions,
+            vec![
+                (Fault::BatteryLow, Action::Warn),
+                (Fault::BatteryCritical, Action::Return),
+                (Fault::BatteryEmergency, Action::Land),
+            ],
+            "{seen:?}"
+        );
+        // Each at its threshold, within the lag of the voltage filter (2 s × 0.95 %/s).
+        for (((_, _), at), thr) in seen.iter().zip([15.0, 7.0, 5.0]) {
+            assert!(*at <= thr && *at >= thr - 3.0, "{seen:?}");
+        }
+        // A voltage that recovers (load gone) does not step the action down.
+        let mut o = obs(50.0, &tick);
+        o.battery = (16.8, f64::NAN);
+        assert_eq!(m.update(&o).action, Action::Land);
+    }
+
+    #[test]
+    fn the_charge_drawn_counts_when_the_voltage_looks_fine() {
+        let mut m = Monitor::new(FailsafeParams::default(), model());
+        let tick = Tick::default();
+        // 5000 mAh at 100 A: 85 % drawn (15 % left) in 153 s while the voltage reads full.
+        let mut first = None;
+        for k in 0..4000 {
+            let mut o = obs(f64::from(k) * 0.05, &tick);
+            o.battery = (16.8 - 100.0 * 0.025, 100.0);
+            let d = m.update(&o);
+            if d.active.contains(Fault::BatteryLow) && first.is_none() {
+                first = Some(o.now);
+            }
+        }
+        let at = first.unwrap();
+        assert!((at - 153.0).abs() < 0.1, "low at {at} s");
+    }
+
+    #[test]
+    fn a_frozen_imu_and_a_silent_one_are_failed_a_noisy_one_is_not() {
+        let mut m = Monitor::new(FailsafeParams::default(), model());
+        let sample = |k: u32, noisy: bool| ImuSample {
+            t: t3_hal::types::Timestamp::from_micros(u64::from(k) * 2000),
+            gyro_frd: nalgebra::Vector3::new(
+                if noisy { f64::from(k % 7) * 1e-4 } else { 0.0 },
+                0.0,
+                0.0,
+            ),
+            accel_frd: nalgebra::Vector3::new(0.0, 0.0, -9.81),
+            count: 2,
+        };
+        for k in 0..100 {
+            let tick = Tick {
+                imu_tgp: Some(sample(k, true)),
+                imu_fp: Some(sample(k, true)),
+                ..Tick::default()
+            };
+            let d = m.update(&obs(f64::from(k) * 0.002, &tick));
+            assert!(d.active.is_empty(), "{:?}", d.active);
+        }
+        // The FP unit freezes: failed after 25 samples, and the TGP is not.
+        let mut failed_at = None;
+        for k in 100..200 {
+            let tick = Tick {
+                imu_tgp: Some(sample(k, true)),
+                imu_fp: Some(sample(100, false)),
+                ..Tick::default()
+            };
+            let d = m.update(&obs(f64::from(k) * 0.002, &tick));
+            if d.active.contains(Fault::ImuFp) && failed_at.is_none() {
+                failed_at = Some(k);
+                assert_eq!(d.new, Some((Fault::ImuFp, Action::Land)));
+            }
+            assert!(!d.active.contains(Fault::ImuTgp));
+        }
+        assert_eq!(failed_at, Some(100 + IMU_BAD_SAMPLES));
+        // Silent TGP on a fresh monitor: failed once 50 ms pass.
+        let mut m = Monitor::new(FailsafeParams::default(), model());
+        let tick = Tick {
+            imu_tgp: Some(sample(0, true)),
+            imu_fp: Some(sample(0, true)),
+            ..Tick::default()
+        };
+        m.update(&obs(0.0, &tick));
+        let only_fp = |k: u32| Tick {
+            imu_fp: Some(sample(k, true)),
+            ..Tick::default()
+        };
+        assert!(
+            !m.update(&obs(0.04, &only_fp(20)))
+                .active
+                .contains(Fault::ImuTgp)
+        );
+        assert!(
+            m.update(&obs(0.06, &only_fp(30)))
+                .active
+                .contains(Fault::ImuTgp)
+        );
+    }
+
+    #[test]
+    fn link_loss_acts_as_configured_and_a_disarm_resets() {
+        let mut m = Monitor::new(FailsafeParams::default(), model());
+        let tick = Tick::default();
+        let mut o = obs(0.0, &tick);
+        o.gcs_connected = Some(false);
+        // PX4's default: disabled.
+        let d = m.update(&o);
+        assert!(d.active.contains(Fault::GcsLink));
+        assert_eq!(
+            d.new,
+            Some((Fault::GcsLink, Action::None)).filter(|_| false)
+        );
+        m.params_mut().link_action = Action::from_px4_link(2);
+        o.now = 1.0;
+        assert_eq!(m.update(&o).new, Some((Fault::GcsLink, Action::Return)));
+        o.now = 2.0;
+        assert_eq!(m.update(&o).new, None, "once");
+        o.armed = false;
+        o.flying = false;
+        o.now = 3.0;
+        assert_eq!(m.update(&o).action, Action::None);
+    }
+}

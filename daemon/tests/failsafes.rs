@@ -1,0 +1,189 @@
+//! Failsafes under injected faults: the square mission flown by the mission runner (the daemon's
+//! own flight loop, in lockstep with the simulator) with one fault injected mid-flight. Each test
+//! asserts the failsafe that fired, its action, and the outcome — on the ground, disarmed, not
+//! crashed (or, for a motor failure, the designed termination) — and that nothing panicked.
+
+#![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
+
+use t3_daemon::failsafe::{Action, Fault};
+use t3_daemon::mission_run::{FaultSpec, RunOptions, RunResult, run};
+
+fn fly(faults: &[&str], params: &[(&str, f64)]) -> RunResult {
+    let plan =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/missions/square.plan");
+    let plan = t3_mission::Plan::load(&plan).unwrap();
+    let opts = RunOptions {
+        faults: faults
+            .iter()
+            .map(|f| f.parse::<FaultSpec>().unwrap())
+            .collect(),
+        params: params.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
+        ..RunOptions::default()
+    };
+    let r = run(&plan, &opts).unwrap();
+    println!(
+        "{faults:?}: passed {} {:?}; failsafes {:?}; end at {:.1?} m; impact {:.1} m/s; max FP tilt {:.1}°",
+        r.passed,
+        r.reasons,
+        r.failsafes,
+        r.final_position.as_slice(),
+        r.impact_speed,
+        r.max_fuselage_tilt_deg
+    );
+    r
+}
+
+/// The first failsafe is `fault` taking `action`, and the run passed (on the ground, disarmed,
+/// at rest and upright).
+fn assert_lands(r: &RunResult, fault: Fault, action: Action) {
+    assert!(r.passed, "{:?}", r.reasons);
+    assert!(!r.crashed);
+    assert_eq!(
+        r.failsafes.first().map(|(_, f, a)| (*f, *a)),
+        Some((fault, action)),
+        "{:?}",
+        r.failsafes
+    );
+    assert!(
+        r.events.iter().any(|(_, e)| *e == fault.text(action)),
+        "STATUSTEXT {:?} in {:?}",
+        fault.text(action),
+        r.events
+    );
+    assert!(r.impact_speed < 1.0, "came down at {} m/s", r.impact_speed);
+}
+
+#[test]
+fn gnss_loss_lands_on_dead_reckoning() {
+    let r = fly(&["gnss-loss@25"], &[]);
+    assert_lands(&r, Fault::GnssLost, Action::Land);
+    // Within COM_POS_FS_DELAY (1 s) and a tick.
+    assert!((r.failsafes[0].0 - 26.0).abs() < 0.1, "{:?}", r.failsafes);
+}
+
+#[test]
+fn degraded_gnss_lands() {
+    let r = fly(&["gnss-degraded@25"], &[]);
+    assert_lands(&r, Fault::GnssDegraded, Action::Land);
+}
+
+#[test]
+fn a_lost_ground_station_returns_home_when_configured() {
+    let r = fly(&["gcs-loss@20"], &[("NAV_DLL_ACT", 2.0)]);
+    assert_lands(&r, Fault::GcsLink, Action::Return);
+    assert!(
+        r.final_position.xy().norm() < 1.5,
+        "landed {:.2} m from home",
+        r.final_position.xy().norm()
+    );
+    // PX4's default: no action — the mission flies on to its end.
+    let r = fly(&["gcs-loss@20"], &[]);
+    assert!(r.faults_seen.contains(Fault::GcsLink));
+    assert!(r.failsafes.iter().all(|(_, _, a)| *a == Action::None));
+}
+
+#[test]
+fn an_emptying_battery_warns_returns_then_lands() {
+    // 8 % left at 20 s: low, critical (7 %) a few seconds later, emergency (5 %) later.
+    let r = fly(&["battery:0.08@20"], &[]);
+    assert!(r.passed, "{:?}", r.reasons);
+    let seq: Vec<_> = r.failsafes.iter().map(|(_, f, a)| (*f, *a)).collect();
+    assert_eq!(
+        seq,
+        vec![
+            (Fault::BatteryLow, Action::Warn),
+            (Fault::BatteryCritical, Action::Return),
+            (Fault::BatteryEmergency, Action::Land),
+        ]
+    );
+    // The return went to the plan's rally point (5 m S, 5 m E of home), the nearest.
+    let rally = nalgebra::Vector2::new(-5.0, 5.0);
+    assert!(
+        (r.final_position.xy() - rally).norm() < 1.5,
+        "{:?}",
+        r.final_position
+    );
+    // The voltage is filtered (τ 2 s): the drop is seen in about 5 s.
+    assert!(r.failsafes[0].0 - 20.0 < 6.0);
+}
+
+#[test]
+fn a_failed_imu_on_either_part_is_stood_in_for_by_the_other_through_the_joint() {
+    for (fault, part) in [
+        ("imu-tgp-stale@25", Fault::ImuTgp),
+        ("imu-tgp-stuck@15", Fault::ImuTgp),
+        ("imu-tgp-implausible@40", Fault::ImuTgp),
+        ("imu-fp-stale@25", Fault::ImuFp),
+        ("imu-fp-stuck@15", Fault::ImuFp),
+        ("imu-fp-stuck@30", Fault::ImuFp),
+    ] {
+        let r = fly(&[fault], &[]);
+        assert_lands(&r, part, Action::Land);
+        // Detected within 50 ms of the fault (25 frozen samples, or 10 ms of silence).
+        let at: f64 = fault.rsplit_once('@').unwrap().1.parse().unwrap();
+        assert!(r.failsafes[0].0 - at < 0.06, "{fault}: {:?}", r.failsafes);
+    }
+}
+
+#[test]
+fn jammed_servos_and_lost_servo_feedback_lock_the_fuselage_and_land() {
+    for fault in ["servo-stuck@25", "servo-stuck@22", "servo-feedback@25"] {
+        let r = fly(&[fault], &[]);
+        assert_lands(&r, Fault::Servo, Action::Land);
+    }
+}
+
+#[test]
+fn a_motor_failure_terminates_the_flight() {
+    // One rotor out: the attitude passes FD_FAIL_R/P and the motors stop (PX4's failure
+    // detector without a parachute). Controlled flight on three rotors — shifting the centre of
+    // gravity with the servos — is not achieved.
+    let r = fly(&["motor:1@25"], &[]);
+    assert!(r.passed, "{:?}", r.reasons);
+    assert_eq!(
+        r.failsafes.last().map(|(_, f, a)| (*f, *a)),
+        Some((Fault::MotorFailure, Action::Disarm))
+    );
+    assert!(r.failsafes.last().unwrap().0 - 25.0 < 1.0);
+}
+
+#[test]
+fn the_log_tells_what_happened() {
+    let dir = std::env::temp_dir().join(format!("t3-failsafe-log-{}", std::process::id()));
+    let plan =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/missions/square.plan");
+    let plan = t3_mission::Plan::load(&plan).unwrap();
+    let opts = RunOptions {
+        faults: vec!["gnss-loss@25".parse().unwrap()],
+        log_dir: Some(dir.clone()),
+        ..RunOptions::default()
+    };
+    let r = run(&plan, &opts).unwrap();
+    assert!(r.passed, "{:?}", r.reasons);
+    let file = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "ulg"))
+        .unwrap();
+    let log = t3_daemon::ulog::read(&std::fs::read(&file).unwrap()).unwrap();
+    let mut failsafe_rows = Vec::new();
+    let mut status_failsafe = false;
+    for e in &log.events {
+        if let t3_daemon::ulog::Event::Data(topic, t, row) = e {
+            match topic.as_str() {
+                "t3_failsafe" => failsafe_rows.push((*t, row.clone())),
+                "vehicle_status" => status_failsafe |= row[2] == 1.0,
+                _ => {}
+            }
+        }
+    }
+    let bit = f64::from(1u32 << Fault::GnssLost as u32);
+    let first = failsafe_rows
+        .iter()
+        .find(|(_, row)| row[0] as u32 & bit as u32 != 0)
+        .expect("t3_failsafe has the GNSS fault");
+    assert_eq!(first.1[1], f64::from(Action::Land as u8));
+    assert!((first.0 as f64 * 1e-6 - 26.0).abs() < 0.1);
+    assert!(status_failsafe, "vehicle_status.failsafe set");
+    let _ = std::fs::remove_dir_all(&dir);
+}
