@@ -205,7 +205,7 @@ impl FaultSet {
 pub struct FailsafeParams {
     /// Ground-station link loss (NAV_DLL_ACT, PX4 numbering).
     pub link_action: Action,
-    /// Manual-control loss in a stick mode (NAV_RCL_ACT).
+    /// RC receiver loss (not flown from yet); MAVLink stick loss holds (the commander).
     pub rc_action: Action,
     /// Battery action (COM_LOW_BAT_ACT): 0 warn only, 2 land at critical, 3 return at critical
     /// and land at emergency.
@@ -342,11 +342,12 @@ struct ImuCheck {
 
 /// A gyro beyond this is implausible for this airframe, rad/s (≈ 1400 °/s).
 const GYRO_MAX: f64 = 25.0;
-/// A specific force beyond this is implausible, m/s² (≈ 10 g).
-const ACCEL_MAX: f64 = 100.0;
+/// A specific force beyond this is implausible, m/s² (≈ 30 g: beyond a ±16 g sensor's range,
+/// above the spikes of a hard touchdown).
+const ACCEL_MAX: f64 = 300.0;
 /// Samples in a row that make a fault (stuck, implausible): 50 ms at 500 Hz.
 const IMU_BAD_SAMPLES: u32 = 25;
-/// An IMU silent for this long is stale, s.
+/// An IMU silent for this long is stale, s (five ticks: the estimators must not coast long).
 const IMU_STALE: f64 = 0.01;
 
 impl ImuCheck {
@@ -383,7 +384,6 @@ impl ImuCheck {
 pub fn apply_param(p: &mut FailsafeParams, name: &str, value: f64) -> bool {
     match name {
         "NAV_DLL_ACT" => p.link_action = Action::from_px4_link(value as i32),
-        "NAV_RCL_ACT" => p.rc_action = Action::from_px4_link(value as i32),
         "COM_LOW_BAT_ACT" => p.battery_action = value as i32,
         "BAT_LOW_THR" => p.battery_thresholds[0] = value,
         "BAT_CRIT_THR" => p.battery_thresholds[1] = value,
@@ -635,9 +635,10 @@ impl Monitor {
         let p = &self.params;
         match fault {
             Fault::GcsLink => p.link_action,
-            // The commander already holds when these happen; the monitor only records them.
-            Fault::Offboard | Fault::Geofence => Action::Warn,
-            Fault::Rc => p.rc_action,
+            // The commander already acts (and says so) when these happen: the monitor records
+            // them. (An RC receiver's own failsafe will take `rc_action` once the flight loop
+            // flies from the receiver's sticks.)
+            Fault::Offboard | Fault::Geofence | Fault::Rc => Action::Warn,
             Fault::BatteryLow => Action::Warn,
             Fault::BatteryCritical => match p.battery_action {
                 2 => Action::Land,
@@ -788,7 +789,7 @@ mod tests {
             assert!(!d.active.contains(Fault::ImuTgp));
         }
         assert_eq!(failed_at, Some(100 + IMU_BAD_SAMPLES));
-        // Silent TGP on a fresh monitor: failed once 50 ms pass.
+        // Silent TGP on a fresh monitor: failed once 10 ms pass.
         let mut m = Monitor::new(FailsafeParams::default(), model());
         let tick = Tick {
             imu_tgp: Some(sample(0, true)),
@@ -801,12 +802,12 @@ mod tests {
             ..Tick::default()
         };
         assert!(
-            !m.update(&obs(0.04, &only_fp(20)))
+            !m.update(&obs(0.008, &only_fp(4)))
                 .active
                 .contains(Fault::ImuTgp)
         );
         assert!(
-            m.update(&obs(0.06, &only_fp(30)))
+            m.update(&obs(0.012, &only_fp(6)))
                 .active
                 .contains(Fault::ImuTgp)
         );

@@ -183,15 +183,6 @@ pub const PARAMS: &[ParamDef] = &[
         reboot_required: false,
     },
     ParamDef {
-        name: "NAV_RCL_ACT",
-        default: ParamValue::Int(1),
-        min: 0.0,
-        max: 6.0,
-        unit: "",
-        description: "Manual control loss action in a stick mode: 0 none, 1 hold, 2 return, 3 land, 5 or 6 disarm",
-        reboot_required: false,
-    },
-    ParamDef {
         name: "COM_LOW_BAT_ACT",
         default: ParamValue::Int(3),
         min: 0.0,

@@ -494,7 +494,11 @@ impl FlightLoop {
         }
         if let Some((fault, action)) = d.new {
             tracing::warn!(fault = fault.name(), action = action.name(), "failsafe");
-            self.commander.failsafe(fault, action, est);
+            // The commander acted on these itself, and said so.
+            let told = matches!(fault, Fault::Offboard | Fault::Geofence | Fault::Rc);
+            if !(told && action == crate::failsafe::Action::Warn) {
+                self.commander.failsafe(fault, action, est);
+            }
         }
     }
 

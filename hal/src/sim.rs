@@ -188,7 +188,7 @@ impl SimHal {
                 -1.0
             };
             s.gyro_frd = Vector3::new(40.0, -35.0, 30.0) * sign;
-            s.accel_frd = Vector3::new(-120.0, 90.0, 200.0) * sign;
+            s.accel_frd = Vector3::new(-400.0, 300.0, 500.0) * sign;
         }
         for f in &self.faults {
             if let SimFault::AccelBias(p, b) = f

@@ -168,7 +168,7 @@ fn tick_has_wild_imu(tick: &Tick) -> bool {
             .chain(s.accel_frd.iter())
             .all(|x| x.is_finite())
             && s.gyro_frd.norm() <= 25.0
-            && s.accel_frd.norm() <= 100.0)
+            && s.accel_frd.norm() <= 300.0)
     })
 }
 
@@ -396,7 +396,7 @@ impl FlightCore {
                 .chain(s.accel_frd.iter())
                 .all(|x| x.is_finite())
                 && s.gyro_frd.norm() <= 25.0
-                && s.accel_frd.norm() <= 100.0
+                && s.accel_frd.norm() <= 300.0
         };
         tick.imu_tgp = tick.imu_tgp.filter(plausible);
         tick.imu_fp = tick.imu_fp.filter(plausible);
