@@ -405,6 +405,8 @@ struct Raw {
     log_mode: LogMode,
     #[serde(default = "log_max_mb")]
     log_max_mb: f64,
+    #[serde(default)]
+    tlog: bool,
 }
 
 /// The logs' total size limit when the configuration gives none, MB.
@@ -456,6 +458,8 @@ pub struct DaemonSettings {
     pub log_mode: LogMode,
     /// Largest total size of the logs, MB (the oldest are removed).
     pub log_max_mb: f64,
+    /// Also write a MAVLink telemetry log (`.tlog`) of every link into the log directory.
+    pub tlog: bool,
 }
 
 impl DaemonSettings {
@@ -493,6 +497,7 @@ impl Default for DaemonSettings {
             log_dir: None,
             log_mode: LogMode::OnArm,
             log_max_mb: DEFAULT_LOG_MAX_MB,
+            tlog: false,
         })
     }
 }
@@ -649,6 +654,7 @@ impl DaemonSettings {
                 .map(std::path::PathBuf::from),
             log_mode: raw.log_mode,
             log_max_mb: raw.log_max_mb,
+            tlog: raw.tlog,
         })
     }
 }

@@ -46,6 +46,8 @@ pub struct DaemonConfig {
     pub state_dir: Option<std::path::PathBuf>,
     /// Flight logs (`None`: none written).
     pub log: Option<crate::flight_log::LogConfig>,
+    /// Write a MAVLink telemetry log (`.tlog`) of every link into the log directory.
+    pub tlog: bool,
 }
 
 impl Default for DaemonConfig {
@@ -71,6 +73,7 @@ impl Default for DaemonConfig {
             serial_hal: None,
             state_dir: None,
             log: None,
+            tlog: false,
         };
         cfg.set_links(&settings.links);
         cfg
@@ -168,6 +171,7 @@ impl DaemonConfig {
                     },
                     max_bytes,
                 }),
+            tlog: s.tlog,
             serial_hal: match s.hal.backend {
                 t3_config::daemon::Backend::Sim => None,
                 t3_config::daemon::Backend::Serial => s.hal.serial.clone(),
@@ -315,7 +319,15 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         state_dir: cfg.state_dir.clone(),
         lists,
         log_dir: cfg.log.as_ref().map(|l| l.dir.clone()),
+        tlog: cfg
+            .log
+            .as_ref()
+            .filter(|_| cfg.tlog)
+            .map(|l| (l.dir.clone(), l.max_bytes)),
     };
+    if cfg.tlog && cfg.log.is_none() {
+        tracing::warn!("tlog = true, but there is no log directory: no telemetry log");
+    }
     let stop = Arc::new(AtomicBool::new(false));
     let stop_flight = stop.clone();
     // The vehicle's clock starts at the system's; in simulation it then runs at the sim's speed.

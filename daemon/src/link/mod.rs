@@ -13,6 +13,7 @@ mod mission;
 mod param;
 mod setpoint;
 mod telemetry;
+pub mod tlog;
 
 use command::*;
 use param::*;
@@ -183,6 +184,8 @@ struct Link {
     kind: LinkKind,
     /// The last command per sender, for answering retries without running them twice.
     last_command: Mutex<Option<(RetryKey, tokio::time::Instant, mav::MavResult)>>,
+    /// Its telemetry log, when one is written.
+    tlog: Option<tlog::Tlog>,
 }
 
 /// The streams and their default intervals (ms; 0: off until asked for) on a ground-station
@@ -349,6 +352,7 @@ impl Link {
     /// A link with no peers yet and the default stream intervals of its kind.
     fn new(index: usize, system_id: u8, socket: Transport, kind: LinkKind) -> Self {
         Self {
+            tlog: None,
             index,
             system_id,
             socket,
@@ -363,6 +367,21 @@ impl Link {
                     .collect(),
             ),
         }
+    }
+
+    /// With a telemetry log `DIR/STAMP_TRANSPORTINDEX.tlog` when `tlog` gives a directory (a
+    /// file that cannot be made is reported, and the link runs without).
+    fn with_tlog(mut self, tlog: Option<&(std::path::PathBuf, u64)>, transport: &str) -> Self {
+        if let Some((dir, max)) = tlog {
+            match tlog::Tlog::start(dir, &format!("{transport}{}", self.index), *max) {
+                Ok(t) => {
+                    tracing::info!("telemetry log {}", t.path().display());
+                    self.tlog = Some(t);
+                }
+                Err(e) => tracing::error!("telemetry log in {}: {e}", dir.display()),
+            }
+        }
+        self
     }
 
     fn encode(&self, msg: &MavMessage) -> Vec<u8> {
@@ -383,6 +402,9 @@ impl Link {
     }
 
     async fn send_bytes(&self, bytes: Vec<u8>, to: SocketAddr) {
+        if let Some(t) = &self.tlog {
+            t.record(&bytes);
+        }
         match &self.socket {
             Transport::Udp(socket) => {
                 if let Err(e) = socket.send_to(&bytes, to).await {
@@ -431,6 +453,8 @@ pub struct LinkSetup {
     pub lists: Vec<(t3_mission::MissionType, Vec<t3_mission::MissionItem>)>,
     /// The flight logs' directory, for the log-transfer service.
     pub log_dir: Option<std::path::PathBuf>,
+    /// Write a telemetry log of every link into this directory, each at most this many bytes.
+    pub tlog: Option<(std::path::PathBuf, u64)>,
 }
 
 impl Shared {
@@ -531,12 +555,10 @@ pub async fn serve(
             .await
             .with_context(|| format!("UDP link: cannot bind {}", cfg.bind))?;
         bound.push(socket.local_addr()?);
-        let link = Arc::new(Link::new(
-            all.len(),
-            sysid,
-            Transport::Udp(socket),
-            cfg.kind,
-        ));
+        let link = Arc::new(
+            Link::new(all.len(), sysid, Transport::Udp(socket), cfg.kind)
+                .with_tlog(setup.tlog.as_ref(), "udp"),
+        );
         if let Some(p) = cfg.peer {
             link.peers.add(p);
         }
@@ -549,12 +571,15 @@ pub async fn serve(
             .await
             .with_context(|| format!("TCP server: cannot bind {bind}"))?;
         bound.push(listener.local_addr()?);
-        let link = Arc::new(Link::new(
-            all.len(),
-            sysid,
-            Transport::Tcp(Mutex::new(Vec::new())),
-            LinkKind::Gcs,
-        ));
+        let link = Arc::new(
+            Link::new(
+                all.len(),
+                sysid,
+                Transport::Tcp(Mutex::new(Vec::new())),
+                LinkKind::Gcs,
+            )
+            .with_tlog(setup.tlog.as_ref(), "tcp"),
+        );
         tasks.spawn(tcp_accept(
             listener,
             link.clone(),
@@ -566,7 +591,10 @@ pub async fn serve(
     }
     for cfg in serial {
         let (tx, rx) = tokio::sync::mpsc::channel::<Vec<u8>>(256);
-        let link = Arc::new(Link::new(all.len(), sysid, Transport::Serial(tx), cfg.kind));
+        let link = Arc::new(
+            Link::new(all.len(), sysid, Transport::Serial(tx), cfg.kind)
+                .with_tlog(setup.tlog.as_ref(), "serial"),
+        );
         link.peers.add(SERIAL_PEER);
         // Opened here so that a wrong path is an error at start; reopened after a failure.
         let port = open_serial(&cfg)?;
@@ -858,6 +886,12 @@ async fn route(
 // The deprecated MISSION_ITEM, MISSION_REQUEST, MISSION_SET_CURRENT are still on the wire.
 #[allow(deprecated)]
 async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr) {
+    if let Some(t) = &link.tlog {
+        let raw = match &inbound {
+            Inbound::Message(_, _, raw) | Inbound::UnknownCommand { raw, .. } => raw,
+        };
+        t.record(frame_bytes(raw));
+    }
     use mavlink::Message as _;
     let (header, msg) = match inbound {
         Inbound::UnknownCommand {

@@ -80,6 +80,18 @@ pub async fn fly_client_args(
     kind: t3_daemon::link::LinkKind,
     args: impl FnOnce(u16, u16) -> Vec<String>,
 ) -> String {
+    fly_client_cfg(script, speed, seed, kind, |_| {}, args).await
+}
+
+/// [`fly_client_args`] with the daemon's configuration changed by `tweak` first.
+pub async fn fly_client_cfg(
+    script: &str,
+    speed: f64,
+    seed: u64,
+    kind: t3_daemon::link::LinkKind,
+    tweak: impl FnOnce(&mut t3_daemon::daemon::DaemonConfig),
+    args: impl FnOnce(u16, u16) -> Vec<String>,
+) -> String {
     use t3_daemon::daemon::{DaemonConfig, start};
     use t3_daemon::link::UdpLinkConfig;
     let python = tokio::task::spawn_blocking(venv_python).await.unwrap();
@@ -96,6 +108,8 @@ pub async fn fly_client_args(
         }],
         ..DaemonConfig::default()
     };
+    let mut cfg = cfg;
+    tweak(&mut cfg);
     let running = start(cfg, cancel.clone()).await.unwrap();
     let daemon_port = running.links[0].port();
     let script = root().join("python").join(script);
