@@ -680,7 +680,8 @@ impl Commander {
         }
     }
 
-    fn fence_allows(&self, p: &V3) -> bool {
+    /// Is `p` (local NED) allowed by the geofence and its height limit?
+    pub(crate) fn fence_allows(&self, p: &V3) -> bool {
         let height_ok = self.params.fence_max_height <= 0.0
             || self
                 .home
@@ -693,7 +694,7 @@ impl Commander {
     }
 
     /// The first mission item outside the fence, if any (a pre-arm check).
-    fn mission_outside_fence(&self) -> Option<usize> {
+    pub(crate) fn mission_outside_fence(&self) -> Option<usize> {
         let (frame, m) = (self.frame?, self.mission.as_ref()?);
         let (_, fence, _) = self.fence.as_ref()?;
         if fence.is_empty() {
@@ -772,30 +773,11 @@ impl Commander {
     /// Handles a request at the present estimate.
     pub fn handle(&mut self, request: Request, est: &Estimate) -> Outcome {
         match request {
-            Request::Arm { force } => {
+            // The pre-arm checks are the flight loop's (crate::preflight); a forced arming
+            // skipped them, and the flight loop said so.
+            Request::Arm { force: _ } => {
                 if self.armed {
                     return Outcome::Accepted;
-                }
-                if !force && !est.healthy {
-                    return Outcome::Denied(
-                        "Arming denied: estimator not ready (attitude or position not converged)"
-                            .into(),
-                    );
-                }
-                if !force
-                    && self.mode.is_manual()
-                    && self.mode != FlightMode::Position
-                    && self.manual_input().is_none()
-                {
-                    return Outcome::Denied("Arming denied: no manual control input".into());
-                }
-                if !force && !self.fence_allows(&est.position) {
-                    return Outcome::Denied("Arming denied: outside the geofence".into());
-                }
-                if !force && let Some(i) = self.mission_outside_fence() {
-                    return Outcome::Denied(format!(
-                        "Arming denied: mission item {i} is outside the geofence"
-                    ));
                 }
                 self.armed = true;
                 self.arm_time = self.now;
@@ -980,6 +962,16 @@ impl Commander {
 
     fn cruise(&self) -> f64 {
         self.speed.unwrap_or(self.params.cruise_speed)
+    }
+
+    /// Is stick input coming (within its loss time)?
+    pub(crate) fn has_manual_input(&self) -> bool {
+        self.manual_input().is_some()
+    }
+
+    /// Says `text` (STATUSTEXT and the log), e.g. a forced arming.
+    pub fn announce(&mut self, text: &'static str) {
+        self.tell(text);
     }
 
     fn manual_input(&self) -> Option<ManualInput> {

@@ -544,7 +544,10 @@ impl Monitor {
         // IMUs: a failure stays for the flight (an IMU that failed once is not trusted again).
         let bad_tgp = self.imu[0].update(o.now, t.imu_tgp.as_ref());
         let bad_fp = self.imu[1].update(o.now, t.imu_fp.as_ref());
-        // Both at once cannot be flown: the estimator is then what fails.
+        // Both at once cannot be flown: the estimator is then what fails. On the ground they
+        // are reported as they are (the pre-arm checks), in flight latched.
+        f.set(Fault::ImuTgp, bad_tgp && !bad_fp);
+        f.set(Fault::ImuFp, bad_fp && !bad_tgp);
         self.latch(Fault::ImuTgp, o.armed && bad_tgp && !bad_fp);
         self.latch(Fault::ImuFp, o.armed && bad_fp && !bad_tgp);
 
@@ -567,6 +570,7 @@ impl Monitor {
             self.tilted_since = None;
             false
         };
+        f.set(Fault::Servo, no_feedback);
         self.latch(Fault::Servo, o.armed && (no_feedback || tilted_long));
 
         // Motors.

@@ -29,6 +29,7 @@ pub mod link;
 pub mod mission_run;
 pub mod params;
 pub mod persist;
+pub mod preflight;
 pub mod replay;
 pub mod report;
 pub mod runtime;

@@ -49,6 +49,8 @@ pub struct Snapshot {
     pub throttle: f64,
     /// Sensor health: a sample arrived recently (IMUs, magnetometer, barometer, GNSS).
     pub sensors: SensorHealth,
+    /// The pre-arm checks pass (or it is armed): SYS_STATUS's pre-arm bit.
+    pub prearm_ok: bool,
     /// Ticks that missed their deadline so far.
     pub late_ticks: u64,
     /// The mission's progress.
@@ -217,6 +219,7 @@ pub fn initial_snapshot() -> Snapshot {
         gnss: None,
         throttle: 0.0,
         sensors: SensorHealth::default(),
+        prearm_ok: false,
         hal_note: Note::default(),
         devices_ready: true,
         late_ticks: 0,
@@ -295,6 +298,11 @@ pub struct FlightLoop {
     /// The failsafe monitor, and its last decision.
     monitor: crate::failsafe::Monitor,
     decision: crate::failsafe::Decision,
+    /// Time of the last servo feedback, s.
+    last_servo: f64,
+    /// The pre-arm checks passed at their last run (every 25 ticks while disarmed).
+    prearm_ok: bool,
+    ticks: u64,
 }
 
 impl FlightLoop {
@@ -325,6 +333,40 @@ impl FlightLoop {
                 crate::failsafe::BatteryModel::of(vehicle),
             ),
             decision: crate::failsafe::Decision::default(),
+            last_servo: f64::NEG_INFINITY,
+            prearm_ok: false,
+            ticks: 0,
+        }
+    }
+
+    /// What the pre-arm checks look at now.
+    fn preflight_context<'a>(&'a self, est: &'a Estimate) -> crate::preflight::Context<'a> {
+        crate::preflight::Context {
+            mode: self.commander.mode(),
+            estimate: est,
+            sensors: self.sensor_health(),
+            gnss: self.gnss.as_ref(),
+            battery_remaining: self.monitor.battery_remaining(),
+            servo_age: self.now - self.last_servo,
+            faults: self.decision.active,
+            failsafe: self.monitor.params(),
+            commander: &self.commander,
+        }
+    }
+
+    /// The pre-arm checks now: the first refusal, if any.
+    pub fn preflight(&self) -> Result<(), crate::preflight::Refusal> {
+        let est = self.core.estimate();
+        crate::preflight::run(&self.preflight_context(&est))
+    }
+
+    fn sensor_health(&self) -> SensorHealth {
+        let now = self.now;
+        SensorHealth {
+            imu: now - self.last[0] < 0.05,
+            mag: now - self.last[1] < 0.5,
+            baro: now - self.last[2] < 0.5,
+            gnss: now - self.last[3] < 1.0,
         }
     }
 
@@ -390,6 +432,16 @@ impl FlightLoop {
                 apply_param(&mut self.core, &mut self.commander, index, value)
             }
             Request::Fuselage(mode) => self.core.set_fuselage_mode(mode),
+            Request::Arm { force } if !self.commander.armed() => {
+                if force {
+                    tracing::warn!("arming forced: pre-arm checks skipped");
+                    self.commander
+                        .announce("Arming forced: pre-arm checks skipped");
+                } else if let Err(refusal) = self.preflight() {
+                    tracing::info!(check = refusal.check, "{refusal}");
+                    return Outcome::Denied(refusal.to_string());
+                }
+            }
             _ => {}
         }
         let est = self.core.estimate();
@@ -420,6 +472,9 @@ impl FlightLoop {
         }
         if tick.imu_fp.is_some() {
             self.imu_fp = tick.imu_fp;
+        }
+        if tick.servo.is_some() {
+            self.last_servo = now;
         }
         self.commander
             .set_frame(self.core.origin().map(LocalFrame::new));
@@ -479,6 +534,12 @@ impl FlightLoop {
         };
         let d = self.monitor.update(&obs);
         self.decision = d;
+        self.ticks += 1;
+        if self.commander.armed() {
+            self.prearm_ok = true;
+        } else if self.ticks % 25 == 1 {
+            self.prearm_ok = crate::preflight::passes(&self.preflight_context(est));
+        }
         let failed_imu = if d.active.contains(Fault::ImuTgp) {
             Some(Part::Tgp)
         } else if d.active.contains(Fault::ImuFp) {
@@ -538,12 +599,8 @@ impl FlightLoop {
             gcs_connected: commander.gcs_connected(),
             hal_note: Note::default(),
             devices_ready: true,
-            sensors: SensorHealth {
-                imu: now - self.last[0] < 0.05,
-                mag: now - self.last[1] < 0.5,
-                baro: now - self.last[2] < 0.5,
-                gnss: now - self.last[3] < 1.0,
-            },
+            sensors: self.sensor_health(),
+            prearm_ok: self.prearm_ok,
         }
     }
 }

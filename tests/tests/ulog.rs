@@ -167,6 +167,8 @@ fn a_flown_mission_logs_every_topic_and_pyulog_reads_it() {
         "vehicle_air_data",
         "vehicle_magnetometer",
         "vehicle_status",
+        "t3_failsafe",
+        "battery_status",
         "t3_fuselage_mode",
         "vehicle_local_position_setpoint",
         "t3_servo_feedback",

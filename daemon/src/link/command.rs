@@ -72,7 +72,8 @@ fn command_request(
         C::MAV_CMD_COMPONENT_ARM_DISARM => {
             if p[0] > 0.5 {
                 Request::Arm {
-                    force: (p[1] - 2989.0).abs() < 0.5,
+                    // 21196: the spec's forced arming; 2989: ArduPilot's older value.
+                    force: (p[1] - 21196.0).abs() < 0.5 || (p[1] - 2989.0).abs() < 0.5,
                 }
             } else {
                 Request::Disarm {

@@ -336,7 +336,7 @@ pub(super) fn telemetry(
                 (h.gnss, S::MAV_SYS_STATUS_SENSOR_GPS),
                 (e.healthy, S::MAV_SYS_STATUS_AHRS),
                 // Armable (the pre-arm checks pass), and always healthy when armed.
-                (e.healthy || s.armed, S::MAV_SYS_STATUS_PREARM_CHECK),
+                (s.prearm_ok || s.armed, S::MAV_SYS_STATUS_PREARM_CHECK),
             ] {
                 if ok {
                     health |= bits;
