@@ -23,7 +23,7 @@ pub fn check(ctx: &Context<'_>) -> Result<(), Refusal> {
         return Err(Refusal::new("gnss", "no 3-D GNSS fix"));
     }
     let eph = ctx.failsafe.gnss_eph;
-    if !(g.h_acc <= eph) {
+    if g.h_acc.is_nan() || g.h_acc > eph {
         return Err(Refusal::new("gnss", "GNSS accuracy too low").with(g.h_acc, eph, " m"));
     }
     Ok(())
