@@ -50,6 +50,61 @@ struct RawLink {
     #[serde(default)]
     baud: Option<u32>,
     mode: LinkMode,
+    #[serde(default)]
+    signing: Option<SigningMode>,
+    #[serde(default)]
+    secure: bool,
+}
+
+/// MAVLink 2 signing on a link.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum SigningMode {
+    /// Neither signs nor checks.
+    #[default]
+    Off,
+    /// Signs what it sends, checks signed frames, accepts unsigned ones.
+    Sign,
+    /// Signs what it sends, accepts only rightly signed MAVLink 2 frames (and an allow-list of
+    /// HEARTBEAT and RADIO_STATUS unsigned).
+    Require,
+}
+
+/// A link's security: its signing mode, and whether it may provision the key (SETUP_SIGNING).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LinkSecurity {
+    /// Signing on this link.
+    pub signing: SigningMode,
+    /// A link trusted to provision the key (a USB cable, not a radio).
+    pub secure: bool,
+}
+
+/// `[mavlink.signing]`.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSigning {
+    #[serde(default)]
+    key_file: Option<String>,
+    #[serde(default)]
+    require: bool,
+}
+
+/// `[mavlink]`.
+#[derive(Debug, Clone, PartialEq, Eq, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawMavlink {
+    #[serde(default)]
+    signing: Option<RawSigning>,
+}
+
+/// Signing as configured: the key file (32 bytes, or 64 hex digits; mode 0600) — `None`: the
+/// state directory's `signing.key` — and whether links require it by default.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SigningSettings {
+    /// Where the key is (it may not exist yet: SETUP_SIGNING over a secure link writes it).
+    pub key_file: Option<std::path::PathBuf>,
+    /// Every link requires signing unless it says otherwise (else: signs, accepts unsigned).
+    pub require: bool,
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
@@ -407,6 +462,8 @@ struct Raw {
     log_max_mb: f64,
     #[serde(default)]
     tlog: bool,
+    #[serde(default)]
+    mavlink: Option<RawMavlink>,
 }
 
 /// The logs' total size limit when the configuration gives none, MB.
@@ -460,6 +517,10 @@ pub struct DaemonSettings {
     pub log_max_mb: f64,
     /// Also write a MAVLink telemetry log (`.tlog`) of every link into the log directory.
     pub tlog: bool,
+    /// MAVLink 2 signing (`[mavlink.signing]`), if configured.
+    pub signing: Option<SigningSettings>,
+    /// Each link's security, in the order of `links`.
+    pub link_security: Vec<LinkSecurity>,
 }
 
 impl DaemonSettings {
@@ -498,6 +559,8 @@ impl Default for DaemonSettings {
             log_mode: LogMode::OnArm,
             log_max_mb: DEFAULT_LOG_MAX_MB,
             tlog: false,
+            signing: None,
+            link_security: Vec::new(),
         })
     }
 }
@@ -572,6 +635,7 @@ impl DaemonSettings {
             return Err(key_error("links".into(), "at least one link".into()));
         }
         let mut links = Vec::with_capacity(raw.links.len());
+        let mut link_security = Vec::with_capacity(raw.links.len());
         for (i, l) in raw.links.into_iter().enumerate() {
             let missing = |k: &str| {
                 key_error(
@@ -585,6 +649,27 @@ impl DaemonSettings {
                     format!("not a key of a {:?} link", l.kind).to_lowercase(),
                 )
             };
+            let signing_default = match raw.mavlink.as_ref().and_then(|m| m.signing.as_ref()) {
+                Some(s) if s.require => SigningMode::Require,
+                Some(_) => SigningMode::Sign,
+                None => SigningMode::Off,
+            };
+            if l.signing.is_some_and(|m| m != SigningMode::Off)
+                && raw
+                    .mavlink
+                    .as_ref()
+                    .and_then(|m| m.signing.as_ref())
+                    .is_none()
+            {
+                return Err(key_error(
+                    format!("links[{i}].signing"),
+                    "signing needs a [mavlink.signing] table (key_file, require)".into(),
+                ));
+            }
+            link_security.push(LinkSecurity {
+                signing: l.signing.unwrap_or(signing_default),
+                secure: l.secure,
+            });
             links.push(match l.kind {
                 LinkType::Udp => {
                     if l.port.is_some() {
@@ -655,6 +740,17 @@ impl DaemonSettings {
             log_mode: raw.log_mode,
             log_max_mb: raw.log_max_mb,
             tlog: raw.tlog,
+            signing: raw
+                .mavlink
+                .and_then(|m| m.signing)
+                .map(|s| SigningSettings {
+                    key_file: s
+                        .key_file
+                        .filter(|k| !k.is_empty())
+                        .map(std::path::PathBuf::from),
+                    require: s.require,
+                }),
+            link_security,
         })
     }
 }

@@ -48,6 +48,8 @@ pub struct DaemonConfig {
     pub log: Option<crate::flight_log::LogConfig>,
     /// Write a MAVLink telemetry log (`.tlog`) of every link into the log directory.
     pub tlog: bool,
+    /// MAVLink 2 signing, if configured.
+    pub signing: Option<SigningConfig>,
 }
 
 impl Default for DaemonConfig {
@@ -74,6 +76,7 @@ impl Default for DaemonConfig {
             state_dir: None,
             log: None,
             tlog: false,
+            signing: None,
         };
         cfg.set_links(&settings.links);
         cfg
@@ -87,7 +90,47 @@ fn kind(mode: LinkMode) -> LinkKind {
     }
 }
 
+/// Signing as the daemon runs it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SigningConfig {
+    /// The key file (read at start if it exists; SETUP_SIGNING writes it). `None`: the state
+    /// directory's `signing.key`.
+    pub key_file: Option<std::path::PathBuf>,
+    /// Each link's security, in the order the links are made: `links`, then `tcp_servers`,
+    /// then `serial` (missing: signing off, not secure).
+    pub security: Vec<t3_config::daemon::LinkSecurity>,
+}
+
+/// The signing key file's name in the state directory.
+pub const SIGNING_KEY_FILE: &str = "signing.key";
+/// The signing timestamp's file in the state directory.
+pub const SIGNING_TIMESTAMP_FILE: &str = "signing.timestamp";
+
 impl DaemonConfig {
+    /// The links' security in the order they are made, from the settings' order.
+    fn order_security(
+        links: &[LinkSettings],
+        security: &[t3_config::daemon::LinkSecurity],
+    ) -> Vec<t3_config::daemon::LinkSecurity> {
+        let of = |want: fn(&LinkSettings) -> bool| {
+            links
+                .iter()
+                .zip(
+                    security
+                        .iter()
+                        .copied()
+                        .chain(std::iter::repeat(Default::default())),
+                )
+                .filter(|(l, _)| want(l))
+                .map(|(_, s)| s)
+                .collect::<Vec<_>>()
+        };
+        let mut out = of(|l| matches!(l, LinkSettings::Udp { .. }));
+        out.extend(of(|l| matches!(l, LinkSettings::Tcp { .. })));
+        out.extend(of(|l| matches!(l, LinkSettings::Serial { .. })));
+        out
+    }
+
     fn set_links(&mut self, links: &[LinkSettings]) {
         self.links.clear();
         self.tcp_servers.clear();
@@ -172,6 +215,10 @@ impl DaemonConfig {
                     max_bytes,
                 }),
             tlog: s.tlog,
+            signing: s.signing.as_ref().map(|g| SigningConfig {
+                key_file: g.key_file.clone(),
+                security: Self::order_security(&s.links, &s.link_security),
+            }),
             serial_hal: match s.hal.backend {
                 t3_config::daemon::Backend::Sim => None,
                 t3_config::daemon::Backend::Serial => s.hal.serial.clone(),
@@ -208,6 +255,46 @@ impl Running {
             ))
         })
     }
+}
+
+/// The links' signing: the key read (a key file others can read, or a broken one, stops the
+/// start), the timestamp restored.
+fn signing_setup(cfg: &DaemonConfig) -> anyhow::Result<Option<crate::link::SigningSetup>> {
+    let Some(sc) = &cfg.signing else {
+        return Ok(None);
+    };
+    let key_file = match (&sc.key_file, &cfg.state_dir) {
+        (Some(k), _) => k.clone(),
+        (None, Some(d)) => d.join(SIGNING_KEY_FILE),
+        (None, None) => anyhow::bail!(
+            "[mavlink.signing] needs key_file, or a state directory to keep {SIGNING_KEY_FILE} in"
+        ),
+    };
+    let key = if key_file.exists() {
+        Some(crate::link::signing::load_key(&key_file).map_err(anyhow::Error::msg)?)
+    } else {
+        tracing::warn!(
+            "no signing key at {}: links that require signing accept only HEARTBEAT and \
+             RADIO_STATUS until SETUP_SIGNING provisions one over a secure link",
+            key_file.display()
+        );
+        None
+    };
+    let timestamp_file = cfg
+        .state_dir
+        .as_ref()
+        .map(|d| d.join(SIGNING_TIMESTAMP_FILE));
+    let persisted = timestamp_file
+        .as_ref()
+        .and_then(|p| std::fs::read_to_string(p).ok())
+        .and_then(|t| t.trim().parse::<u64>().ok())
+        .unwrap_or(0);
+    Ok(Some(crate::link::SigningSetup {
+        signer: Arc::new(crate::link::signing::Signer::new(key, persisted)),
+        key_file,
+        timestamp_file,
+        security: sc.security.clone(),
+    }))
 }
 
 /// Starts the flight thread and the links; `cancel` stops the links.
@@ -324,6 +411,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
             .as_ref()
             .filter(|_| cfg.tlog)
             .map(|l| (l.dir.clone(), l.max_bytes)),
+        signing: signing_setup(&cfg)?,
     };
     if cfg.tlog && cfg.log.is_none() {
         tracing::warn!("tlog = true, but there is no log directory: no telemetry log");

@@ -347,8 +347,9 @@ const GYRO_MAX: f64 = 25.0;
 const ACCEL_MAX: f64 = 300.0;
 /// Samples in a row that make a fault (stuck, implausible): 50 ms at 500 Hz.
 const IMU_BAD_SAMPLES: u32 = 25;
-/// An IMU silent for this long is stale, s (five ticks: the estimators must not coast long).
-const IMU_STALE: f64 = 0.01;
+/// An IMU silent for this long is stale, s (15 ticks: longer than a loaded serial path's jitter,
+/// short enough that the estimators do not coast far).
+const IMU_STALE: f64 = 0.03;
 
 impl ImuCheck {
     /// Is the IMU failed after this tick's sample (`None`: none came)?
@@ -484,7 +485,7 @@ impl Monitor {
             // faults that are still there).
             self.taken = Action::None;
             self.latched = FaultSet::default();
-            self.resets_at_arm = o.ekf.resets;
+            self.resets_at_arm = o.ekf.divergence_resets;
             self.saturated_since = None;
             self.tilted_since = None;
         }
@@ -588,7 +589,8 @@ impl Monitor {
             o.flying && (o.tgp_roll_pitch[0].abs() > lr || o.tgp_roll_pitch[1].abs() > lp),
         );
 
-        // Estimator: a reset to GNSS in flight (its fusion timed out), or GNSS refused for 2 s.
+        // Estimator: a reset to GNSS in flight while fixes kept coming (the gate refused them all
+        // for a second), or GNSS refused for 2 s. A reset after an outage is not a divergence.
         if o.ekf.rejected != self.rejected.0 {
             if self.rejected.1 == f64::NEG_INFINITY || o.ekf.rejected < self.rejected.0 {
                 self.rejected.1 = o.now;
@@ -600,7 +602,7 @@ impl Monitor {
         let refusing = self.rejected.1.is_finite() && o.now - self.rejected.1 > 2.0;
         self.latch(
             Fault::Estimator,
-            o.flying && (o.ekf.resets > self.resets_at_arm || refusing) && !lost,
+            o.flying && (o.ekf.divergence_resets > self.resets_at_arm || refusing) && !lost,
         );
 
         let active = FaultSet(f.0 | self.latched.0);
@@ -793,7 +795,7 @@ mod tests {
             assert!(!d.active.contains(Fault::ImuTgp));
         }
         assert_eq!(failed_at, Some(100 + IMU_BAD_SAMPLES));
-        // Silent TGP on a fresh monitor: failed once 10 ms pass.
+        // Silent TGP on a fresh monitor: failed once 30 ms pass.
         let mut m = Monitor::new(FailsafeParams::default(), model());
         let tick = Tick {
             imu_tgp: Some(sample(0, true)),
@@ -806,12 +808,12 @@ mod tests {
             ..Tick::default()
         };
         assert!(
-            !m.update(&obs(0.008, &only_fp(4)))
+            !m.update(&obs(0.028, &only_fp(14)))
                 .active
                 .contains(Fault::ImuTgp)
         );
         assert!(
-            m.update(&obs(0.012, &only_fp(6)))
+            m.update(&obs(0.032, &only_fp(16)))
                 .active
                 .contains(Fault::ImuTgp)
         );

@@ -119,7 +119,7 @@ fn a_failed_imu_on_either_part_is_stood_in_for_by_the_other_through_the_joint() 
     ] {
         let r = fly(&[fault], &[]);
         assert_lands(&r, part, Action::Land);
-        // Detected within 50 ms of the fault (25 frozen samples, or 10 ms of silence).
+        // Detected within 50 ms of the fault (25 frozen samples, or 30 ms of silence).
         let at: f64 = fault.rsplit_once('@').unwrap().1.parse().unwrap();
         assert!(r.failsafes[0].0 - at < 0.06, "{fault}: {:?}", r.failsafes);
     }

@@ -59,7 +59,10 @@ fn a_converged_vehicle_arms_and_the_prearm_bit_follows() {
     b.run(0.5);
     assert!(!b.prearm_bit());
     let why = b.denied();
-    assert!(why.starts_with("Arming denied: estimator not ready"), "{why}");
+    assert!(
+        why.starts_with("Arming denied: estimator not ready"),
+        "{why}"
+    );
     b.run(6.0);
     assert!(b.fl.preflight().is_ok(), "{:?}", b.fl.preflight());
     assert!(b.prearm_bit());
@@ -88,10 +91,7 @@ fn no_gnss_refuses_the_position_modes_only_when_it_matters() {
     let why = b.denied();
     // The GNSS failsafe and the estimator's own state may also say so; the first refusal in
     // check order is the GNSS one (after sensors and estimator, both still fine 2 s on).
-    assert!(
-        why.contains("GNSS") || why.contains("estimator"),
-        "{why}"
-    );
+    assert!(why.contains("GNSS") || why.contains("estimator"), "{why}");
 }
 
 #[test]
@@ -101,7 +101,10 @@ fn servos_that_do_not_answer_are_refused() {
     b.hal.inject(SimFault::ServoFeedbackLoss);
     b.run(1.0);
     let why = b.denied();
-    assert_eq!(why, "Arming denied: servos not responding (no position feedback)");
+    assert_eq!(
+        why,
+        "Arming denied: servos not responding (no position feedback)"
+    );
 }
 
 #[test]

@@ -62,6 +62,12 @@ async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() 
                 s
             }),
             vehicle,
+            // The GNSS cable comes out for over a second below: dead-reckon through it (the
+            // failsafe would land after COM_POS_FS_DELAY, 1 s by default).
+            params: vec![(
+                t3_daemon::params::index_of("COM_POS_FS_DELAY").unwrap(),
+                t3_daemon::params::ParamValue::Real(5.0),
+            )],
             ..cfg
         },
         LinkKind::Gcs,

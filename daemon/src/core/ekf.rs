@@ -95,6 +95,9 @@ pub struct EkfStatus {
     pub rejected: u32,
     /// Resets to GNSS after a fusion timeout.
     pub resets: u32,
+    /// Of those, the resets while fixes kept coming (refused by the gate): the filter had left
+    /// its measurements — a divergence, not an outage.
+    pub divergence_resets: u32,
 }
 
 /// The filter.
@@ -119,6 +122,8 @@ pub struct Ekf {
     head: usize,
     filled: usize,
     last_gnss: Option<f64>,
+    /// The epoch of the last fix offered, fused or not.
+    last_gnss_offered: Option<f64>,
     baro_initialised: bool,
     status: EkfStatus,
     /// Error-state correction accumulated by the sequential updates of one fusion.
@@ -161,6 +166,7 @@ impl Ekf {
             head: 0,
             filled: 0,
             last_gnss: None,
+            last_gnss_offered: None,
             baro_initialised: false,
             status: EkfStatus::default(),
             pending: Row::zeros(),
@@ -349,6 +355,9 @@ impl Ekf {
             return;
         }
         let timed_out = self.last_gnss.is_some_and(|last| t - last > 1.0);
+        // Fixes were offered all along (the previous within 0.5 s) and none was taken.
+        let refused_all_along = self.last_gnss_offered.is_some_and(|o| t - o < 0.5);
+        self.last_gnss_offered = Some(t);
         if !self.status.gnss_initialised || timed_out {
             self.p = *position;
             self.v = *velocity;
@@ -363,6 +372,7 @@ impl Ekf {
                 self.cov[(VEL + i, VEL + i)] = s_acc.max(0.01).powi(2);
             }
             self.status.resets += u32::from(timed_out);
+            self.status.divergence_resets += u32::from(timed_out && refused_all_along);
             self.status.gnss_initialised = true;
             self.baro_initialised = false;
             self.last_gnss = Some(t);

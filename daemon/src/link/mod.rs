@@ -12,6 +12,7 @@ mod logs;
 mod mission;
 mod param;
 mod setpoint;
+pub mod signing;
 mod telemetry;
 pub mod tlog;
 
@@ -186,6 +187,9 @@ struct Link {
     last_command: Mutex<Option<(RetryKey, tokio::time::Instant, mav::MavResult)>>,
     /// Its telemetry log, when one is written.
     tlog: Option<tlog::Tlog>,
+    /// Its signing mode and whether it may provision the key, and the signer.
+    security: t3_config::daemon::LinkSecurity,
+    signer: Option<Arc<signing::Signer>>,
 }
 
 /// The streams and their default intervals (ms; 0: off until asked for) on a ground-station
@@ -285,6 +289,23 @@ struct Shared {
     routes: Mutex<Vec<((u8, u8), Route)>>,
     /// When a ground station's heartbeat was last heard.
     gcs_heard: Mutex<Option<tokio::time::Instant>>,
+    /// MAVLink 2 signing, when configured.
+    signing: Option<SigningSetup>,
+}
+
+/// Signing, as the links use it: the shared signer, where a provisioned key is written, and
+/// where the timestamp persists.
+#[derive(Debug, Clone)]
+pub struct SigningSetup {
+    /// The key and the timestamps.
+    pub signer: Arc<signing::Signer>,
+    /// Where SETUP_SIGNING writes the key.
+    pub key_file: std::path::PathBuf,
+    /// Where the timestamp is saved (once a minute and at shutdown), if anywhere.
+    pub timestamp_file: Option<std::path::PathBuf>,
+    /// Each link's security, in the order the links are made: UDP links, TCP servers, serial
+    /// links (a link past the end: signing off, not secure).
+    pub security: Vec<t3_config::daemon::LinkSecurity>,
 }
 
 /// A ground station unheard for this long is lost (PX4's COM_DL_LOSS_T default).
@@ -353,6 +374,8 @@ impl Link {
     fn new(index: usize, system_id: u8, socket: Transport, kind: LinkKind) -> Self {
         Self {
             tlog: None,
+            security: Default::default(),
+            signer: None,
             index,
             system_id,
             socket,
@@ -384,16 +407,42 @@ impl Link {
         self
     }
 
+    /// With the signing of its place in `signing` (the order links are made in).
+    fn with_signing(mut self, signing: Option<&SigningSetup>) -> Self {
+        if let Some(s) = signing {
+            self.security = s.security.get(self.index).copied().unwrap_or_default();
+            self.signer = Some(s.signer.clone());
+        }
+        self
+    }
+
     fn encode(&self, msg: &MavMessage) -> Vec<u8> {
+        use mavlink::Message as _;
+        let mut buf = self.encode_unsigned(msg);
+        self.sign(&mut buf, MavMessage::extra_crc(msg.message_id()));
+        buf
+    }
+
+    /// The frame of `msg`, not signed (to patch before [`Link::sign`]).
+    fn encode_unsigned(&self, msg: &MavMessage) -> Vec<u8> {
         let header = MavHeader {
             system_id: u32::from(self.system_id),
             component_id: COMPONENT_ID,
             sequence: self.seq.fetch_add(1, std::sync::atomic::Ordering::Relaxed),
         };
-        let mut buf = Vec::with_capacity(280);
+        let mut buf = Vec::with_capacity(280 + 13);
         // Writing into a Vec cannot fail.
         let _ = mavlink::write_v2_msg(&mut buf, header, msg);
         buf
+    }
+
+    /// Signs an outgoing frame when this link signs.
+    fn sign(&self, frame: &mut Vec<u8>, crc_extra: u8) {
+        if self.security.signing != signing::SigningMode::Off
+            && let Some(s) = &self.signer
+        {
+            s.sign(frame, self.index as u8, crc_extra);
+        }
     }
 
     async fn send_to(&self, msg: &MavMessage, to: SocketAddr) {
@@ -436,7 +485,7 @@ impl Link {
 }
 
 /// What the links need to know of the vehicle and of themselves.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone)]
 pub struct LinkSetup {
     /// Joint travel (roll, pitch), rad.
     pub joint_travel: [f64; 2],
@@ -455,6 +504,8 @@ pub struct LinkSetup {
     pub log_dir: Option<std::path::PathBuf>,
     /// Write a telemetry log of every link into this directory, each at most this many bytes.
     pub tlog: Option<(std::path::PathBuf, u64)>,
+    /// MAVLink 2 signing, when configured.
+    pub signing: Option<SigningSetup>,
 }
 
 impl Shared {
@@ -548,7 +599,17 @@ pub async fn serve(
         links: std::sync::OnceLock::new(),
         routes: Mutex::new(Vec::new()),
         gcs_heard: Mutex::new(None),
+        signing: setup.signing.clone(),
     });
+    if let Some(s) = &setup.signing
+        && let Some(path) = &s.timestamp_file
+    {
+        tasks.spawn(save_signing_timestamp(
+            s.signer.clone(),
+            path.clone(),
+            cancel.clone(),
+        ));
+    }
     let mut all = Vec::new();
     for cfg in links {
         let socket = UdpSocket::bind(cfg.bind)
@@ -557,7 +618,8 @@ pub async fn serve(
         bound.push(socket.local_addr()?);
         let link = Arc::new(
             Link::new(all.len(), sysid, Transport::Udp(socket), cfg.kind)
-                .with_tlog(setup.tlog.as_ref(), "udp"),
+                .with_tlog(setup.tlog.as_ref(), "udp")
+                .with_signing(setup.signing.as_ref()),
         );
         if let Some(p) = cfg.peer {
             link.peers.add(p);
@@ -578,7 +640,8 @@ pub async fn serve(
                 Transport::Tcp(Mutex::new(Vec::new())),
                 LinkKind::Gcs,
             )
-            .with_tlog(setup.tlog.as_ref(), "tcp"),
+            .with_tlog(setup.tlog.as_ref(), "tcp")
+            .with_signing(setup.signing.as_ref()),
         );
         tasks.spawn(tcp_accept(
             listener,
@@ -593,7 +656,8 @@ pub async fn serve(
         let (tx, rx) = tokio::sync::mpsc::channel::<Vec<u8>>(256);
         let link = Arc::new(
             Link::new(all.len(), sysid, Transport::Serial(tx), cfg.kind)
-                .with_tlog(setup.tlog.as_ref(), "serial"),
+                .with_tlog(setup.tlog.as_ref(), "serial")
+                .with_signing(setup.signing.as_ref()),
         );
         link.peers.add(SERIAL_PEER);
         // Opened here so that a wrong path is an error at start; reopened after a failure.
@@ -744,7 +808,7 @@ async fn ack_unknown(link: &Link, to: &MavHeader, command: u16, from: SocketAddr
         target_system: to.system_id as u8,
         target_component: to.component_id,
     });
-    let mut bytes = link.encode(&msg);
+    let mut bytes = link.encode_unsigned(&msg);
     // MAVLink 2: STX, len, flags, seq, sys, comp, id (3 bytes), payload, CRC. The result (3) is
     // the third payload byte, so the two command bytes are never truncated.
     let len = usize::from(bytes[1]);
@@ -754,6 +818,7 @@ async fn ack_unknown(link: &Link, to: &MavHeader, command: u16, from: SocketAddr
     bytes[10..12].copy_from_slice(&command.to_le_bytes());
     let crc = mavlink::calculate_crc(&bytes[1..10 + len], 143);
     bytes[10 + len..12 + len].copy_from_slice(&crc.to_le_bytes());
+    link.sign(&mut bytes, 143);
     link.send_bytes(bytes, from).await;
 }
 
@@ -812,6 +877,89 @@ async fn receive(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken
             if let Some(inbound) = decode(raw) {
                 handle(&link, &shared, inbound, from).await;
             }
+        }
+    }
+}
+
+/// SETUP_SIGNING: a new key (all zeros: none) from a link marked secure, while disarmed; the
+/// key file is written (0600) and every link signs with it from now on. Never forwarded.
+async fn setup_signing_message(link: &Link, shared: &Shared, d: &mav::SETUP_SIGNING_DATA) {
+    if d.target_system != shared.system_id {
+        return;
+    }
+    let say = |text: &str| {
+        MavMessage::STATUSTEXT(mav::STATUSTEXT_DATA {
+            severity: mav::MavSeverity::MAV_SEVERITY_WARNING,
+            text: text.into(),
+            ..Default::default()
+        })
+    };
+    let Some(signing) = &shared.signing else {
+        link.broadcast(&say("SETUP_SIGNING refused: signing is not configured"))
+            .await;
+        return;
+    };
+    if !link.security.secure {
+        tracing::warn!(
+            "link {}: SETUP_SIGNING refused (not a secure link)",
+            link.index
+        );
+        link.broadcast(&say("SETUP_SIGNING refused: link not secure"))
+            .await;
+        return;
+    }
+    if shared.snapshot.borrow().armed {
+        link.broadcast(&say("SETUP_SIGNING refused: armed")).await;
+        return;
+    }
+    let key = (d.secret_key != [0u8; 32]).then_some(d.secret_key);
+    let stored = match key {
+        Some(k) => signing::store_key(&signing.key_file, &k),
+        None => match std::fs::remove_file(&signing.key_file) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(e),
+            _ => Ok(()),
+        },
+    };
+    if let Err(e) = stored {
+        tracing::error!("signing key {}: {e}", signing.key_file.display());
+        link.broadcast(&say("SETUP_SIGNING failed: key not stored"))
+            .await;
+        return;
+    }
+    signing.signer.set_key(key, d.initial_timestamp);
+    tracing::info!(
+        "link {}: signing key {}",
+        link.index,
+        if key.is_some() {
+            "provisioned"
+        } else {
+            "removed"
+        }
+    );
+}
+
+/// Saves the signing timestamp once a minute (every 30 s) and at shutdown.
+async fn save_signing_timestamp(
+    signer: Arc<signing::Signer>,
+    path: std::path::PathBuf,
+    cancel: CancellationToken,
+) {
+    let mut every = tokio::time::interval(Duration::from_secs(30));
+    loop {
+        let stop = tokio::select! {
+            _ = cancel.cancelled() => true,
+            _ = every.tick() => false,
+        };
+        let text = format!("{}\n", signer.timestamp());
+        let p = path.clone();
+        let r =
+            tokio::task::spawn_blocking(move || crate::persist::write_atomic(&p, text.as_bytes()))
+                .await;
+        if let Ok(Err(e)) = r {
+            tracing::error!("signing timestamp {}: {e}", path.display());
+        }
+        if stop {
+            return;
         }
     }
 }
@@ -886,11 +1034,29 @@ async fn route(
 // The deprecated MISSION_ITEM, MISSION_REQUEST, MISSION_SET_CURRENT are still on the wire.
 #[allow(deprecated)]
 async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr) {
-    if let Some(t) = &link.tlog {
-        let raw = match &inbound {
-            Inbound::Message(_, _, raw) | Inbound::UnknownCommand { raw, .. } => raw,
-        };
-        t.record(frame_bytes(raw));
+    let raw = match &inbound {
+        Inbound::Message(_, _, raw) | Inbound::UnknownCommand { raw, .. } => raw,
+    };
+    let bytes = frame_bytes(raw);
+    // Signing first: a dropped frame is neither handled, nor routed, nor logged.
+    if let Some(signer) = &link.signer
+        && let Err(why) = signer.check(link.index, link.security.signing, bytes)
+    {
+        tracing::debug!("link {}: frame from {from} dropped: {why:?}", link.index);
+        return;
+    }
+    let setup_signing = signing::message_id(bytes) == Some(signing::SETUP_SIGNING);
+    if let Some(t) = &link.tlog
+        && !setup_signing
+    {
+        // (SETUP_SIGNING carries the key: never written anywhere but the key file.)
+        t.record(bytes);
+    }
+    if setup_signing {
+        if let Inbound::Message(_, MavMessage::SETUP_SIGNING(d), _) = &inbound {
+            setup_signing_message(link, shared, d).await;
+        }
+        return;
     }
     use mavlink::Message as _;
     let (header, msg) = match inbound {
