@@ -2,6 +2,7 @@
 //! (HEARTBEAT, AUTOPILOT_VERSION) and the standard-modes messages.
 
 use super::*;
+use std::sync::atomic::Ordering::Relaxed;
 
 /// STATUSTEXT for `text`: one message when it fits in 50 bytes, else chunks of 50 with a
 /// shared non-zero `id` and `chunk_seq` 0, 1, … (MAVLink 2's long status texts; the last chunk
@@ -358,12 +359,27 @@ pub(super) fn telemetry(
                         -1
                     },
                     battery_remaining: -1,
+                    // Frames the links dropped for signing: the total, and by reason
+                    // (unsigned, MAVLink 1, wrong signature, replayed).
+                    errors_comm: sign_count(shared, |c| c.total()),
+                    errors_count1: sign_count(shared, |c| c.unsigned.load(Relaxed)),
+                    errors_count2: sign_count(shared, |c| c.mavlink1.load(Relaxed)),
+                    errors_count3: sign_count(shared, |c| c.bad_signature.load(Relaxed)),
+                    errors_count4: sign_count(shared, |c| c.replayed.load(Relaxed)),
                     ..mav::SYS_STATUS_DATA::DEFAULT
                 }));
             }
         }
     }
     out
+}
+
+/// A signing counter for SYS_STATUS (saturating at u16::MAX; 0 without signing).
+fn sign_count(shared: &Shared, f: impl Fn(&super::signing::Counters) -> u64) -> u16 {
+    shared
+        .signing
+        .as_ref()
+        .map_or(0, |s| f(&s.signer.counters).min(u64::from(u16::MAX)) as u16)
 }
 
 pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken) {
