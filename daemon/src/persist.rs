@@ -66,7 +66,11 @@ pub fn write_atomic_private(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 fn write_atomic_mode(path: &Path, bytes: &[u8], mode: u32) -> std::io::Result<()> {
     let dir = path.parent().unwrap_or(Path::new("."));
     std::fs::create_dir_all(dir)?;
-    let tmp = path.with_extension("tmp");
+    // NAME.EXT.tmp: files that share a stem (signing.key, signing.timestamp) never share a
+    // temporary.
+    let mut tmp_name = path.file_name().unwrap_or_default().to_owned();
+    tmp_name.push(".tmp");
+    let tmp = path.with_file_name(tmp_name);
     {
         let mut opts = std::fs::OpenOptions::new();
         opts.write(true).create(true).truncate(true);
@@ -308,7 +312,7 @@ mod tests {
         save_params(&dir, &s).unwrap();
         let got = load_params(&dir).unwrap().unwrap();
         assert_eq!(got.values, vec![(0, ParamValue::Real(4.0))]);
-        assert!(!dir.join("params.tmp").exists(), "no temporary left");
+        assert!(!dir.join("params.txt.tmp").exists(), "no temporary left");
         let _ = std::fs::remove_dir_all(&dir);
     }
 }

@@ -922,7 +922,7 @@ async fn setup_signing_message(link: &Link, shared: &Shared, d: &mav::SETUP_SIGN
     };
     if let Err(e) = stored {
         tracing::error!("signing key {}: {e}", signing.key_file.display());
-        link.broadcast(&say("SETUP_SIGNING failed: key not stored"))
+        link.broadcast(&say(&format!("SETUP_SIGNING failed: key not stored ({e})")))
             .await;
         return;
     }

@@ -24,16 +24,30 @@ pub struct Tlog {
 }
 
 impl Tlog {
-    /// Starts `DIR/STAMP_NAME.tlog` (STAMP: the UTC date and time now) and its writer, which stops
-    /// writing once the file reaches `max_bytes`.
+    /// Starts `DIR/STAMP_NAME.tlog` (STAMP: the UTC date and time now; `_2`, `_3`… after the
+    /// name when that file exists) and its writer, which stops writing once the file reaches
+    /// `max_bytes`.
     pub fn start(dir: &Path, name: &str, max_bytes: u64) -> std::io::Result<Self> {
         std::fs::create_dir_all(dir)?;
         let stamp = crate::flight_log::file_stamp(now_us() as f64 * 1e-6);
-        let path = dir.join(format!("{stamp}_{name}.tlog"));
-        let file = std::fs::OpenOptions::new()
-            .create_new(true)
-            .write(true)
-            .open(&path)?;
+        // A second start within the same second: STAMP_NAME_2.tlog, and so on.
+        let mut n = 1;
+        let (path, file) = loop {
+            let path = if n == 1 {
+                dir.join(format!("{stamp}_{name}.tlog"))
+            } else {
+                dir.join(format!("{stamp}_{name}_{n}.tlog"))
+            };
+            match std::fs::OpenOptions::new()
+                .create_new(true)
+                .write(true)
+                .open(&path)
+            {
+                Ok(f) => break (path, f),
+                Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists && n < 100 => n += 1,
+                Err(e) => return Err(e),
+            }
+        };
         let (tx, rx) = std::sync::mpsc::sync_channel::<(u64, Vec<u8>)>(QUEUE);
         let dropped = Arc::new(AtomicU64::new(0));
         let dropped_w = dropped.clone();
