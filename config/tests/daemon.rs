@@ -114,3 +114,62 @@ fn errors_name_the_file_and_the_key() {
     let (_, message) = err("speed = = 1\n");
     assert!(message.contains("line 1"), "{message}");
 }
+
+#[test]
+fn signing_is_per_link_over_a_default() {
+    use t3_config::daemon::{LinkSecurity, SigningMode};
+    let s = DaemonSettings::from_toml_str(
+        r#"
+[mavlink.signing]
+key_file = "/var/lib/t3d/signing.key"
+require = true
+[[links]]
+type = "udp"
+bind = "0.0.0.0:14550"
+mode = "gcs"
+[[links]]
+type = "serial"
+port = "/dev/ttyACM0"
+baud = 115200
+mode = "gcs"
+signing = "sign"
+secure = true
+"#,
+        "t3d.toml",
+    )
+    .unwrap();
+    let g = s.signing.as_ref().unwrap();
+    assert_eq!(
+        g.key_file.as_deref(),
+        Some(std::path::Path::new("/var/lib/t3d/signing.key"))
+    );
+    assert!(g.require);
+    assert_eq!(
+        s.link_security,
+        vec![
+            LinkSecurity {
+                signing: SigningMode::Require,
+                secure: false
+            },
+            LinkSecurity {
+                signing: SigningMode::Sign,
+                secure: true
+            },
+        ]
+    );
+    // Without [mavlink.signing] nothing signs; a link that asks for it is an error.
+    assert!(DaemonSettings::default().signing.is_none());
+    let (key, msg) = err(r#"
+[[links]]
+type = "udp"
+bind = "0.0.0.0:14550"
+mode = "gcs"
+signing = "require"
+"#);
+    assert_eq!(key, "links[0].signing", "{msg}");
+    let (_, msg) = err(r#"
+[mavlink.signing]
+require = "yes"
+"#);
+    assert!(msg.contains("require"), "{msg}");
+}
