@@ -464,6 +464,8 @@ struct Raw {
     tlog: bool,
     #[serde(default)]
     mavlink: Option<RawMavlink>,
+    #[serde(default)]
+    realtime: bool,
 }
 
 /// The logs' total size limit when the configuration gives none, MB.
@@ -521,6 +523,9 @@ pub struct DaemonSettings {
     pub signing: Option<SigningSettings>,
     /// Each link's security, in the order of `links`.
     pub link_security: Vec<LinkSecurity>,
+    /// The flight thread at real-time priority on the simulator backend too (the serial backend
+    /// always asks for it).
+    pub realtime: bool,
 }
 
 impl DaemonSettings {
@@ -561,6 +566,7 @@ impl Default for DaemonSettings {
             tlog: false,
             signing: None,
             link_security: Vec::new(),
+            realtime: false,
         })
     }
 }
@@ -751,6 +757,7 @@ impl DaemonSettings {
                     require: s.require,
                 }),
             link_security,
+            realtime: raw.realtime,
         })
     }
 }

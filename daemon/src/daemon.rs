@@ -50,6 +50,9 @@ pub struct DaemonConfig {
     pub tlog: bool,
     /// MAVLink 2 signing, if configured.
     pub signing: Option<SigningConfig>,
+    /// The flight thread at real-time priority (SCHED_FIFO 60) on the simulator backend too,
+    /// as it always asks for on the serial backend.
+    pub realtime: bool,
 }
 
 impl Default for DaemonConfig {
@@ -77,6 +80,7 @@ impl Default for DaemonConfig {
             log: None,
             tlog: false,
             signing: None,
+            realtime: false,
         };
         cfg.set_links(&settings.links);
         cfg
@@ -215,6 +219,7 @@ impl DaemonConfig {
                     max_bytes,
                 }),
             tlog: s.tlog,
+            realtime: s.realtime,
             signing: s.signing.as_ref().map(|g| SigningConfig {
                 key_file: g.key_file.clone(),
                 security: Self::order_security(&s.links, &s.link_security),
@@ -433,17 +438,19 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         _ => None,
     };
     let log2 = log.clone();
+    let ask_realtime = || match realtime_priority() {
+        Ok(()) => tracing::info!("flight thread at real-time priority (SCHED_FIFO 60)"),
+        Err(e) => tracing::warn!(
+            "flight thread at normal priority: {e} (give the service CAP_SYS_NICE \
+             or an RLIMIT_RTPRIO, as the packaged systemd unit does)"
+        ),
+    };
+    let realtime = cfg.realtime;
     let flight = match serial_hal {
         Some(hal) => std::thread::Builder::new()
             .name("flight".into())
             .spawn(move || {
-                match realtime_priority() {
-                    Ok(()) => tracing::info!("flight thread at real-time priority (SCHED_FIFO 60)"),
-                    Err(e) => tracing::warn!(
-                        "flight thread at normal priority: {e} (give the service CAP_SYS_NICE \
-                         or an RLIMIT_RTPRIO, as the packaged systemd unit does)"
-                    ),
-                }
+                ask_realtime();
                 run_flight(&vehicle, hal, flight_side, stop_flight, utc, log2)
             })?,
         None => {
@@ -461,7 +468,12 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
             )?;
             std::thread::Builder::new()
                 .name("flight".into())
-                .spawn(move || run_flight(&vehicle, hal, flight_side, stop_flight, utc, log2))?
+                .spawn(move || {
+                    if realtime {
+                        ask_realtime();
+                    }
+                    run_flight(&vehicle, hal, flight_side, stop_flight, utc, log2)
+                })?
         }
     };
     let links = serve(

@@ -416,6 +416,7 @@ pub struct Monitor {
     servo_last: Option<f64>,
     servo_seen: bool,
     tilted_since: Option<f64>,
+    level_since: Option<f64>,
     /// Charge drawn since the start, mAh, and the charge at the start (fraction).
     drawn_mah: f64,
     initial: Option<f64>,
@@ -441,6 +442,7 @@ impl Monitor {
             servo_last: None,
             servo_seen: false,
             tilted_since: None,
+            level_since: None,
             drawn_mah: 0.0,
             initial: None,
             remaining: f64::NAN,
@@ -561,10 +563,19 @@ impl Monitor {
         // A jammed joint: the fuselage tilts with the thrust part, or the thrust part cannot
         // follow its setpoint (the rotors then turn the whole vehicle, which the decoupled
         // loops do not expect; `follow` flies it as the rigid body it has become).
+        // Only once the fuselage has been asked to be level for 2 s (a posture takes a moment
+        // to undo), and the thrust part's error only when large for long (a hard manoeuvre
+        // leaves it behind its setpoint for a moment).
+        let level_for = if o.fuselage_level {
+            o.now - *self.level_since.get_or_insert(o.now)
+        } else {
+            self.level_since = None;
+            0.0
+        };
+        let limit = p.fuselage_limit_deg.to_radians();
         let tilted = o.flying
-            && o.fuselage_level
-            && (o.fp_tilt > p.fuselage_limit_deg.to_radians()
-                || o.tgp_attitude_error > p.fuselage_limit_deg.to_radians());
+            && level_for > 2.0
+            && (o.fp_tilt > limit || o.tgp_attitude_error > 1.5 * limit);
         let tilted_long = if tilted {
             o.now - *self.tilted_since.get_or_insert(o.now) > 0.5
         } else {

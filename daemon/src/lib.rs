@@ -24,6 +24,7 @@ pub mod core;
 pub mod daemon;
 pub mod failsafe;
 pub mod flight_log;
+pub mod fuzzing;
 pub mod hardware;
 pub mod link;
 pub mod mission_run;

@@ -53,6 +53,9 @@ pub struct Snapshot {
     pub prearm_ok: bool,
     /// Ticks that missed their deadline so far.
     pub late_ticks: u64,
+    /// The software's own work per tick, as the backend measures it: ticks over the period, and
+    /// the longest, µs (a late tick without an overrun was the host's: a descheduled thread).
+    pub tick_work: t3_hal::TickWork,
     /// The mission's progress.
     pub mission: MissionStatus,
     /// The commander's last event (a counter and the text), for STATUSTEXT.
@@ -174,11 +177,23 @@ impl Requests {
 
 /// The flight thread's ends of the channels.
 pub struct FlightChannels {
-    requests: Receiver<Envelope>,
-    snapshot: tokio::sync::watch::Sender<Snapshot>,
+    pub(crate) requests: Receiver<Envelope>,
+    snapshot: SyncSender<Snapshot>,
 }
 
-/// Creates the channels: the request handle, the snapshot receiver, and the flight side.
+impl FlightChannels {
+    /// Publishes the snapshot of a tick without ever waiting: a relay thread puts it into the
+    /// watch. Writing the watch takes its lock, which a telemetry task may hold for as long as
+    /// that task is descheduled — and the flight thread, at real-time priority on the vehicle,
+    /// must not wait on a normal-priority thread (the soak test saw 80 ms stalls). A full queue
+    /// drops the snapshot: the next tick's follows 2 ms later.
+    pub fn publish(&self, snapshot: Snapshot) {
+        let _ = self.snapshot.try_send(snapshot);
+    }
+}
+
+/// Creates the channels: the request handle, the snapshot receiver, and the flight side (and
+/// the relay thread between the flight side and the snapshot's watch, which ends with it).
 pub fn channels(
     initial: Snapshot,
 ) -> (
@@ -189,12 +204,25 @@ pub fn channels(
     // Bounded: 64 requests are far more than any ground station sends within one tick.
     let (tx, rx) = std::sync::mpsc::sync_channel(64);
     let (stx, srx) = tokio::sync::watch::channel(initial);
+    let (ptx, prx) = std::sync::mpsc::sync_channel::<Snapshot>(4);
+    std::thread::Builder::new()
+        .name("snapshot".into())
+        .spawn(move || {
+            while let Ok(mut s) = prx.recv() {
+                while let Ok(newer) = prx.try_recv() {
+                    s = newer;
+                }
+                stx.send_replace(s);
+            }
+        })
+        .map_err(|e| tracing::error!("snapshot relay thread: {e}"))
+        .ok();
     (
         Requests(tx),
         srx,
         FlightChannels {
             requests: rx,
-            snapshot: stx,
+            snapshot: ptx,
         },
     )
 }
@@ -223,6 +251,7 @@ pub fn initial_snapshot() -> Snapshot {
         hal_note: Note::default(),
         devices_ready: true,
         late_ticks: 0,
+        tick_work: t3_hal::TickWork::default(),
         mission: MissionStatus {
             state: 1,
             ..MissionStatus::default()
@@ -589,6 +618,7 @@ impl FlightLoop {
                 0.0
             },
             late_ticks,
+            tick_work: t3_hal::TickWork::default(),
             mission: commander.mission_status(),
             event: commander.event(),
             fuselage: core.fuselage_mode(),
@@ -637,7 +667,7 @@ pub fn run_flight<H: Hal>(
                 let mut snap = fl.snapshot(last_cmd, hal.late_ticks());
                 snap.hal_note = note;
                 snap.devices_ready = false;
-                ch.snapshot.send_replace(snap);
+                ch.publish(snap);
                 continue;
             }
             Err(e) => return Err(e),
@@ -664,9 +694,10 @@ pub fn run_flight<H: Hal>(
         hal.write_actuators(&cmd)?;
         last_cmd = cmd;
         let mut snap = fl.snapshot(cmd, hal.late_ticks());
+        snap.tick_work = hal.tick_work();
         snap.hal_note = note;
         snap.devices_ready = devices.iter().all(|d| d.ready);
-        ch.snapshot.send_replace(snap);
+        ch.publish(snap);
         if let Some(l) = &log {
             let sample = fl.log_sample(&tick, snap, hal.truth());
             l.send(crate::flight_log::LogRecord::Sample(sample));

@@ -75,6 +75,12 @@ pub trait Hal {
         0
     }
 
+    /// The work between the ticks — from one tick's return to the next wait — as far as the
+    /// backend measures it (the simulator's pacing does; zero elsewhere).
+    fn tick_work(&self) -> TickWork {
+        TickWork::default()
+    }
+
     /// The state of each device (none where the backend has no devices, as the simulator).
     fn devices(&self) -> Vec<DeviceStatus> {
         Vec::new()
@@ -114,4 +120,16 @@ pub struct DeviceStatus {
     pub timeouts: u64,
     /// The last error, if any.
     pub last_error: Option<String>,
+}
+
+/// How long the software took per tick, in the flight thread's own CPU time, measured by the
+/// backend: what a late tick is made of when it is the software's fault, not the host's (a
+/// descheduled thread, a virtual machine's stolen time).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct TickWork {
+    /// Ticks whose own work (the flight software's, and the simulator's step) took longer than
+    /// the tick period.
+    pub overruns: u64,
+    /// The longest, µs.
+    pub max_us: u64,
 }

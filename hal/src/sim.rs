@@ -94,6 +94,10 @@ pub struct SimHal {
     max_thrust: f64,
     late_ticks: u64,
     faults: Vec<SimFault>,
+    /// When the last pacing sleep ended (the software's work since is the tick's), and the
+    /// work's record.
+    woke: Option<std::time::Duration>,
+    work: crate::TickWork,
     /// What a stuck IMU keeps reading (TGP, FP).
     frozen: [Option<ImuSample>; 2],
     /// Where jammed servos hold, rad.
@@ -133,6 +137,8 @@ impl SimHal {
             max_thrust: vehicle.rotors.max_thrust,
             late_ticks: 0,
             faults: Vec::new(),
+            woke: None,
+            work: crate::TickWork::default(),
             frozen: [None; 2],
             jammed: None,
             last_servo: [0.0; 2],
@@ -266,15 +272,29 @@ impl SimHal {
     fn pace(&mut self) {
         if let Pacing::RealTime { speed } = self.pacing {
             let start = *self.wall_start.get_or_insert_with(std::time::Instant::now);
+            let period = std::time::Duration::from_secs_f64(self.tick_period() / speed);
+            // The thread's own CPU time since the last sleep: the software's work, without the
+            // time the host took the CPU away.
+            let cpu = || {
+                cpu_time::ThreadTime::try_now()
+                    .ok()
+                    .map(|t| t.as_duration())
+            };
+            if let Some(work) = self.woke.zip(cpu()).map(|(w, now)| now.saturating_sub(w)) {
+                self.work.max_us = self.work.max_us.max(work.as_micros() as u64);
+                if work > period {
+                    self.work.overruns += 1;
+                }
+            }
             let due = std::time::Duration::from_secs_f64(self.world.time() / speed);
             let elapsed = start.elapsed();
             if due > elapsed {
                 std::thread::sleep(due - elapsed);
-            } else if elapsed - due > std::time::Duration::from_secs_f64(self.tick_period() / speed)
-            {
+            } else if elapsed - due > period {
                 // More than a whole tick behind the wall clock: a missed deadline.
                 self.late_ticks += 1;
             }
+            self.woke = cpu();
         }
     }
 }
@@ -405,6 +425,10 @@ impl Hal for SimHal {
 
     fn late_ticks(&self) -> u64 {
         self.late_ticks
+    }
+
+    fn tick_work(&self) -> crate::TickWork {
+        self.work
     }
 
     fn truth(&self) -> Option<crate::TruthSample> {

@@ -7,6 +7,7 @@
 //! control), `telemetry` (streams and identity).
 
 mod command;
+pub mod fuzzing;
 mod gimbal;
 mod logs;
 mod mission;
@@ -549,6 +550,52 @@ pub struct SerialLinkConfig {
     pub kind: LinkKind,
 }
 
+/// The state the links share, from the setup (the parameter and mission savers start here).
+fn shared_state(
+    setup: &LinkSetup,
+    requests: Requests,
+    snapshot: tokio::sync::watch::Receiver<Snapshot>,
+    cancel: &CancellationToken,
+) -> Arc<Shared> {
+    let mut store = ParamStore::default();
+    for (index, value) in &setup.params {
+        store.set_index(*index, *value);
+    }
+    let param_saver = setup.state_dir.as_ref().map(|dir| {
+        crate::persist::spawn_saver(dir.join(crate::persist::PARAMS_FILE), cancel.clone())
+    });
+    let mission_saver = setup.state_dir.as_ref().map(|dir| {
+        crate::persist::spawn_saver(dir.join(crate::persist::MISSION_FILE), cancel.clone())
+    });
+    let mut missions = t3_mission::MissionServer::default();
+    for (list, items) in &setup.lists {
+        if let Err(e) = missions.set_list(*list, items.clone()) {
+            tracing::error!("stored {list:?} list refused: {e}");
+        }
+    }
+    let _ = missions.take_changed(); // the flight thread has them already
+    Arc::new(Shared {
+        params: Mutex::new(store),
+        param_saver,
+        mission_saver,
+        log_dir: setup.log_dir.clone(),
+        log_stream: Mutex::new(None),
+        state_dir: setup.state_dir.clone(),
+        missions: Mutex::new(missions),
+        gimbal: Mutex::new(gimbal::GimbalControl::default()),
+        requests,
+        snapshot,
+        joint_travel: setup.joint_travel,
+        started: tokio::time::Instant::now(),
+        identity: setup.identity,
+        system_id: setup.system_id,
+        links: std::sync::OnceLock::new(),
+        routes: Mutex::new(Vec::new()),
+        gcs_heard: Mutex::new(None),
+        signing: setup.signing.clone(),
+    })
+}
+
 /// Serves the links until `cancel` fires; returns the bound addresses of the UDP links and TCP
 /// servers, in that order.
 pub async fn serve(
@@ -563,44 +610,8 @@ pub async fn serve(
     use anyhow::Context as _;
     let mut bound = Vec::new();
     let mut tasks = tokio::task::JoinSet::new();
-    let mut store = ParamStore::default();
-    for (index, value) in &setup.params {
-        store.set_index(*index, *value);
-    }
     let sysid = setup.system_id;
-    let param_saver = setup.state_dir.as_ref().map(|dir| {
-        crate::persist::spawn_saver(dir.join(crate::persist::PARAMS_FILE), cancel.clone())
-    });
-    let mission_saver = setup.state_dir.as_ref().map(|dir| {
-        crate::persist::spawn_saver(dir.join(crate::persist::MISSION_FILE), cancel.clone())
-    });
-    let mut missions = t3_mission::MissionServer::default();
-    for (list, items) in &setup.lists {
-        if let Err(e) = missions.set_list(*list, items.clone()) {
-            tracing::error!("stored {list:?} list refused: {e}");
-        }
-    }
-    let _ = missions.take_changed(); // the flight thread has them already
-    let shared = Arc::new(Shared {
-        params: Mutex::new(store),
-        param_saver,
-        mission_saver,
-        log_dir: setup.log_dir.clone(),
-        log_stream: Mutex::new(None),
-        state_dir: setup.state_dir.clone(),
-        missions: Mutex::new(missions),
-        gimbal: Mutex::new(gimbal::GimbalControl::default()),
-        requests,
-        snapshot,
-        joint_travel: setup.joint_travel,
-        started: tokio::time::Instant::now(),
-        identity: setup.identity,
-        system_id: sysid,
-        links: std::sync::OnceLock::new(),
-        routes: Mutex::new(Vec::new()),
-        gcs_heard: Mutex::new(None),
-        signing: setup.signing.clone(),
-    });
+    let shared = shared_state(&setup, requests, snapshot, &cancel);
     if let Some(s) = &setup.signing
         && let Some(path) = &s.timestamp_file
     {

@@ -9,7 +9,7 @@ pub fn check(ctx: &Context<'_>) -> Result<(), Refusal> {
         return Err(Refusal::new("mission", "outside the geofence"));
     }
     if let Some(i) = c.mission_outside_fence() {
-        return Err(Refusal::new("mission", "a mission item is outside the geofence").item(i));
+        return Err(Refusal::new("mission", "is outside the geofence").item("mission item", i));
     }
     Ok(())
 }

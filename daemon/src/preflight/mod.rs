@@ -67,19 +67,24 @@ impl Refusal {
         self.value = Some((value, limit, unit));
         self
     }
-    fn item(mut self, index: usize) -> Self {
-        self.value = Some((index as f64, f64::NAN, "item"));
+    /// About the `index`-th of `what` ("mission item"): the reason follows it.
+    fn item(mut self, what: &'static str, index: usize) -> Self {
+        self.value = Some((index as f64, f64::NAN, what));
         self
     }
 }
 
 impl std::fmt::Display for Refusal {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        if let Some((v, l, u)) = self.value
+            && l.is_nan()
+        {
+            // An item: "mission item 3 is outside the geofence".
+            return write!(f, "Arming denied: {u} {v:.0} {}", self.reason);
+        }
         write!(f, "Arming denied: {}", self.reason)?;
-        match self.value {
-            Some((v, l, u)) if l.is_nan() => write!(f, " ({u} {v:.0})")?,
-            Some((v, l, u)) => write!(f, " ({v:.1}{u}, limit {l:.1}{u})")?,
-            None => {}
+        if let Some((v, l, u)) = self.value {
+            write!(f, " ({v:.1}{u}, limit {l:.1}{u})")?;
         }
         Ok(())
     }

@@ -29,6 +29,8 @@ pub mod ubx;
 pub mod vesc;
 pub mod vn;
 
+pub mod fuzzing;
+
 pub use driver::SerialHal;
 
 /// Helpers of the codec tests.

@@ -92,12 +92,26 @@ pub async fn fly_client_cfg(
     tweak: impl FnOnce(&mut t3_daemon::daemon::DaemonConfig),
     args: impl FnOnce(u16, u16) -> Vec<String>,
 ) -> String {
+    fly_client_full(script, speed, seed, kind, tweak, args)
+        .await
+        .0
+}
+
+/// [`fly_client_cfg`], returning also the daemon's last snapshot (taken before it stops).
+pub async fn fly_client_full(
+    script: &str,
+    speed: f64,
+    seed: u64,
+    kind: t3_daemon::link::LinkKind,
+    tweak: impl FnOnce(&mut t3_daemon::daemon::DaemonConfig),
+    args: impl FnOnce(u16, u16) -> Vec<String>,
+) -> (String, t3_daemon::runtime::Snapshot) {
     use t3_daemon::daemon::{DaemonConfig, start};
     use t3_daemon::link::UdpLinkConfig;
     let python = tokio::task::spawn_blocking(venv_python).await.unwrap();
     let peer_port = free_udp_port();
     let cancel = tokio_util::sync::CancellationToken::new();
-    let cfg = DaemonConfig {
+    let mut cfg = DaemonConfig {
         speed,
         seed,
         tcp_servers: vec![],
@@ -108,7 +122,6 @@ pub async fn fly_client_cfg(
         }],
         ..DaemonConfig::default()
     };
-    let mut cfg = cfg;
     tweak(&mut cfg);
     let running = start(cfg, cancel.clone()).await.unwrap();
     let daemon_port = running.links[0].port();
@@ -123,10 +136,11 @@ pub async fn fly_client_cfg(
     })
     .await
     .unwrap();
+    let last = running.snapshot();
     cancel.cancel();
     running.stop().unwrap();
     let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
     println!("{stdout}{}", String::from_utf8_lossy(&out.stderr));
     assert!(out.status.success(), "the client script failed:\n{stdout}");
-    stdout
+    (stdout, last)
 }
