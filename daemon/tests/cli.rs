@@ -154,6 +154,39 @@ fn mission_run_exit_codes() {
     let (code, _, err) = run(&[square.to_str().unwrap(), "--wind", "fast"]);
     assert_eq!(code, Some(2));
     assert!(err.contains("--wind"), "{err}");
+    // A fault: judged on the failsafe (JSON keys of the failsafe scenarios), and bad ones refused.
+    let sq = square.to_str().unwrap();
+    let (code, out, _) = run(&[
+        sq,
+        "--fault",
+        "gcs-loss@20",
+        "--param",
+        "NAV_DLL_ACT=2",
+        "--json",
+    ]);
+    assert_eq!(code, Some(0), "{out}");
+    let v: serde_json::Value = serde_json::from_str(out.trim()).unwrap();
+    assert_eq!(v["failsafes"][0]["fault"], "gcs_link", "{out}");
+    assert_eq!(v["failsafes"][0]["action"], "return", "{out}");
+    for key in [
+        "faults_seen",
+        "events",
+        "final_position_m",
+        "impact_speed_m_s",
+        "crashed",
+    ] {
+        assert!(v.get(key).is_some(), "{key} missing in {out}");
+    }
+    for (args, says) in [
+        (vec![sq, "--fault", "bogus@1"], "unknown fault"),
+        (vec![sq, "--fault", "gnss-loss@soon"], "not a time"),
+        (vec![sq, "--fault", "battery:2@1"], "battery takes a number"),
+        (vec![sq, "--param", "NOPE=1"], "no such parameter"),
+    ] {
+        let (code, _, err) = run(&args);
+        assert_eq!(code, Some(2), "{args:?}");
+        assert!(err.contains(says), "{args:?}: {err}");
+    }
 }
 
 #[test]

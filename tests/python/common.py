@@ -1,5 +1,6 @@
 """What the test scripts share: a failure that ends the script with a message, waiting on an
-async condition, and flat-earth offsets and distances (fine within a kilometre)."""
+async condition or a COMMAND_ACK, and flat-earth offsets and distances (fine within a
+kilometre)."""
 import asyncio
 import math
 import sys
@@ -22,6 +23,16 @@ async def wait_for(pred, timeout, what):
             return v
         await asyncio.sleep(0.1)
     fail("timed out waiting for " + what)
+
+
+def wait_ack(conn, cmd, timeout=1.5):
+    """The result of the COMMAND_ACK for `cmd` on a pymavlink connection, or None."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        ack = conn.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+        if ack is not None and ack.command == cmd:
+            return ack.result
+    return None
 
 
 def offset(lat, lon, north, east):

@@ -8,7 +8,7 @@ import time
 
 from pymavlink import mavutil
 
-from common import fail
+from common import fail, wait_ack
 
 listen_port, daemon_port = int(sys.argv[1]), int(sys.argv[2])
 PX4_HOLD = (4 << 16) | (3 << 24)
@@ -17,12 +17,7 @@ PX4_POSCTL = 3 << 16
 
 def command(m, cmd, p1=0.0, p7=0.0, timeout=1.5):
     m.mav.command_long_send(1, 1, cmd, 0, p1, float("nan"), float("nan"), float("nan"), float("nan"), float("nan"), p7)
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        ack = m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
-        if ack is not None and ack.command == cmd:
-            return ack.result
-    return None
+    return wait_ack(m, cmd, timeout)
 
 
 gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{listen_port}", source_system=255, source_component=190)

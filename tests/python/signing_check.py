@@ -9,7 +9,7 @@ import time
 from pymavlink import mavutil
 from pymavlink.dialects.v10 import common as mav1
 
-from common import fail
+from common import fail, wait_ack as ack
 
 listen_port, daemon_port, key_hex = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3]
 KEY = bytes.fromhex(key_hex)
@@ -51,15 +51,6 @@ def client(key=None, sysid=255):
     if key is not None:
         c.setup_signing(key, sign_outgoing=True)
     return c
-
-
-def ack(c, cmd, timeout=1.5):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
-        m = c.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
-        if m is not None and m.command == cmd:
-            return m.result
-    return None
 
 
 def arm_cmd(c, value=1.0):

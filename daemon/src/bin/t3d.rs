@@ -795,26 +795,29 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         params,
         json,
     } = command;
-    let mut fault_specs = Vec::new();
-    for f in &faults {
-        match f.parse::<t3_daemon::mission_run::FaultSpec>() {
-            Ok(spec) => fault_specs.push(spec),
-            Err(e) => {
-                eprintln!("t3d: --fault {e}");
-                return ExitCode::from(2);
-            }
+    let parsed = faults
+        .iter()
+        .map(|f| {
+            f.parse::<t3_daemon::mission_run::FaultSpec>()
+                .map_err(|e| format!("--fault {e}"))
+        })
+        .collect::<Result<Vec<_>, _>>()
+        .and_then(|f| {
+            Ok((
+                f,
+                params
+                    .iter()
+                    .map(|p| parse_param(p))
+                    .collect::<Result<Vec<_>, _>>()?,
+            ))
+        });
+    let (fault_specs, param_values) = match parsed {
+        Ok(x) => x,
+        Err(e) => {
+            eprintln!("t3d: {e}");
+            return ExitCode::from(2);
         }
-    }
-    let mut param_values = Vec::new();
-    for p in &params {
-        match parse_param(p) {
-            Ok(kv) => param_values.push(kv),
-            Err(e) => {
-                eprintln!("t3d: {e}");
-                return ExitCode::from(2);
-            }
-        }
-    }
+    };
     if !utc_start.is_finite() {
         eprintln!("t3d: --utc-start must be a number of seconds, got {utc_start}");
         return ExitCode::from(2);
