@@ -87,3 +87,49 @@ fn a_replay_with_the_recorded_configuration_is_bit_exact_and_a_changed_gain_show
     assert_eq!(code, Some(2), "{text}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// A flight whose failsafe monitor degraded the core (a frozen fuselage IMU stood in for by the
+/// other through the joint, then jammed servos) replays bit for bit too: the degradations are in
+/// the logged inputs.
+#[test]
+fn a_flight_through_failsafes_replays_bit_exact() {
+    for fault in ["imu-fp-stuck@15", "servo-stuck@25"] {
+        let dir = std::env::temp_dir().join(format!(
+            "t3-replay-{}-{}",
+            fault.replace(['@', ':'], "-"),
+            std::process::id()
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+        let plan = t3_mission::Plan::load(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../examples/missions/square.plan"
+        ))
+        .unwrap();
+        let r = run(
+            &plan,
+            &RunOptions {
+                log_dir: Some(dir.clone()),
+                faults: vec![fault.parse().unwrap()],
+                ..RunOptions::default()
+            },
+        )
+        .unwrap();
+        assert!(
+            r.passed && !r.failsafes.is_empty(),
+            "{fault}: {:?}",
+            r.reasons
+        );
+        let path = std::fs::read_dir(&dir)
+            .unwrap()
+            .filter_map(Result::ok)
+            .map(|e| e.path())
+            .find(|p| p.extension().is_some_and(|x| x == "ulg"))
+            .expect("a log");
+        let log = t3_daemon::ulog::read(&std::fs::read(&path).unwrap()).unwrap();
+        let vehicle = recorded_vehicle(&log).unwrap().unwrap();
+        let same = replay(&log, &vehicle, &[]).unwrap();
+        assert!(same.ticks > 10_000, "{fault}: {} ticks", same.ticks);
+        assert_eq!(same.differing, 0, "{fault}: bit for bit");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+}
