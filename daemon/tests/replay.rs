@@ -6,9 +6,17 @@
 use t3_daemon::mission_run::{RunOptions, run};
 use t3_daemon::replay::{recorded_vehicle, replay};
 
-#[test]
-fn a_replay_with_the_recorded_configuration_is_bit_exact_and_a_changed_gain_shows() {
-    let dir = std::env::temp_dir().join(format!("t3-replay-{}", std::process::id()));
+/// Flies the square mission with `opts` and a log into a fresh folder named after `tag`: the
+/// run, the log read back, and its file.
+fn fly_logged(
+    tag: &str,
+    opts: RunOptions,
+) -> (
+    t3_daemon::mission_run::RunResult,
+    t3_daemon::ulog::Log,
+    std::path::PathBuf,
+) {
+    let dir = std::env::temp_dir().join(format!("t3-replay-{tag}-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let plan = t3_mission::Plan::load(concat!(
         env!("CARGO_MANIFEST_DIR"),
@@ -19,11 +27,10 @@ fn a_replay_with_the_recorded_configuration_is_bit_exact_and_a_changed_gain_show
         &plan,
         &RunOptions {
             log_dir: Some(dir.clone()),
-            ..RunOptions::default()
+            ..opts
         },
     )
     .unwrap();
-    assert!(r.passed, "{:?}", r.reasons);
     let path = std::fs::read_dir(&dir)
         .unwrap()
         .filter_map(Result::ok)
@@ -31,6 +38,14 @@ fn a_replay_with_the_recorded_configuration_is_bit_exact_and_a_changed_gain_show
         .find(|p| p.extension().is_some_and(|x| x == "ulg"))
         .expect("a log");
     let log = t3_daemon::ulog::read(&std::fs::read(&path).unwrap()).unwrap();
+    (r, log, path)
+}
+
+#[test]
+fn a_replay_with_the_recorded_configuration_is_bit_exact_and_a_changed_gain_shows() {
+    let (r, log, path) = fly_logged("plain", RunOptions::default());
+    assert!(r.passed, "{:?}", r.reasons);
+    let dir = path.parent().unwrap().to_owned();
     let vehicle = recorded_vehicle(&log)
         .unwrap()
         .expect("the vehicle is recorded");
@@ -94,42 +109,22 @@ fn a_replay_with_the_recorded_configuration_is_bit_exact_and_a_changed_gain_show
 #[test]
 fn a_flight_through_failsafes_replays_bit_exact() {
     for fault in ["imu-fp-stuck@15", "servo-stuck@25"] {
-        let dir = std::env::temp_dir().join(format!(
-            "t3-replay-{}-{}",
-            fault.replace(['@', ':'], "-"),
-            std::process::id()
-        ));
-        let _ = std::fs::remove_dir_all(&dir);
-        let plan = t3_mission::Plan::load(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../examples/missions/square.plan"
-        ))
-        .unwrap();
-        let r = run(
-            &plan,
-            &RunOptions {
-                log_dir: Some(dir.clone()),
+        let (r, log, path) = fly_logged(
+            &fault.replace(['@', ':'], "-"),
+            RunOptions {
                 faults: vec![fault.parse().unwrap()],
                 ..RunOptions::default()
             },
-        )
-        .unwrap();
+        );
         assert!(
             r.passed && !r.failsafes.is_empty(),
             "{fault}: {:?}",
             r.reasons
         );
-        let path = std::fs::read_dir(&dir)
-            .unwrap()
-            .filter_map(Result::ok)
-            .map(|e| e.path())
-            .find(|p| p.extension().is_some_and(|x| x == "ulg"))
-            .expect("a log");
-        let log = t3_daemon::ulog::read(&std::fs::read(&path).unwrap()).unwrap();
         let vehicle = recorded_vehicle(&log).unwrap().unwrap();
         let same = replay(&log, &vehicle, &[]).unwrap();
         assert!(same.ticks > 10_000, "{fault}: {} ticks", same.ticks);
         assert_eq!(same.differing, 0, "{fault}: bit for bit");
-        let _ = std::fs::remove_dir_all(&dir);
+        let _ = std::fs::remove_dir_all(path.parent().unwrap());
     }
 }
