@@ -224,6 +224,8 @@ pub struct FailsafeParams {
     pub attitude_limit_deg: [f64; 2],
     /// Tilt of the fuselage in `level` mode beyond which the servos have failed, degrees.
     pub fuselage_limit_deg: f64,
+    /// An IMU silent for this long is stale, s (T3_FD_IMU_T).
+    pub imu_stale: f64,
 }
 
 impl Default for FailsafeParams {
@@ -238,6 +240,7 @@ impl Default for FailsafeParams {
             saturation_time: 2.0,
             attitude_limit_deg: [60.0, 60.0],
             fuselage_limit_deg: 12.0,
+            imu_stale: IMU_STALE,
         }
     }
 }
@@ -353,7 +356,7 @@ const IMU_STALE: f64 = 0.03;
 
 impl ImuCheck {
     /// Is the IMU failed after this tick's sample (`None`: none came)?
-    fn update(&mut self, now: f64, s: Option<&ImuSample>) -> bool {
+    fn update(&mut self, now: f64, s: Option<&ImuSample>, stale_after: f64) -> bool {
         if let Some(s) = s {
             self.seen = true;
             self.last = Some(now);
@@ -376,7 +379,7 @@ impl ImuCheck {
             }
             self.prev = Some((s.gyro_frd, s.accel_frd));
         }
-        let stale = self.seen && self.last.is_some_and(|t| now - t > IMU_STALE);
+        let stale = self.seen && self.last.is_some_and(|t| now - t > stale_after);
         stale || self.wild >= IMU_BAD_SAMPLES || self.same >= IMU_BAD_SAMPLES
     }
 }
@@ -395,6 +398,7 @@ pub fn apply_param(p: &mut FailsafeParams, name: &str, value: f64) -> bool {
         "FD_FAIL_P" => p.attitude_limit_deg[1] = value,
         "T3_FD_SAT_T" => p.saturation_time = value,
         "T3_FD_FP_TILT" => p.fuselage_limit_deg = value,
+        "T3_FD_IMU_T" => p.imu_stale = value,
         _ => return false,
     }
     true
@@ -545,8 +549,8 @@ impl Monitor {
         );
 
         // IMUs: a failure stays for the flight (an IMU that failed once is not trusted again).
-        let bad_tgp = self.imu[0].update(o.now, t.imu_tgp.as_ref());
-        let bad_fp = self.imu[1].update(o.now, t.imu_fp.as_ref());
+        let bad_tgp = self.imu[0].update(o.now, t.imu_tgp.as_ref(), p.imu_stale);
+        let bad_fp = self.imu[1].update(o.now, t.imu_fp.as_ref(), p.imu_stale);
         // Both at once cannot be flown: the estimator is then what fails. On the ground they
         // are reported as they are (the pre-arm checks), in flight latched.
         f.set(Fault::ImuTgp, bad_tgp && !bad_fp);

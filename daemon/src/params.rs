@@ -264,6 +264,15 @@ pub const PARAMS: &[ParamDef] = &[
         reboot_required: false,
     },
     ParamDef {
+        name: "T3_FD_IMU_T",
+        default: ParamValue::Real(0.03),
+        min: 0.01,
+        max: 1.0,
+        unit: "s",
+        description: "An IMU silent for this long has failed (the other stands in, land)",
+        reboot_required: false,
+    },
+    ParamDef {
         name: "T3_FD_FP_TILT",
         default: ParamValue::Real(12.0),
         min: 5.0,

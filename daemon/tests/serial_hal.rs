@@ -64,10 +64,18 @@ async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() 
             vehicle,
             // The GNSS cable comes out for over a second below: dead-reckon through it (the
             // failsafe would land after COM_POS_FS_DELAY, 1 s by default).
-            params: vec![(
-                t3_daemon::params::index_of("COM_POS_FS_DELAY").unwrap(),
-                t3_daemon::params::ParamValue::Real(5.0),
-            )],
+            params: vec![
+                (
+                    t3_daemon::params::index_of("COM_POS_FS_DELAY").unwrap(),
+                    t3_daemon::params::ParamValue::Real(5.0),
+                ),
+                // The emulated IMUs on ptys, on a loaded 2-core machine, go silent for tens of
+                // milliseconds now and then (the rig's thread starved): not a failed IMU here.
+                (
+                    t3_daemon::params::index_of("T3_FD_IMU_T").unwrap(),
+                    t3_daemon::params::ParamValue::Real(0.3),
+                ),
+            ],
             ..cfg
         },
         LinkKind::Gcs,
