@@ -343,11 +343,6 @@ struct ImuCheck {
     seen: bool,
 }
 
-/// A gyro beyond this is implausible for this airframe, rad/s (≈ 1400 °/s).
-const GYRO_MAX: f64 = 25.0;
-/// A specific force beyond this is implausible, m/s² (≈ 30 g: beyond a ±16 g sensor's range,
-/// above the spikes of a hard touchdown).
-const ACCEL_MAX: f64 = 300.0;
 /// Samples in a row that make a fault (stuck, implausible): 50 ms at 500 Hz.
 const IMU_BAD_SAMPLES: u32 = 25;
 /// An IMU silent for this long is stale, s (15 ticks: longer than a loaded serial path's jitter,
@@ -360,12 +355,8 @@ impl ImuCheck {
         if let Some(s) = s {
             self.seen = true;
             self.last = Some(now);
-            let finite = s
-                .gyro_frd
-                .iter()
-                .chain(s.accel_frd.iter())
-                .all(|x| x.is_finite());
-            if !finite || s.gyro_frd.norm() > GYRO_MAX || s.accel_frd.norm() > ACCEL_MAX {
+            // The same rule the core drops samples by.
+            if !crate::core::flight_core::imu_plausible(s) {
                 self.wild = self.wild.saturating_add(1);
             } else {
                 self.wild = 0;

@@ -160,16 +160,29 @@ pub struct FlightCore {
     joint_at: Option<Timestamp>,
 }
 
+/// A gyro beyond this is implausible for this airframe, rad/s (≈ 1400 °/s).
+pub const GYRO_MAX: f64 = 25.0;
+/// A specific force beyond this is implausible, m/s² (≈ 30 g: beyond a ±16 g sensor's range,
+/// above the spikes of a hard touchdown).
+pub const ACCEL_MAX: f64 = 300.0;
+
+/// Could an airframe have produced this IMU sample (finite, within [`GYRO_MAX`] and
+/// [`ACCEL_MAX`])? The core drops the others; the failsafe monitor counts them.
+pub fn imu_plausible(s: &t3_hal::types::ImuSample) -> bool {
+    s.gyro_frd
+        .iter()
+        .chain(s.accel_frd.iter())
+        .all(|x| x.is_finite())
+        && s.gyro_frd.norm() <= GYRO_MAX
+        && s.accel_frd.norm() <= ACCEL_MAX
+}
+
 /// Does a tick carry an IMU sample no airframe could produce?
 fn tick_has_wild_imu(tick: &Tick) -> bool {
-    [tick.imu_tgp, tick.imu_fp].iter().flatten().any(|s| {
-        !(s.gyro_frd
-            .iter()
-            .chain(s.accel_frd.iter())
-            .all(|x| x.is_finite())
-            && s.gyro_frd.norm() <= 25.0
-            && s.accel_frd.norm() <= 300.0)
-    })
+    [tick.imu_tgp, tick.imu_fp]
+        .iter()
+        .flatten()
+        .any(|s| !imu_plausible(s))
 }
 
 impl FlightCore {
@@ -390,16 +403,8 @@ impl FlightCore {
         let was = (tick.imu_tgp.is_some(), tick.imu_fp.is_some());
         // A sample no airframe could produce is dropped before it reaches an estimator (the
         // failsafe monitor declares the IMU failed when that goes on).
-        let plausible = |s: &t3_hal::types::ImuSample| {
-            s.gyro_frd
-                .iter()
-                .chain(s.accel_frd.iter())
-                .all(|x| x.is_finite())
-                && s.gyro_frd.norm() <= 25.0
-                && s.accel_frd.norm() <= 300.0
-        };
-        tick.imu_tgp = tick.imu_tgp.filter(plausible);
-        tick.imu_fp = tick.imu_fp.filter(plausible);
+        tick.imu_tgp = tick.imu_tgp.filter(imu_plausible);
+        tick.imu_fp = tick.imu_fp.filter(imu_plausible);
         // Declared failed, or dropped just now as implausible: the other stands in.
         let failed = self.failed_imu.or(match (tick.imu_tgp, tick.imu_fp) {
             (Some(_), None) if was.1 => Some(Part::Fp),
