@@ -23,7 +23,7 @@ pub struct Harness {
     shared: Option<Arc<Shared>>,
     cancel: CancellationToken,
     flight: Option<std::thread::JoinHandle<()>>,
-    ids: Vec<u32>,
+    ids: &'static [u32],
 }
 
 impl Harness {
@@ -72,7 +72,7 @@ impl Harness {
                 let _ = env.reply.send(outcome);
             }
         });
-        let ids = message_ids().to_vec();
+        let ids = message_ids();
         Self {
             rt,
             link,
