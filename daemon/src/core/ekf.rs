@@ -7,7 +7,11 @@
 //! nominal state every tick and the covariance every few ticks; GNSS position and velocity
 //! (delayed by the receiver latency: the innovation is formed against the state of the fix's own
 //! epoch from a short history and the correction applied now), barometric height and magnetic
-//! heading correct it, each through a 5σ innovation gate. Before the first fix the vehicle is
+//! heading correct it, each through a 5σ innovation gate. A group of GNSS measurements (horizontal
+//! position, horizontal velocity, vertical) that the gate refuses for [`DIVERGENCE_TIMEOUT`] while
+//! fixes keep coming is reset to the fix, as PX4's EKF2 resets a timed-out aiding source, and the
+//! accelerometer-bias uncertainty is raised again so that the filter can learn a bias that stepped.
+//! Before the first fix the vehicle is
 //! assumed still on the ground (zero-velocity updates), which levels the filter and starts the
 //! gyro-bias estimate.
 //!
@@ -84,6 +88,14 @@ struct Past {
 
 const HISTORY: usize = 128;
 
+/// How long a group of GNSS measurements may be refused by the gate, while fixes keep coming,
+/// before it is reset to the fix (a divergence), s.
+pub const DIVERGENCE_TIMEOUT: f64 = 1.0;
+
+/// The accelerometer-bias uncertainty (1σ, m/s²) restored by a divergence reset: a bias that
+/// stepped is what a converged filter cannot follow on its random walk alone.
+const ACCEL_BIAS_RESET_STD: f64 = 0.3;
+
 /// Health and counters of the filter.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EkfStatus {
@@ -95,9 +107,26 @@ pub struct EkfStatus {
     pub rejected: u32,
     /// Resets to GNSS after a fusion timeout.
     pub resets: u32,
-    /// Of those, the resets while fixes kept coming (refused by the gate): the filter had left
-    /// its measurements — a divergence, not an outage.
+    /// Resets while fixes kept coming (a group of them refused by the gate for
+    /// [`DIVERGENCE_TIMEOUT`]): the filter had left its measurements — a divergence, not an
+    /// outage.
     pub divergence_resets: u32,
+    /// Innovation test ratio of the last GNSS horizontal position (the worse axis): innovation²
+    /// over gate² × innovation variance, as PX4's `estimator_status.pos_test_ratio`; above 1 the
+    /// gate refused it.
+    pub pos_test_ratio: f64,
+    /// The same for the GNSS horizontal velocity.
+    pub vel_test_ratio: f64,
+    /// The same for the GNSS vertical position and velocity (the worse).
+    pub hgt_test_ratio: f64,
+}
+
+/// The epoch at which each group of GNSS measurements last passed the gate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct FusedAt {
+    horizontal_position: f64,
+    horizontal_velocity: f64,
+    vertical: f64,
 }
 
 /// The filter.
@@ -124,6 +153,7 @@ pub struct Ekf {
     last_gnss: Option<f64>,
     /// The epoch of the last fix offered, fused or not.
     last_gnss_offered: Option<f64>,
+    fused_at: FusedAt,
     baro_initialised: bool,
     status: EkfStatus,
     /// Error-state correction accumulated by the sequential updates of one fusion.
@@ -167,6 +197,7 @@ impl Ekf {
             filled: 0,
             last_gnss: None,
             last_gnss_offered: None,
+            fused_at: FusedAt::default(),
             baro_initialised: false,
             status: EkfStatus::default(),
             pending: Row::zeros(),
@@ -282,7 +313,8 @@ impl Ekf {
     }
 
     /// Scalar update of error-state index `i` with coefficient `h`, innovation `y`, variance `r`
-    /// (`extra`: a second (index, coefficient) in the same row). Returns false when gated.
+    /// (`extra`: a second (index, coefficient) in the same row). Returns the innovation test
+    /// ratio y² / (gate² · s): above 1 (infinite for a bad value) the gate refused it.
     fn fuse_scalar(
         &mut self,
         i: usize,
@@ -290,7 +322,7 @@ impl Ekf {
         y: f64,
         r: f64,
         extra: Option<(usize, f64)>,
-    ) -> bool {
+    ) -> f64 {
         let mut hrow = Row::zeros();
         hrow[i] = h;
         if let Some((j, hj)) = extra {
@@ -300,9 +332,14 @@ impl Ekf {
         let y = y - hrow.dot(&self.pending);
         let ph = self.cov * hrow;
         let s = hrow.dot(&ph) + r;
-        if s.is_nan() || s <= 0.0 || !y.is_finite() || y * y > self.params.gate.powi(2) * s {
+        let ratio = if s > 0.0 && s.is_finite() && y.is_finite() {
+            y * y / (self.params.gate.powi(2) * s)
+        } else {
+            f64::INFINITY
+        };
+        if ratio > 1.0 {
             self.status.rejected += 1;
-            return false;
+            return ratio;
         }
         let k = ph / s;
         self.pending += k * y;
@@ -311,7 +348,7 @@ impl Ekf {
         for d in 0..N {
             self.cov[(d, d)] = self.cov[(d, d)].max(1e-12);
         }
-        true
+        ratio
     }
 
     fn inject_errors(&mut self) {
@@ -358,38 +395,137 @@ impl Ekf {
         // Fixes were offered all along (the previous within 0.5 s) and none was taken.
         let refused_all_along = self.last_gnss_offered.is_some_and(|o| t - o < 0.5);
         self.last_gnss_offered = Some(t);
+        let accuracy = [h_acc, h_acc, v_acc];
         if !self.status.gnss_initialised || timed_out {
-            self.p = *position;
-            self.v = *velocity;
-            for i in 0..3 {
-                for j in 0..N {
-                    for (a, b) in [(POS + i, j), (VEL + i, j)] {
-                        self.cov[(a, b)] = 0.0;
-                        self.cov[(b, a)] = 0.0;
-                    }
-                }
-                self.cov[(POS + i, POS + i)] = if i == 2 { v_acc } else { h_acc }.max(0.01).powi(2);
-                self.cov[(VEL + i, VEL + i)] = s_acc.max(0.01).powi(2);
-            }
+            self.reset_to_gnss(t, &[0, 1, 2], position, velocity, &accuracy, s_acc);
             self.status.resets += u32::from(timed_out);
-            self.status.divergence_resets += u32::from(timed_out && refused_all_along);
+            if timed_out && refused_all_along {
+                self.status.divergence_resets += 1;
+                self.raise_accel_bias_uncertainty();
+            }
             self.status.gnss_initialised = true;
-            self.baro_initialised = false;
             self.last_gnss = Some(t);
+            self.fused_at = FusedAt {
+                horizontal_position: t,
+                horizontal_velocity: t,
+                vertical: t,
+            };
             return;
         }
+        if !refused_all_along {
+            // The fixes had stopped (an outage shorter than the fusion timeout): the time they
+            // may now be refused before it counts as a divergence starts again.
+            self.fused_at = FusedAt {
+                horizontal_position: t,
+                horizontal_velocity: t,
+                vertical: t,
+            };
+        }
         let then = self.past(t);
-        let mut fused = false;
+        // Test ratios: horizontal position, horizontal velocity, height, vertical velocity.
+        let mut ratio = [0.0f64; 4];
         for i in 0..3 {
-            let sp = if i == 2 { v_acc } else { h_acc }.max(0.01);
+            let sp = accuracy[i].max(0.01);
             let yp = position[i] - then.p[i];
-            fused |= self.fuse_scalar(POS + i, 1.0, yp, sp * sp, None);
+            let rp = self.fuse_scalar(POS + i, 1.0, yp, sp * sp, None);
             let yv = velocity[i] - then.v[i];
-            fused |= self.fuse_scalar(VEL + i, 1.0, yv, s_acc.max(0.01).powi(2), None);
+            let rv = self.fuse_scalar(VEL + i, 1.0, yv, s_acc.max(0.01).powi(2), None);
+            if i < 2 {
+                ratio[0] = ratio[0].max(rp);
+                ratio[1] = ratio[1].max(rv);
+            } else {
+                ratio[2] = rp;
+                ratio[3] = rv;
+            }
         }
         self.inject_errors();
-        if fused {
+        self.status.pos_test_ratio = ratio[0];
+        self.status.vel_test_ratio = ratio[1];
+        self.status.hgt_test_ratio = ratio[2].max(ratio[3]);
+        if ratio.iter().any(|r| *r <= 1.0) {
             self.last_gnss = Some(t);
+        }
+        let f = &mut self.fused_at;
+        if ratio[0] <= 1.0 {
+            f.horizontal_position = t;
+        }
+        if ratio[1] <= 1.0 {
+            f.horizontal_velocity = t;
+        }
+        if ratio[2] <= 1.0 || ratio[3] <= 1.0 {
+            f.vertical = t;
+        }
+        // A group refused while the fixes kept coming: the filter has left its measurements.
+        let horizontal = t - f.horizontal_position.min(f.horizontal_velocity) > DIVERGENCE_TIMEOUT;
+        let vertical = t - f.vertical > DIVERGENCE_TIMEOUT;
+        if horizontal || vertical {
+            let axes: &[usize] = match (horizontal, vertical) {
+                (true, true) => &[0, 1, 2],
+                (true, false) => &[0, 1],
+                _ => &[2],
+            };
+            self.reset_to_gnss(t, axes, position, velocity, &accuracy, s_acc);
+            if horizontal {
+                self.fused_at.horizontal_position = t;
+                self.fused_at.horizontal_velocity = t;
+            }
+            if vertical {
+                self.fused_at.vertical = t;
+            }
+            self.status.resets += 1;
+            self.status.divergence_resets += 1;
+            self.raise_accel_bias_uncertainty();
+            self.last_gnss = Some(t);
+        }
+    }
+
+    /// Sets position and velocity of `axes` to the fix of epoch `t`, with its accuracies and no
+    /// correlation: the step that takes the state of that epoch to the fix moves the current
+    /// state and the history alike, so the next (delayed) fix is compared with a consistent past.
+    fn reset_to_gnss(
+        &mut self,
+        t: f64,
+        axes: &[usize],
+        position: &V3,
+        velocity: &V3,
+        accuracy: &[f64; 3],
+        s_acc: f64,
+    ) {
+        let then = self.past(t);
+        for &i in axes {
+            let (dp, dv) = (position[i] - then.p[i], velocity[i] - then.v[i]);
+            self.p[i] += dp;
+            self.v[i] += dv;
+            for past in &mut self.history[..] {
+                past.p[i] += dp;
+                past.v[i] += dv;
+            }
+            for j in 0..N {
+                for (a, b) in [(POS + i, j), (VEL + i, j)] {
+                    self.cov[(a, b)] = 0.0;
+                    self.cov[(b, a)] = 0.0;
+                }
+            }
+            self.cov[(POS + i, POS + i)] = accuracy[i].max(0.01).powi(2);
+            self.cov[(VEL + i, VEL + i)] = s_acc.max(0.01).powi(2);
+        }
+        if axes.contains(&2) {
+            self.baro_initialised = false;
+        }
+    }
+
+    /// After a divergence: the accelerometer bias may have stepped, so its uncertainty is raised
+    /// to [`ACCEL_BIAS_RESET_STD`] (uncorrelated) and the filter learns it again from the fixes.
+    fn raise_accel_bias_uncertainty(&mut self) {
+        let var = ACCEL_BIAS_RESET_STD.powi(2);
+        for i in BA..BA + 3 {
+            if self.cov[(i, i)] < var {
+                for j in 0..N {
+                    self.cov[(i, j)] = 0.0;
+                    self.cov[(j, i)] = 0.0;
+                }
+                self.cov[(i, i)] = var;
+            }
         }
     }
 
@@ -430,5 +566,76 @@ impl Ekf {
         // A world-frame attitude error δθ_z turns the estimated field by −δθ_z: d = −δθ_z.
         self.fuse_scalar(TH + 2, -1.0, d, self.params.heading_noise.powi(2), None);
         self.inject_errors();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    const G: f64 = 9.80665;
+
+    /// A vehicle at rest at the origin, level, its accelerometer's x bias stepping to `step` at
+    /// 10 s; RTK-grade fixes (2 cm, 5 cm/s) at 10 Hz. Returns the filter and the largest position
+    /// error after `judge_from` s.
+    fn still_with_bias_step(step: f64, judge_from: f64) -> (Ekf, f64) {
+        let mut ekf = Ekf::new(
+            EkfParams {
+                accel_bias_init: 0.02,
+                ..EkfParams::default()
+            },
+            G,
+        );
+        let dt = 0.001;
+        let mut worst = 0.0f64;
+        for k in 0..30_000u32 {
+            let t = f64::from(k) * dt;
+            let bias = if t >= 10.0 { step } else { 0.0 };
+            ekf.predict(t, &V3::zeros(), &V3::new(bias, 0.0, -G), dt);
+            if k % 100 == 0 {
+                ekf.fuse_gnss(t, &V3::zeros(), &V3::zeros(), 0.02, 0.05, 0.05);
+            }
+            if t > judge_from {
+                worst = worst.max(ekf.position().norm());
+            }
+        }
+        (ekf, worst)
+    }
+
+    #[test]
+    fn a_filter_at_rest_stays_with_its_fixes() {
+        let (ekf, worst) = still_with_bias_step(0.0, 5.0);
+        let s = ekf.status();
+        assert_eq!((s.resets, s.divergence_resets), (0, 0));
+        assert!(worst < 0.02, "{worst}");
+        assert!(s.pos_test_ratio < 1.0 && s.vel_test_ratio < 1.0, "{s:?}");
+    }
+
+    #[test]
+    fn a_bias_step_the_gate_refuses_is_a_divergence_reset_then_learnt() {
+        // 1 m/s² at once: a converged filter (bias σ ≈ 0.02 m/s²) cannot follow it and refuses
+        // the fixes; the reset restores the bias uncertainty, and the filter then stays with its
+        // fixes, having learnt the step (split between bias and tilt: at rest they look alike).
+        let (ekf, worst) = still_with_bias_step(1.0, 15.0);
+        let s = ekf.status();
+        println!("{s:?}; worst {worst}; bias {}", ekf.accel_bias()[0]);
+        assert!(s.divergence_resets >= 1, "{s:?}");
+        assert_eq!(s.resets, s.divergence_resets, "{s:?}");
+        assert!(worst < 0.05, "position error after the reset {worst} m");
+        // What the filter takes for the bias and for the tilt explains the step together.
+        let explained = ekf.accel_bias()[0] + G * ekf.attitude().euler_angles().1;
+        assert!((explained - 1.0).abs() < 0.02, "{explained}");
+        assert!(s.pos_test_ratio < 1.0 && s.vel_test_ratio < 1.0, "{s:?}");
+    }
+
+    #[test]
+    fn the_test_ratio_is_innovation_squared_over_gate_squared_variance() {
+        let mut ekf = Ekf::new(EkfParams::default(), G);
+        ekf.predict(0.0, &V3::zeros(), &V3::new(0.0, 0.0, -G), 0.001);
+        ekf.fuse_gnss(0.0, &V3::zeros(), &V3::zeros(), 1.0, 1.0, 0.5);
+        // P_pos = 1 (the reset to a 1 m fix), R = 1: s = 2; y = 2 m → 4 / (25 · 2).
+        ekf.fuse_gnss(0.0, &V3::new(2.0, 0.0, 0.0), &V3::zeros(), 1.0, 1.0, 0.5);
+        assert!((ekf.status().pos_test_ratio - 4.0 / 50.0).abs() < 1e-9);
     }
 }
