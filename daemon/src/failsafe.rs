@@ -205,8 +205,11 @@ impl FaultSet {
 pub struct FailsafeParams {
     /// Ground-station link loss (NAV_DLL_ACT, PX4 numbering).
     pub link_action: Action,
-    /// RC receiver loss (not flown from yet); MAVLink stick loss holds (the commander).
+    /// RC receiver loss (NAV_RCL_ACT, PX4 numbering); MAVLink stick loss holds (the commander).
     pub rc_action: Action,
+    /// An RC receiver that has delivered frames and then none for this long is lost, s
+    /// (COM_RC_LOSS_T).
+    pub rc_loss_timeout: f64,
     /// Battery action (COM_LOW_BAT_ACT): 0 warn only, 2 land at critical, 3 return at critical
     /// and land at emergency.
     pub battery_action: i32,
@@ -232,7 +235,8 @@ impl Default for FailsafeParams {
     fn default() -> Self {
         Self {
             link_action: Action::None,
-            rc_action: Action::Hold,
+            rc_action: Action::Return,
+            rc_loss_timeout: 0.5,
             battery_action: 3,
             battery_thresholds: [0.15, 0.07, 0.05],
             gnss_eph: 5.0,
@@ -379,6 +383,8 @@ impl ImuCheck {
 pub fn apply_param(p: &mut FailsafeParams, name: &str, value: f64) -> bool {
     match name {
         "NAV_DLL_ACT" => p.link_action = Action::from_px4_link(value as i32),
+        "NAV_RCL_ACT" => p.rc_action = Action::from_px4_link(value as i32),
+        "COM_RC_LOSS_T" => p.rc_loss_timeout = value,
         "COM_LOW_BAT_ACT" => p.battery_action = value as i32,
         "BAT_LOW_THR" => p.battery_thresholds[0] = value,
         "BAT_CRIT_THR" => p.battery_thresholds[1] = value,
@@ -418,7 +424,12 @@ pub struct Monitor {
     remaining: f64,
     last_now: Option<f64>,
     resets_at_arm: u32,
-    rejected: (u32, f64),
+    /// Since when every GNSS fix has failed the estimator's horizontal test (−∞: not now).
+    gnss_refused_since: f64,
+    /// The last RC frame without the receiver's failsafe flag (`None`: no receiver seen yet).
+    rc_last: Option<f64>,
+    /// The RC receiver is lost (silent, or in its own failsafe) — not just the MAVLink sticks.
+    rc_receiver_lost: bool,
 }
 
 impl Monitor {
@@ -443,7 +454,9 @@ impl Monitor {
             remaining: f64::NAN,
             last_now: None,
             resets_at_arm: 0,
-            rejected: (0, f64::NEG_INFINITY),
+            gnss_refused_since: f64::NEG_INFINITY,
+            rc_last: None,
+            rc_receiver_lost: false,
         }
     }
 
@@ -491,7 +504,16 @@ impl Monitor {
 
         f.set(Fault::GcsLink, o.gcs_connected == Some(false));
         f.set(Fault::Offboard, o.offboard_lost);
-        f.set(Fault::Rc, o.manual_lost || t.rc.is_some_and(|r| r.failsafe));
+        // RC: a receiver that has spoken goes silent for COM_RC_LOSS_T, or reports its own
+        // failsafe (CRSF link quality 0, SBUS failsafe bit); or the MAVLink sticks stop.
+        if t.rc.is_some_and(|r| !r.failsafe) {
+            self.rc_last = Some(o.now);
+        }
+        self.rc_receiver_lost = t.rc.is_some_and(|r| r.failsafe)
+            || self
+                .rc_last
+                .is_some_and(|last| o.now - last > p.rc_loss_timeout);
+        f.set(Fault::Rc, o.manual_lost || self.rc_receiver_lost);
         f.set(Fault::Geofence, o.fence_breached);
 
         // Battery.
@@ -595,17 +617,18 @@ impl Monitor {
             o.flying && (o.tgp_roll_pitch[0].abs() > lr || o.tgp_roll_pitch[1].abs() > lp),
         );
 
-        // Estimator: a reset to GNSS in flight while fixes kept coming (the gate refused them all
-        // for a second), or GNSS refused for 2 s. A reset after an outage is not a divergence.
-        if o.ekf.rejected != self.rejected.0 {
-            if self.rejected.1 == f64::NEG_INFINITY || o.ekf.rejected < self.rejected.0 {
-                self.rejected.1 = o.now;
+        // Estimator: a divergence reset in flight (a group of GNSS measurements refused by the
+        // gate for a second while fixes kept coming), or the horizontal position or velocity
+        // test ratio above 1 on every fix for 2 s. A reset after an outage is not a divergence.
+        if t.gnss.is_some() {
+            let refused = o.ekf.pos_test_ratio > 1.0 || o.ekf.vel_test_ratio > 1.0;
+            if !refused {
+                self.gnss_refused_since = f64::NEG_INFINITY;
+            } else if self.gnss_refused_since == f64::NEG_INFINITY {
+                self.gnss_refused_since = o.now;
             }
-            self.rejected.0 = o.ekf.rejected;
-        } else if t.gnss.is_some() {
-            self.rejected.1 = f64::NEG_INFINITY;
         }
-        let refusing = self.rejected.1.is_finite() && o.now - self.rejected.1 > 2.0;
+        let refusing = self.gnss_refused_since.is_finite() && o.now - self.gnss_refused_since > 2.0;
         self.latch(
             Fault::Estimator,
             o.flying && (o.ekf.divergence_resets > self.resets_at_arm || refusing) && !lost,
@@ -647,9 +670,10 @@ impl Monitor {
         let p = &self.params;
         match fault {
             Fault::GcsLink => p.link_action,
+            // A lost RC receiver takes NAV_RCL_ACT (at least a warning).
+            Fault::Rc if self.rc_receiver_lost => p.rc_action.max(Action::Warn),
             // The commander already acts (and says so) when these happen: the monitor records
-            // them. (An RC receiver's own failsafe will take `rc_action` once the flight loop
-            // flies from the receiver's sticks.)
+            // them.
             Fault::Offboard | Fault::Geofence | Fault::Rc => Action::Warn,
             Fault::BatteryLow => Action::Warn,
             Fault::BatteryCritical => match p.battery_action {

@@ -75,7 +75,7 @@ pub struct FaultSpec {
 /// The kinds `--fault` takes, for the help and the errors.
 pub const FAULT_KINDS: &str = "gcs-loss, battery:FRACTION, gnss-loss, gnss-degraded, \
 imu-tgp-stale, imu-fp-stale, imu-tgp-stuck, imu-fp-stuck, imu-tgp-implausible, \
-imu-fp-implausible, accel-bias:M_S2, servo-stuck, servo-feedback, motor:INDEX, motor-weak:FRACTION";
+imu-fp-implausible, accel-bias:M_S2, servo-stuck, servo-feedback, motor:INDEX, motor-weak:FRACTION, rc-loss";
 
 impl std::str::FromStr for FaultSpec {
     type Err = String;
@@ -117,6 +117,7 @@ impl std::str::FromStr for FaultSpec {
             "servo-feedback" => InjectedFault::Sim(F::ServoFeedbackLoss),
             "motor" => InjectedFault::Sim(F::MotorFailure(num(0.0, 3.0)? as usize)),
             "motor-weak" => InjectedFault::Sim(F::MotorWeak(num(0.0, 1.0)?)),
+            "rc-loss" => InjectedFault::Sim(F::RcLoss),
             _ => {
                 return Err(format!(
                     "{s:?}: unknown fault {name:?} (kinds: {FAULT_KINDS})"
@@ -149,8 +150,19 @@ impl FaultSpec {
                 F::ServoStuck | F::ServoFeedbackLoss => Fault::Servo,
                 F::MotorFailure(_) => Fault::MotorFailure,
                 F::MotorWeak(_) => Fault::MotorSaturation,
+                F::RcLoss => Fault::Rc,
             },
         }
+    }
+
+    /// Whether the vehicle may absorb this fault and fly on: a small accelerometer-bias step is
+    /// learnt by the estimator without a divergence. Such a flight is then judged as a mission
+    /// without a fault (completed, on track, no failsafe) instead of on the failsafe.
+    pub fn absorbable(&self) -> bool {
+        matches!(
+            self.fault,
+            InjectedFault::Sim(t3_hal::sim::SimFault::AccelBias(..))
+        )
     }
 }
 
@@ -390,6 +402,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             },
             home,
             world,
+            // An RC receiver is bound when its loss is to be injected.
+            rc_receiver: opts
+                .faults
+                .iter()
+                .any(|f| matches!(f.fault, InjectedFault::Sim(t3_hal::sim::SimFault::RcLoss))),
             ..SimHalConfig::default()
         },
     )?;
@@ -686,6 +703,14 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         reasons.push(format!("the vehicle left the model's domain: {e}"));
     }
     let final_position = track.last().map_or(V3::zeros(), |(_, p)| *p);
+    // Faults the vehicle flew through without a failsafe, where it may: judged on the mission.
+    let absorbed = injecting
+        && failsafes.is_empty()
+        && opts
+            .faults
+            .iter()
+            .all(|f| f.absorbable() && !faults_seen.contains(f.expected()));
+    let injecting = injecting && !absorbed;
     if injecting {
         // Judged on the failsafe, not on the mission.
         for f in &opts.faults {

@@ -83,6 +83,23 @@ fn a_lost_ground_station_returns_home_when_configured() {
 }
 
 #[test]
+fn a_lost_rc_receiver_returns_home_or_lands_as_configured() {
+    // The simulated receiver (CRSF's 50 Hz frames) goes silent at 20 s: lost after
+    // COM_RC_LOSS_T (0.5 s); NAV_RCL_ACT 2 (PX4's default) returns.
+    let r = fly(&["rc-loss@20"], &[]);
+    assert_lands(&r, Fault::Rc, Action::Return);
+    assert!((r.failsafes[0].0 - 20.5).abs() < 0.05, "{:?}", r.failsafes);
+    assert!(r.final_position.xy().norm() < 1.5, "{:?}", r.final_position);
+    let r = fly(
+        &["rc-loss@20"],
+        &[("NAV_RCL_ACT", 3.0), ("COM_RC_LOSS_T", 1.0)],
+    );
+    assert_lands(&r, Fault::Rc, Action::Land);
+    assert!((r.failsafes[0].0 - 21.0).abs() < 0.05, "{:?}", r.failsafes);
+    assert!(r.final_position.xy().norm() > 10.0, "landed where it was");
+}
+
+#[test]
 fn an_emptying_battery_warns_returns_then_lands() {
     // 8 % left at 20 s: low, critical (7 %) a few seconds later, emergency (5 %) later.
     let r = fly(&["battery:0.08@20"], &[]);
@@ -130,6 +147,28 @@ fn jammed_servos_and_lost_servo_feedback_lock_the_fuselage_and_land() {
     for fault in ["servo-stuck@25", "servo-stuck@22", "servo-feedback@25"] {
         let r = fly(&[fault], &[]);
         assert_lands(&r, Fault::Servo, Action::Land);
+    }
+}
+
+#[test]
+fn an_accelerometer_bias_step_is_learnt_or_caught_as_a_divergence_and_lands() {
+    // Small: the estimator learns it on its random walk and the mission flies on, on track.
+    let r = fly(&["accel-bias:0.1@25"], &[]);
+    assert!(r.passed, "{:?}", r.reasons);
+    assert!(r.failsafes.is_empty(), "{:?}", r.failsafes);
+    assert!(r.max_track_error_m < 1.0, "{}", r.max_track_error_m);
+    // Larger: the gate refuses the fixes, the estimator resets to them within a second
+    // (a divergence) and the vehicle lands where it is — before this, 0.3 m/s² flew it 100 m
+    // away and crashed it. The fault strikes at the (20, 20) corner.
+    for (bias, by) in [(0.3, 29.0), (3.0, 28.0)] {
+        let r = fly(&[&format!("accel-bias:{bias}@25")], &[]);
+        assert_lands(&r, Fault::Estimator, Action::Land);
+        assert!(r.failsafes[0].0 < by, "{bias}: {:?}", r.failsafes);
+        let off = (r.final_position.xy() - nalgebra::Vector2::new(20.0, 20.0)).norm();
+        assert!(
+            off < 10.0,
+            "{bias}: landed {off:.1} m from where the fault struck"
+        );
     }
 }
 

@@ -38,7 +38,13 @@ pub struct SimHalConfig {
     pub pacing: Pacing,
     /// Geodetic position of the simulator's NED origin (home).
     pub home: GeoPoint,
+    /// An RC receiver bound to a transmitter (sticks centred, throttle low), delivering a frame
+    /// every [`RC_FRAME_PERIOD`] — what the RC-loss failsafe watches.
+    pub rc_receiver: bool,
 }
+
+/// The simulated RC receiver's frame period, s (CRSF at 50 Hz).
+pub const RC_FRAME_PERIOD: f64 = 0.02;
 
 impl Default for SimHalConfig {
     fn default() -> Self {
@@ -51,6 +57,7 @@ impl Default for SimHalConfig {
                 lon_deg: 8.545594,
                 alt_m: 488.0,
             },
+            rc_receiver: false,
         }
     }
 }
@@ -79,6 +86,8 @@ pub enum SimFault {
     MotorFailure(usize),
     /// Every motor gives only this fraction of its thrust (worn, or too heavy a payload).
     MotorWeak(f64),
+    /// The RC link drops: the receiver sends no more frames (ExpressLRS's "no pulses").
+    RcLoss,
 }
 
 /// The simulator as a HAL.
@@ -103,6 +112,8 @@ pub struct SimHal {
     /// Where jammed servos hold, rad.
     jammed: Option<[f64; 2]>,
     last_servo: [f64; 2],
+    /// When the simulated RC receiver sends its next frame (`None`: no receiver).
+    rc_next: Option<f64>,
 }
 
 impl SimHal {
@@ -142,6 +153,7 @@ impl SimHal {
             frozen: [None; 2],
             jammed: None,
             last_servo: [0.0; 2],
+            rc_next: config.rc_receiver.then_some(0.0),
         })
     }
 
@@ -307,6 +319,9 @@ impl SimHal {
         if self.has(SimFault::ServoFeedbackLoss) {
             tick.servo = None;
         }
+        if self.has(SimFault::RcLoss) {
+            tick.rc = None;
+        }
         if self.has(SimFault::GnssLoss) {
             tick.gnss = None;
         }
@@ -406,6 +421,20 @@ impl Hal for SimHal {
         tick.imu_fp = fp.take();
         if let Some(s) = tick.servo {
             self.last_servo = s.shaft_angle;
+        }
+        if let Some(next) = self.rc_next.as_mut()
+            && self.now.as_secs_f64() >= *next
+        {
+            *next += RC_FRAME_PERIOD;
+            let mut channels = [1500u16; 16];
+            channels[2] = 1000; // throttle (AETR order) low
+            tick.rc = Some(crate::types::RcInput {
+                t: self.now,
+                channels,
+                count: 16,
+                link_quality: 100,
+                failsafe: false,
+            });
         }
         if !self.faults.is_empty() {
             self.apply_faults(&mut tick);
