@@ -140,29 +140,67 @@ pub fn load_plan(dir: &Path) -> Result<Option<t3_mission::Plan>, PersistError> {
         })
 }
 
-/// Keeps `path` holding the newest text sent to the returned channel: a task writes it atomically
-/// whenever it changes (a burst of changes is one write of the last text).
-pub fn spawn_saver(
-    path: PathBuf,
-    cancel: tokio_util::sync::CancellationToken,
-) -> tokio::sync::watch::Sender<String> {
-    let (tx, mut rx) = tokio::sync::watch::channel(String::new());
+/// Keeps a file holding the newest text given to [`Saver::save`]: a task writes it atomically
+/// whenever it changes (a burst of changes is one write of the last text), and tells which
+/// generation it has written.
+#[derive(Debug, Clone)]
+pub struct Saver {
+    tx: tokio::sync::watch::Sender<(u64, String)>,
+    written: tokio::sync::watch::Receiver<(u64, bool)>,
+}
+
+impl Saver {
+    /// Has `text` written; returns its generation (for [`Saver::saved`]).
+    pub fn save(&self, text: String) -> u64 {
+        let mut generation = 0;
+        self.tx.send_modify(|(g, t)| {
+            *g += 1;
+            generation = *g;
+            *t = text;
+        });
+        generation
+    }
+
+    /// Waits until `generation` (or a newer text) is on the disk: whether that write succeeded;
+    /// `false` too when the saver has stopped.
+    pub async fn saved(&self, generation: u64) -> bool {
+        let mut rx = self.written.clone();
+        match rx.wait_for(|(g, _)| *g >= generation).await {
+            Ok(w) => w.1,
+            Err(_) => false,
+        }
+    }
+}
+
+/// The saver of `path` (see [`Saver`]), until `cancel`.
+pub fn spawn_saver(path: PathBuf, cancel: tokio_util::sync::CancellationToken) -> Saver {
+    let (tx, mut rx) = tokio::sync::watch::channel((0u64, String::new()));
+    let (done, written) = tokio::sync::watch::channel((0u64, true));
     tokio::spawn(async move {
         loop {
             tokio::select! {
                 _ = cancel.cancelled() => return,
                 changed = rx.changed() => if changed.is_err() { return },
             }
-            let text = rx.borrow_and_update().clone();
+            let (generation, text) = rx.borrow_and_update().clone();
             let p = path.clone();
-            match tokio::task::spawn_blocking(move || write_atomic(&p, text.as_bytes())).await {
-                Ok(Ok(())) => {}
-                Ok(Err(e)) => tracing::error!("{} not saved: {e}", path.display()),
-                Err(e) => tracing::error!("{} not saved: {e}", path.display()),
-            }
+            let ok = match tokio::task::spawn_blocking(move || write_atomic(&p, text.as_bytes()))
+                .await
+            {
+                Ok(Ok(())) => true,
+                Ok(Err(e)) => {
+                    tracing::error!("{} not saved: {e}", path.display());
+                    false
+                }
+                Err(e) => {
+                    tracing::error!("{} not saved: {e}", path.display());
+                    false
+                }
+            };
+            done.send_replace((generation, ok));
         }
     });
-    tx
+    Saver { tx, written }
 }
 
 /// What a parameter file holds: the values to apply, and notes about lines that were passed over

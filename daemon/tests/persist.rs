@@ -93,6 +93,20 @@ async fn a_parameter_set_over_mavlink_survives_a_restart_and_storage_resets_it()
     gcs.send(&set("MPC_XY_P", 2.5)).await;
     let text = until_file(&dir, |t| t.contains("MPC_XY_P 2.5")).await;
     println!("{text}");
+    // Let the flight log grow past its header (the steps above can take milliseconds).
+    for _ in 0..250 {
+        let size = std::fs::read_dir(dir.join("log"))
+            .into_iter()
+            .flatten()
+            .filter_map(Result::ok)
+            .filter_map(|e| e.metadata().ok())
+            .map(|m| m.len())
+            .sum::<u64>();
+        if size > 20_000 {
+            break;
+        }
+        tokio::time::sleep(Duration::from_millis(20)).await;
+    }
     cancel.cancel();
     running.stop().unwrap();
     // The daemon's flight log of that run: a ULog file in the state directory's log folder.
@@ -121,6 +135,43 @@ async fn a_parameter_set_over_mavlink_survives_a_restart_and_storage_resets_it()
     );
     assert_eq!(read(&gcs, "MPC_XY_P").await, Some(1.5));
     until_file(&dir, |t| !t.contains("MPC_XY_P")).await;
+    // Param 1: save — a disk write, so IN_PROGRESS at once, then ACCEPTED once it is written.
+    std::fs::remove_file(dir.join(t3_daemon::persist::PARAMS_FILE)).unwrap();
+    gcs.drain().await;
+    gcs.send(&common::command_long(
+        mav::MavCmd::MAV_CMD_PREFLIGHT_STORAGE,
+        [1.0, nan, nan, nan, nan, nan, nan],
+    ))
+    .await;
+    let mut acks = Vec::new();
+    while acks.last() != Some(&mav::MavResult::MAV_RESULT_ACCEPTED) {
+        let ack = gcs
+            .wait_for(2.0, |m| match m {
+                MavMessage::COMMAND_ACK(a)
+                    if a.command == mav::MavCmd::MAV_CMD_PREFLIGHT_STORAGE =>
+                {
+                    Some((a.result, a.progress))
+                }
+                _ => None,
+            })
+            .await
+            .expect("an answer to the save");
+        if ack.0 == mav::MavResult::MAV_RESULT_IN_PROGRESS {
+            assert_eq!(ack.1, 255, "progress unknown");
+        }
+        acks.push(ack.0);
+    }
+    assert_eq!(
+        acks,
+        [
+            mav::MavResult::MAV_RESULT_IN_PROGRESS,
+            mav::MavResult::MAV_RESULT_ACCEPTED
+        ]
+    );
+    assert!(
+        dir.join(t3_daemon::persist::PARAMS_FILE).exists(),
+        "on the disk when ACCEPTED"
+    );
     cancel.cancel();
     running.stop().unwrap();
 

@@ -105,6 +105,9 @@ async fn a_key_comes_only_over_a_secure_link_while_disarmed() {
             .is_some()
     );
     assert_eq!(t3_daemon::link::signing::load_key(&key_file).unwrap(), key);
+    // A second of telemetry under the key (the steps above can take only a few milliseconds:
+    // the count below must not depend on how fast they went).
+    tokio::time::sleep(std::time::Duration::from_secs(1)).await;
     cancel.cancel();
     running.stop().unwrap();
 

@@ -263,7 +263,7 @@ pub(super) async fn handle_command(
         return;
     }
     if command == mav::MavCmd::MAV_CMD_PREFLIGHT_STORAGE {
-        let result = preflight_storage(link, shared, p[0]).await;
+        let result = preflight_storage(link, shared, p[0], (header, from)).await;
         ack(link, header, command, result, from).await;
         return;
     }
@@ -375,6 +375,9 @@ pub(super) async fn run_request(
     }
 }
 
+/// How long a parameter save (MAV_CMD_PREFLIGHT_STORAGE) may take before it is reported failed.
+const SAVE_TIMEOUT: Duration = Duration::from_secs(3);
+
 /// COMMAND_ACK to the sender.
 pub(super) async fn ack(
     link: &Link,
@@ -383,10 +386,22 @@ pub(super) async fn ack(
     result: mav::MavResult,
     from: SocketAddr,
 ) {
+    ack_progress(link, to, command, result, 0, from).await;
+}
+
+/// COMMAND_ACK to the sender with a progress (0–100 %, 255 unknown) for IN_PROGRESS.
+async fn ack_progress(
+    link: &Link,
+    to: &MavHeader,
+    command: mav::MavCmd,
+    result: mav::MavResult,
+    progress: u8,
+    from: SocketAddr,
+) {
     let msg = MavMessage::COMMAND_ACK(mav::COMMAND_ACK_DATA {
         command,
         result,
-        progress: 0,
+        progress,
         result_param2: 0,
         target_system: to.system_id as u8,
         target_component: to.component_id,
@@ -396,7 +411,14 @@ pub(super) async fn ack(
 
 /// MAV_CMD_PREFLIGHT_STORAGE, parameters (param 1): 0 reload from the state directory, 1 save,
 /// 2 reset to the defaults (and save). Refused while armed, and without a state directory.
-async fn preflight_storage(link: &Link, shared: &Shared, action: f32) -> mav::MavResult {
+/// A save is a disk write: IN_PROGRESS goes to the sender at once, then ACCEPTED when the file
+/// is on the disk, FAILED when the write failed or took more than [`SAVE_TIMEOUT`].
+async fn preflight_storage(
+    link: &Link,
+    shared: &Shared,
+    action: f32,
+    (to, from): (&MavHeader, SocketAddr),
+) -> mav::MavResult {
     use mav::MavResult as R;
     if shared.snapshot.borrow().armed {
         return R::MAV_RESULT_DENIED;
@@ -406,8 +428,15 @@ async fn preflight_storage(link: &Link, shared: &Shared, action: f32) -> mav::Ma
     };
     let changed: Vec<(usize, ParamValue)> = match action as i32 {
         1 => {
-            shared.save_params();
-            return R::MAV_RESULT_ACCEPTED;
+            let Some((saver, generation)) = shared.save_params() else {
+                return R::MAV_RESULT_DENIED;
+            };
+            let command = mav::MavCmd::MAV_CMD_PREFLIGHT_STORAGE;
+            ack_progress(link, to, command, R::MAV_RESULT_IN_PROGRESS, 255, from).await;
+            return match tokio::time::timeout(SAVE_TIMEOUT, saver.saved(generation)).await {
+                Ok(true) => R::MAV_RESULT_ACCEPTED,
+                _ => R::MAV_RESULT_FAILED,
+            };
         }
         0 => match tokio::task::spawn_blocking(move || crate::persist::load_params(&dir)).await {
             Ok(Ok(Some(stored))) => {

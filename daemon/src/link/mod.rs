@@ -265,9 +265,9 @@ type Route = (usize, SocketAddr);
 struct Shared {
     params: Mutex<ParamStore>,
     /// The parameters' text to save (the saver task writes the newest), with a state dir.
-    param_saver: Option<tokio::sync::watch::Sender<String>>,
+    param_saver: Option<crate::persist::Saver>,
     /// The same for the mission, fence and rally points.
-    mission_saver: Option<tokio::sync::watch::Sender<String>>,
+    mission_saver: Option<crate::persist::Saver>,
     /// The flight logs' directory, and the transfer in progress.
     log_dir: Option<std::path::PathBuf>,
     log_stream: Mutex<Option<tokio::task::AbortHandle>>,
@@ -510,15 +510,15 @@ pub struct LinkSetup {
 }
 
 impl Shared {
-    /// Has the present table saved (when there is a state directory).
-    fn save_params(&self) {
-        if let Some(tx) = &self.param_saver {
-            let text = {
-                let store = self.params.lock().unwrap_or_else(|e| e.into_inner());
-                crate::persist::encode_params(&store)
-            };
-            tx.send_replace(text);
-        }
+    /// Has the present table saved (when there is a state directory): the saver and the
+    /// generation to wait for.
+    fn save_params(&self) -> Option<(&crate::persist::Saver, u64)> {
+        let saver = self.param_saver.as_ref()?;
+        let text = {
+            let store = self.params.lock().unwrap_or_else(|e| e.into_inner());
+            crate::persist::encode_params(&store)
+        };
+        Some((saver, saver.save(text)))
     }
 
     /// Has the mission, fence and rally points saved (when there is a state directory).
@@ -534,7 +534,7 @@ impl Shared {
                     speeds: None,
                 }
             };
-            tx.send_replace(crate::persist::encode_plan(&plan));
+            tx.save(crate::persist::encode_plan(&plan));
         }
     }
 }
