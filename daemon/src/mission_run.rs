@@ -156,12 +156,14 @@ impl FaultSpec {
     }
 
     /// Whether the vehicle may absorb this fault and fly on: a small accelerometer-bias step is
-    /// learnt by the estimator without a divergence. Such a flight is then judged as a mission
-    /// without a fault (completed, on track, no failsafe) instead of on the failsafe.
+    /// learnt by the estimator without a divergence; motors that still lift the vehicle with a
+    /// margin keep out of saturation. Such a flight is then judged as a mission without a fault
+    /// (completed, on track, no failsafe) instead of on the failsafe.
     pub fn absorbable(&self) -> bool {
+        use t3_hal::sim::SimFault as F;
         matches!(
             self.fault,
-            InjectedFault::Sim(t3_hal::sim::SimFault::AccelBias(..))
+            InjectedFault::Sim(F::AccelBias(..) | F::MotorWeak(_))
         )
     }
 }

@@ -173,6 +173,17 @@ fn an_accelerometer_bias_step_is_learnt_or_caught_as_a_divergence_and_lands() {
 }
 
 #[test]
+fn weak_motors_saturate_and_land_or_fly_on_with_a_margin() {
+    // 65 % of the thrust (hover needs 60 %): saturated while braking for 2 s → land, softly.
+    let r = fly(&["motor-weak:0.65@25"], &[]);
+    assert_lands(&r, Fault::MotorSaturation, Action::Land);
+    // 80 %: enough margin to fly the mission on, on track, without a failsafe.
+    let r = fly(&["motor-weak:0.8@25"], &[]);
+    assert!(r.passed, "{:?}", r.reasons);
+    assert!(r.failsafes.is_empty(), "{:?}", r.failsafes);
+}
+
+#[test]
 fn a_motor_failure_terminates_the_flight() {
     // One rotor out: the attitude passes FD_FAIL_R/P and the motors stop (PX4's failure
     // detector without a parachute). Controlled flight on three rotors — shifting the centre of
