@@ -428,6 +428,24 @@ pub struct CrsfSettings {
     /// The protocol.
     #[serde(default)]
     pub protocol: RcProtocol,
+    /// Fly from the sticks in the stick modes (Manual, Stabilized, Altitude, Position), as from
+    /// MANUAL_CONTROL; `false` only watches the receiver for its loss.
+    #[serde(default = "default_true")]
+    pub sticks: bool,
+    /// The channels (1-based) of roll, pitch, throttle and yaw: AETR (1, 2, 3, 4) by default.
+    #[serde(default = "aetr")]
+    pub channel_map: [u8; 4],
+    /// Reverse roll, pitch, throttle, yaw (a channel whose high end is left, back, low, left).
+    #[serde(default)]
+    pub reversed: [bool; 4],
+}
+
+fn default_true() -> bool {
+    true
+}
+
+fn aetr() -> [u8; 4] {
+    [1, 2, 3, 4]
 }
 
 impl CrsfSettings {
@@ -870,6 +888,9 @@ impl SerialSettings {
         if let Some(r) = &self.rc {
             port("rc", &r.port)?;
             baud("rc", r.baud())?;
+            if r.channel_map.iter().any(|&c| !(1..=16).contains(&c)) {
+                return Err(("rc.channel_map".into(), "channels 1..=16".into()));
+            }
         }
         Ok(())
     }

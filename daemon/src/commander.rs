@@ -153,6 +153,68 @@ pub struct ManualInput {
     pub r: f64,
 }
 
+/// How an RC receiver's channels map onto the sticks ([`ManualInput`]): channels 1000–2000 µs,
+/// centred at 1500.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RcSticks {
+    /// The channels (1-based) of roll, pitch, throttle and yaw.
+    pub channels: [u8; 4],
+    /// Reverse roll, pitch, throttle, yaw.
+    pub reversed: [bool; 4],
+}
+
+impl Default for RcSticks {
+    /// AETR: roll 1, pitch 2, throttle 3, yaw 4 (ExpressLRS's and EdgeTX's default).
+    fn default() -> Self {
+        Self {
+            channels: [1, 2, 3, 4],
+            reversed: [false; 4],
+        }
+    }
+}
+
+/// Around the centre, this fraction of a stick's half travel reads as centred.
+const STICK_DEADBAND: f64 = 0.02;
+
+impl RcSticks {
+    /// From the receiver's configuration: `None` when it is not to be flown from.
+    pub fn from_settings(s: &t3_config::daemon::CrsfSettings) -> Option<Self> {
+        s.sticks.then_some(Self {
+            channels: s.channel_map,
+            reversed: s.reversed,
+        })
+    }
+
+    /// The sticks of one RC frame; `None` when a channel is missing or outside 800–2200 µs (a
+    /// receiver that is not bound, or garbage).
+    pub fn input(&self, rc: &t3_hal::types::RcInput) -> Option<ManualInput> {
+        let mut axis = [0.0; 4];
+        for (k, a) in axis.iter_mut().enumerate() {
+            let ch = usize::from(self.channels[k]).checked_sub(1)?;
+            if ch >= usize::from(rc.count) {
+                return None;
+            }
+            let us = f64::from(*rc.channels.get(ch)?);
+            if !(800.0..=2200.0).contains(&us) {
+                return None;
+            }
+            let v = ((us - 1500.0) / 500.0).clamp(-1.0, 1.0);
+            let v = if self.reversed[k] { -v } else { v };
+            *a = if k != 2 && v.abs() < STICK_DEADBAND {
+                0.0
+            } else {
+                v
+            };
+        }
+        Some(ManualInput {
+            x: axis[1],
+            y: axis[0],
+            z: (axis[2] + 1.0) / 2.0,
+            r: axis[3],
+        })
+    }
+}
+
 /// What a ground station or script asks of the vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {

@@ -446,12 +446,24 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         ),
     };
     let realtime = cfg.realtime;
+    let rc_sticks = cfg
+        .serial_hal
+        .as_ref()
+        .and_then(|s| s.rc.as_ref())
+        .and_then(crate::commander::RcSticks::from_settings);
     let flight = match serial_hal {
         Some(hal) => std::thread::Builder::new()
             .name("flight".into())
             .spawn(move || {
                 ask_realtime();
-                run_flight(&vehicle, hal, flight_side, stop_flight, utc, log2)
+                run_flight(
+                    &vehicle,
+                    hal,
+                    flight_side,
+                    stop_flight,
+                    (utc, rc_sticks),
+                    log2,
+                )
             })?,
         None => {
             let hal = SimHal::new(
@@ -472,7 +484,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
                     if realtime {
                         ask_realtime();
                     }
-                    run_flight(&vehicle, hal, flight_side, stop_flight, utc, log2)
+                    run_flight(&vehicle, hal, flight_side, stop_flight, (utc, None), log2)
                 })?
         }
     };

@@ -332,6 +332,8 @@ pub struct FlightLoop {
     /// The pre-arm checks passed at their last run (every 25 ticks while disarmed).
     prearm_ok: bool,
     ticks: u64,
+    /// An RC receiver's channel map, when flown from.
+    rc_sticks: Option<crate::commander::RcSticks>,
 }
 
 impl FlightLoop {
@@ -365,6 +367,7 @@ impl FlightLoop {
             last_servo: f64::NEG_INFINITY,
             prearm_ok: false,
             ticks: 0,
+            rc_sticks: None,
         }
     }
 
@@ -507,6 +510,19 @@ impl FlightLoop {
         }
         self.commander
             .set_frame(self.core.origin().map(LocalFrame::new));
+        // An RC receiver flown from: its sticks are stick input, as MANUAL_CONTROL is.
+        if let (Some(map), Some(rc)) = (self.rc_sticks, tick.rc)
+            && !rc.failsafe
+            && let Some(input) = map.input(&rc)
+        {
+            let est = self.core.estimate();
+            self.commander.handle(Request::Manual(input), &est);
+        }
+    }
+
+    /// Flies from an RC receiver's sticks (`None`: the receiver, if any, is only watched).
+    pub fn set_rc_sticks(&mut self, sticks: Option<crate::commander::RcSticks>) {
+        self.rc_sticks = sticks;
     }
 
     /// The control part of a tick: the commander's guidance, the core's update; the actuator
@@ -636,16 +652,18 @@ impl FlightLoop {
 }
 
 /// Runs the flight loop on `hal` until `stop` is set or the HAL fails. `utc_at_zero` sets the
-/// vehicle's clock (UTC, Unix seconds, at flight time zero).
+/// vehicle's clock (UTC, Unix seconds, at flight time zero); `rc_sticks` flies from an RC
+/// receiver's sticks.
 pub fn run_flight<H: Hal>(
     vehicle: &t3_config::Vehicle,
     mut hal: H,
     ch: FlightChannels,
     stop: Arc<AtomicBool>,
-    utc_at_zero: Option<f64>,
+    (utc_at_zero, rc_sticks): (Option<f64>, Option<crate::commander::RcSticks>),
     log: Option<crate::flight_log::LogSender>,
 ) -> Result<(), t3_hal::HalError> {
     let mut fl = FlightLoop::new(vehicle);
+    fl.set_rc_sticks(rc_sticks);
     if let Some(utc) = utc_at_zero {
         fl.set_utc_at_zero(utc);
     }

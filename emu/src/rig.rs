@@ -199,6 +199,9 @@ impl Rig {
                 } else {
                     RcProtocol::Crsf
                 },
+                sticks: true,
+                channel_map: [1, 2, 3, 4],
+                reversed: [false; 4],
             }),
             imu_samples_per_tick: 2,
             probe_timeout_ms: 3000,

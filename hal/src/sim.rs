@@ -46,6 +46,13 @@ pub struct SimHalConfig {
 /// The simulated RC receiver's frame period, s (CRSF at 50 Hz).
 pub const RC_FRAME_PERIOD: f64 = 0.02;
 
+/// The simulated transmitter's sticks at rest: centred, throttle (channel 3, AETR) low, µs.
+pub const RC_CENTRED: [u16; 16] = {
+    let mut c = [1500u16; 16];
+    c[2] = 1000;
+    c
+};
+
 impl Default for SimHalConfig {
     fn default() -> Self {
         Self {
@@ -114,6 +121,8 @@ pub struct SimHal {
     last_servo: [f64; 2],
     /// When the simulated RC receiver sends its next frame (`None`: no receiver).
     rc_next: Option<f64>,
+    /// What its channels read, µs.
+    rc_channels: [u16; 16],
 }
 
 impl SimHal {
@@ -154,7 +163,14 @@ impl SimHal {
             jammed: None,
             last_servo: [0.0; 2],
             rc_next: config.rc_receiver.then_some(0.0),
+            rc_channels: RC_CENTRED,
         })
+    }
+
+    /// Moves the simulated transmitter's sticks: what the RC receiver's channels read from the
+    /// next frame on, µs ([`RC_CENTRED`] at the start).
+    pub fn set_rc_channels(&mut self, channels: [u16; 16]) {
+        self.rc_channels = channels;
     }
 
     /// Injects `fault` from the next tick on (a second of the same kind replaces the first).
@@ -426,11 +442,9 @@ impl Hal for SimHal {
             && self.now.as_secs_f64() >= *next
         {
             *next += RC_FRAME_PERIOD;
-            let mut channels = [1500u16; 16];
-            channels[2] = 1000; // throttle (AETR order) low
             tick.rc = Some(crate::types::RcInput {
                 t: self.now,
-                channels,
+                channels: self.rc_channels,
                 count: 16,
                 link_quality: 100,
                 failsafe: false,
