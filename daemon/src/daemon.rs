@@ -461,7 +461,8 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
                     hal,
                     flight_side,
                     stop_flight,
-                    (utc, rc_sticks),
+                    utc,
+                    rc_sticks,
                     log2,
                 )
             })?,
@@ -484,7 +485,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
                     if realtime {
                         ask_realtime();
                     }
-                    run_flight(&vehicle, hal, flight_side, stop_flight, (utc, None), log2)
+                    run_flight(&vehicle, hal, flight_side, stop_flight, utc, None, log2)
                 })?
         }
     };

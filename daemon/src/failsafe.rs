@@ -424,8 +424,8 @@ pub struct Monitor {
     remaining: f64,
     last_now: Option<f64>,
     resets_at_arm: u32,
-    /// Since when every GNSS fix has failed the estimator's horizontal test (−∞: not now).
-    gnss_refused_since: f64,
+    /// Since when every GNSS fix has failed the estimator's horizontal test.
+    gnss_refused_since: Option<f64>,
     /// The last RC frame without the receiver's failsafe flag (`None`: no receiver seen yet).
     rc_last: Option<f64>,
     /// The RC receiver is lost (silent, or in its own failsafe) — not just the MAVLink sticks.
@@ -454,7 +454,7 @@ impl Monitor {
             remaining: f64::NAN,
             last_now: None,
             resets_at_arm: 0,
-            gnss_refused_since: f64::NEG_INFINITY,
+            gnss_refused_since: None,
             rc_last: None,
             rc_receiver_lost: false,
         }
@@ -623,12 +623,12 @@ impl Monitor {
         if t.gnss.is_some() {
             let refused = o.ekf.pos_test_ratio > 1.0 || o.ekf.vel_test_ratio > 1.0;
             if !refused {
-                self.gnss_refused_since = f64::NEG_INFINITY;
-            } else if self.gnss_refused_since == f64::NEG_INFINITY {
-                self.gnss_refused_since = o.now;
+                self.gnss_refused_since = None;
+            } else if self.gnss_refused_since.is_none() {
+                self.gnss_refused_since = Some(o.now);
             }
         }
-        let refusing = self.gnss_refused_since.is_finite() && o.now - self.gnss_refused_since > 2.0;
+        let refusing = self.gnss_refused_since.is_some_and(|s| o.now - s > 2.0);
         self.latch(
             Fault::Estimator,
             o.flying && (o.ekf.divergence_resets > self.resets_at_arm || refusing) && !lost,

@@ -515,8 +515,7 @@ impl FlightLoop {
             && !rc.failsafe
             && let Some(input) = map.input(&rc)
         {
-            let est = self.core.estimate();
-            self.commander.handle(Request::Manual(input), &est);
+            self.request(Request::Manual(input));
         }
     }
 
@@ -659,7 +658,8 @@ pub fn run_flight<H: Hal>(
     mut hal: H,
     ch: FlightChannels,
     stop: Arc<AtomicBool>,
-    (utc_at_zero, rc_sticks): (Option<f64>, Option<crate::commander::RcSticks>),
+    utc_at_zero: Option<f64>,
+    rc_sticks: Option<crate::commander::RcSticks>,
     log: Option<crate::flight_log::LogSender>,
 ) -> Result<(), t3_hal::HalError> {
     let mut fl = FlightLoop::new(vehicle);

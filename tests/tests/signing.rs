@@ -14,7 +14,7 @@ async fn only_the_right_key_arms_the_vehicle() {
     t3_daemon::link::signing::store_key(&key_file, &key).unwrap();
     let hex: String = key.iter().map(|b| format!("{b:02x}")).collect();
     let state = dir.clone();
-    let out = support::fly_client_cfg(
+    let out = support::fly_client_full(
         "signing_check.py",
         2.0,
         5,
@@ -31,7 +31,8 @@ async fn only_the_right_key_arms_the_vehicle() {
         },
         move |peer, daemon| vec![peer.to_string(), daemon.to_string(), hex],
     )
-    .await;
+    .await
+    .0;
     assert!(out.contains("right key: armed"), "{out}");
     assert!(
         out.contains("signing: right key commands, none of the others"),

@@ -8,7 +8,7 @@ mod support;
 async fn the_tlog_holds_both_directions_and_pymavlink_reads_it() {
     let dir = std::env::temp_dir().join(format!("t3-tlog-{}", std::process::id()));
     let logs = dir.clone();
-    support::fly_client_cfg(
+    support::fly_client_full(
         "pymavlink_gcs.py",
         4.0,
         3,

@@ -795,23 +795,19 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         params,
         json,
     } = command;
-    let parsed = faults
-        .iter()
-        .map(|f| {
-            f.parse::<t3_daemon::mission_run::FaultSpec>()
-                .map_err(|e| format!("--fault {e}"))
-        })
-        .collect::<Result<Vec<_>, _>>()
-        .and_then(|f| {
-            Ok((
-                f,
-                params
-                    .iter()
-                    .map(|p| parse_param(p))
-                    .collect::<Result<Vec<_>, _>>()?,
-            ))
-        });
-    let (fault_specs, param_values) = match parsed {
+    let parsed = || -> Result<_, String> {
+        let faults = faults
+            .iter()
+            .map(|f| f.parse::<t3_daemon::mission_run::FaultSpec>())
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| format!("--fault {e}"))?;
+        let params = params
+            .iter()
+            .map(|p| parse_param(p))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((faults, params))
+    };
+    let (fault_specs, param_values) = match parsed() {
         Ok(x) => x,
         Err(e) => {
             eprintln!("t3d: {e}");

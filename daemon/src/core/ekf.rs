@@ -129,6 +129,17 @@ struct FusedAt {
     vertical: f64,
 }
 
+impl FusedAt {
+    /// Every group at `t`.
+    fn all(t: f64) -> Self {
+        Self {
+            horizontal_position: t,
+            horizontal_velocity: t,
+            vertical: t,
+        }
+    }
+}
+
 /// The filter.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Ekf {
@@ -405,21 +416,13 @@ impl Ekf {
             }
             self.status.gnss_initialised = true;
             self.last_gnss = Some(t);
-            self.fused_at = FusedAt {
-                horizontal_position: t,
-                horizontal_velocity: t,
-                vertical: t,
-            };
+            self.fused_at = FusedAt::all(t);
             return;
         }
         if !refused_all_along {
             // The fixes had stopped (an outage shorter than the fusion timeout): the time they
             // may now be refused before it counts as a divergence starts again.
-            self.fused_at = FusedAt {
-                horizontal_position: t,
-                horizontal_velocity: t,
-                vertical: t,
-            };
+            self.fused_at = FusedAt::all(t);
         }
         let then = self.past(t);
         // Test ratios: horizontal position, horizontal velocity, height, vertical velocity.

@@ -80,24 +80,13 @@ pub async fn fly_client_args(
     kind: t3_daemon::link::LinkKind,
     args: impl FnOnce(u16, u16) -> Vec<String>,
 ) -> String {
-    fly_client_cfg(script, speed, seed, kind, |_| {}, args).await
-}
-
-/// [`fly_client_args`] with the daemon's configuration changed by `tweak` first.
-pub async fn fly_client_cfg(
-    script: &str,
-    speed: f64,
-    seed: u64,
-    kind: t3_daemon::link::LinkKind,
-    tweak: impl FnOnce(&mut t3_daemon::daemon::DaemonConfig),
-    args: impl FnOnce(u16, u16) -> Vec<String>,
-) -> String {
-    fly_client_full(script, speed, seed, kind, tweak, args)
+    fly_client_full(script, speed, seed, kind, |_| {}, args)
         .await
         .0
 }
 
-/// [`fly_client_cfg`], returning also the daemon's last snapshot (taken before it stops).
+/// [`fly_client_args`] with the daemon's configuration changed by `tweak` first, returning also
+/// the daemon's last snapshot (taken before it stops).
 pub async fn fly_client_full(
     script: &str,
     speed: f64,
