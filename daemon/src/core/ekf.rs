@@ -107,7 +107,7 @@ pub struct EkfStatus {
     pub rejected: u32,
     /// Resets to GNSS after a fusion timeout.
     pub resets: u32,
-    /// Resets while fixes kept coming (a group of them refused by the gate for
+    /// Resets while fixes kept coming (all of them, or the horizontal ones, refused by the gate for
     /// [`DIVERGENCE_TIMEOUT`]): the filter had left its measurements — a divergence, not an
     /// outage.
     pub divergence_resets: u32,
@@ -476,7 +476,10 @@ impl Ekf {
                 self.fused_at.vertical = t;
             }
             self.status.resets += 1;
-            self.status.divergence_resets += 1;
+            // Only a horizontal one is a divergence: the height is held by the barometer as
+            // well, and a receiver's vertical fixes lag a climb (a late fix on a loaded serial
+            // path is refused for a second); the reset heals the state either way.
+            self.status.divergence_resets += u32::from(horizontal);
             self.raise_accel_bias_uncertainty();
             self.last_gnss = Some(t);
         }
