@@ -1,6 +1,6 @@
 //! Fixed-step integration of the constrained dynamics.
 
-use crate::dynamics::{Accelerations, Model, Wrenches};
+use crate::dynamics::{Accelerations, JointModel, Model, Wrenches};
 use crate::state::{Kinematics, State};
 
 /// Evaluates the state derivative: the constrained accelerations under the wrenches that
@@ -55,24 +55,21 @@ where
     F: FnMut(f64, &State, &Kinematics) -> Wrenches,
 {
     let h2 = 0.5 * dt;
-    let s2 = State {
-        q: state.q + state.qd * h2,
-        qd: state.qd + k1.qdd * h2,
-    };
+    let s2 = state.with(state.q + state.qd * h2, state.qd + k1.qdd * h2);
     let (_, k2) = evaluate(model, &s2, h2, forces);
-    let s3 = State {
-        q: state.q + s2.qd * h2,
-        qd: state.qd + k2.qdd * h2,
-    };
+    let s3 = state.with(state.q + s2.qd * h2, state.qd + k2.qdd * h2);
     let (_, k3) = evaluate(model, &s3, h2, forces);
-    let s4 = State {
-        q: state.q + s3.qd * dt,
-        qd: state.qd + k3.qdd * dt,
-    };
+    let s4 = state.with(state.q + s3.qd * dt, state.qd + k3.qdd * dt);
     let (_, k4) = evaluate(model, &s4, dt, forces);
     let sixth = dt / 6.0;
-    State {
-        q: state.q + (state.qd + (s2.qd + s3.qd) * 2.0 + s4.qd) * sixth,
-        qd: state.qd + (k1.qdd + (k2.qdd + k3.qdd) * 2.0 + k4.qdd) * sixth,
+    let mut next = state.with(
+        state.q + (state.qd + (s2.qd + s3.qd) * 2.0 + s4.qd) * sixth,
+        state.qd + (k1.qdd + (k2.qdd + k3.qdd) * 2.0 + k4.qdd) * sixth,
+    );
+    // Between steps, never inside one: a part near the Euler singularity gets a new chart (the
+    // paper's yaw constraint is written in the global Euler angles, so that model keeps them).
+    if model.joint_model == JointModel::Cardan {
+        next.rebase_charts();
     }
+    next
 }

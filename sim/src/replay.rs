@@ -287,10 +287,11 @@ where
         }
         // The evaluation above is the step's first RK4 stage.
         state = rk4_step_from(&model, &state, &acc, opts.dt, forces(input));
-        if !state.q.iter().chain(state.qd.iter()).all(|x| x.is_finite())
-            || state.q[4].abs() > 1.55
-            || state.q[10].abs() > 1.55
-        {
+        // Any attitude is simulated (the integrator changes charts near the Euler singularity;
+        // the paper's yaw model keeps the global angles and stops short of it).
+        let singular = model.joint_model == JointModel::PaperYaw
+            && (state.q[4].abs() > 1.55 || state.q[10].abs() > 1.55);
+        if !state.q.iter().chain(state.qd.iter()).all(|x| x.is_finite()) || singular {
             return Err(ReplayError::Diverged { t: t + opts.dt });
         }
     }

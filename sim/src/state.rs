@@ -25,32 +25,131 @@ impl Part {
             Part::Fp => 6,
         }
     }
+
+    /// Index of the part in per-part arrays (TGP 0, FP 1).
+    #[inline]
+    pub const fn index(self) -> usize {
+        match self {
+            Part::Tgp => 0,
+            Part::Fp => 1,
+        }
+    }
 }
 
 /// Position and velocity in generalised coordinates: `q = [p_t, Θ_t, p_f, Θ_f]` (NED metres,
 /// ZYX radians) and `q̇`.
+///
+/// **Charts.** ZYX Euler angles are singular at ±90° of pitch, so each part's angles are taken
+/// in a chart: its body-to-world rotation is `C·R_zyx(Θ)`, with `C` the identity (`None`, the
+/// paper's coordinates exactly) until the part's pitch in its chart passes
+/// [`CHART_PITCH_LIMIT`]; then [`State::rebase_charts`] moves the attitude into `C` and restarts
+/// `Θ` at zero (the body rates, hence `Θ̇ = ω`, and the U-K equations are unchanged: `W`, `M_Θ`
+/// and the constraint rows depend on the body rates and the rotation only). A flip, a tumble or
+/// a vehicle upside down on the ground is simulated like any other attitude. [`State::euler`]
+/// gives the ZYX angles of the whole rotation (for reports and the replay CSV).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct State {
     /// Generalised coordinates.
     pub q: Vec12,
     /// Their time derivatives.
     pub qd: Vec12,
+    /// Each part's chart `C` (TGP, FP): `None` is the identity.
+    pub chart: [Option<Mat3>; 2],
 }
 
+/// The pitch (rad, in a part's chart) beyond which its chart is moved: far from the singularity
+/// at 90°, and beyond anything ordinary flight reaches, so a flight that never tumbles keeps the
+/// paper's coordinates bit for bit.
+pub const CHART_PITCH_LIMIT: f64 = 1.0;
+
+/// Roll and yaw (rad) beyond which a chart is moved too: not a singularity, but a part spinning
+/// for minutes would lose the angles' precision.
+pub const CHART_ANGLE_LIMIT: f64 = 8.0 * std::f64::consts::PI;
+
 impl State {
+    /// A state in the identity charts.
+    pub fn new(q: Vec12, qd: Vec12) -> Self {
+        Self {
+            q,
+            qd,
+            chart: [None; 2],
+        }
+    }
+
+    /// The same charts, other coordinates (the integrator's stages).
+    #[inline]
+    pub fn with(&self, q: Vec12, qd: Vec12) -> Self {
+        Self {
+            q,
+            qd,
+            chart: self.chart,
+        }
+    }
+
+    /// Body-to-world rotation of a part.
+    pub fn rotation(&self, part: Part) -> Mat3 {
+        let r = EulerTrig::new(&self.coordinates(part)).rotation();
+        match self.chart[part.index()] {
+            Some(c) => c * r,
+            None => r,
+        }
+    }
+
+    /// Moves the chart of each part whose angles passed [`CHART_PITCH_LIMIT`] (or
+    /// [`CHART_ANGLE_LIMIT`]): the same physical state, with `Θ = 0` and `Θ̇ = ω`. Returns
+    /// whether any chart moved.
+    #[inline]
+    pub fn rebase_charts(&mut self) -> bool {
+        let mut moved = false;
+        for part in [Part::Tgp, Part::Fp] {
+            let o = part.offset() + 3;
+            let (roll, pitch, yaw) = (self.q[o], self.q[o + 1], self.q[o + 2]);
+            if pitch.abs() > CHART_PITCH_LIMIT
+                || roll.abs() > CHART_ANGLE_LIMIT
+                || yaw.abs() > CHART_ANGLE_LIMIT
+            {
+                self.rebase(part);
+                moved = true;
+            }
+        }
+        moved
+    }
+
+    /// Moves a part's chart to its present attitude (see [`State`]).
+    pub fn rebase(&mut self, part: Part) {
+        let o = part.offset() + 3;
+        let trig = EulerTrig::new(&self.coordinates(part));
+        let omega = trig.w() * self.euler_rate(part);
+        let r = self.rotation(part);
+        // Re-orthonormalised, so that rounding does not accumulate over many moves.
+        let c = nalgebra::Rotation3::from_matrix(&r).into_inner();
+        self.chart[part.index()] = Some(c);
+        self.q.fixed_rows_mut::<3>(o).fill(0.0);
+        self.qd.fixed_rows_mut::<3>(o).copy_from(&omega);
+    }
+
     /// COM position of a part, NED, m.
     pub fn position(&self, part: Part) -> Vec3 {
         self.q.fixed_rows::<3>(part.offset()).into_owned()
     }
-    /// ZYX Euler angles `[φ, θ, ψ]` of a part, rad.
+    /// ZYX Euler angles `[φ, θ, ψ]` of a part's attitude, rad (of the whole rotation: equal to
+    /// the coordinates in the identity chart).
     pub fn euler(&self, part: Part) -> Vec3 {
+        match self.chart[part.index()] {
+            None => self.coordinates(part),
+            Some(_) => euler_zyx(&self.rotation(part)),
+        }
+    }
+
+    /// The part's angular coordinates `Θ`, in its chart, rad.
+    pub fn coordinates(&self, part: Part) -> Vec3 {
         self.q.fixed_rows::<3>(part.offset() + 3).into_owned()
     }
     /// COM velocity of a part, NED, m/s.
     pub fn velocity(&self, part: Part) -> Vec3 {
         self.qd.fixed_rows::<3>(part.offset()).into_owned()
     }
-    /// Euler-angle rates of a part, rad/s.
+    /// Euler-angle rates of a part (of its coordinates, in its chart), rad/s.
     pub fn euler_rate(&self, part: Part) -> Vec3 {
         self.qd.fixed_rows::<3>(part.offset() + 3).into_owned()
     }
@@ -76,10 +175,7 @@ impl State {
         q.fixed_rows_mut::<3>(3).copy_from(&euler_t);
         q.fixed_rows_mut::<3>(6).copy_from(&p_f);
         q.fixed_rows_mut::<3>(9).copy_from(&euler_f);
-        Self {
-            q,
-            qd: Vec12::zeros(),
-        }
+        Self::new(q, Vec12::zeros())
     }
 }
 
@@ -93,9 +189,9 @@ pub struct BodyKinematics {
     pub v: Vec3,
     /// Euler-angle rates, rad/s.
     pub euler_rate: Vec3,
-    /// Sines and cosines of the Euler angles.
+    /// Sines and cosines of the Euler angles (the coordinates, in the part's chart).
     pub trig: EulerTrig,
-    /// Body-to-world rotation.
+    /// Body-to-world rotation (the chart's included).
     pub r: Mat3,
     /// Euler-rate map `W`.
     pub w: Mat3,
@@ -116,12 +212,16 @@ impl BodyKinematics {
         let euler_rate = state.qd.fixed_rows::<3>(o + 3).into_owned();
         let trig = EulerTrig::new(&euler);
         let w = trig.w();
+        let r = match state.chart[part.index()] {
+            Some(c) => c * trig.rotation(),
+            None => trig.rotation(),
+        };
         Self {
             p: state.q.fixed_rows::<3>(o).into_owned(),
             v: state.qd.fixed_rows::<3>(o).into_owned(),
             euler_rate,
             trig,
-            r: trig.rotation(),
+            r,
             w,
             w_inv: trig.w_inv(),
             omega: w * euler_rate,

@@ -399,6 +399,11 @@ impl World {
                 reason: "non-finite state".into(),
             });
         }
+        // The Cardan joint model changes chart before a singularity (see `State`); the paper's
+        // yaw constraint is written in the global Euler angles and keeps them.
+        if self.plant.model.joint_model == JointModel::Cardan {
+            return Ok(());
+        }
         for (name, i) in [("TGP", 4), ("FP", 10)] {
             if self.state.q[i].abs() > 89f64.to_radians() {
                 return Err(SimError::Diverged {

@@ -126,10 +126,7 @@ fn project_velocity(m: &t3_sim::dynamics::Model, s: State) -> State {
     let minv = mm.try_inverse().unwrap();
     let g = a * minv * a.transpose();
     let lam = g.try_inverse().unwrap() * (a * s.qd);
-    State {
-        q: s.q,
-        qd: s.qd - minv * a.transpose() * lam,
-    }
+    s.with(s.q, s.qd - minv * a.transpose() * lam)
 }
 
 #[test]
