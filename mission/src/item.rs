@@ -206,7 +206,9 @@ impl MissionItem {
     }
 
     /// An item whose x and y are given as the floats MISSION_ITEM, `.plan` and `QGC WPL 110`
-    /// carry (degrees, metres or the value), rounded to the integer form; not finite: 0.
+    /// carry (degrees, metres or the value), rounded to the integer form. A value that is not a
+    /// number (or beyond the integer range) becomes `i32::MAX`, which no validation accepts as a
+    /// position — never 0°N 0°E — except a NaN of NAV_LAND and NAV_TAKEOFF: 0 ("here").
     pub fn from_float_xy(
         command: u16,
         frame: u8,
@@ -216,12 +218,18 @@ impl MissionItem {
         z: f32,
     ) -> Self {
         let scale = Self::xy_scale(frame);
+        let here = matches!(command, cmd::NAV_LAND | cmd::NAV_TAKEOFF);
         let int = |v: f64| {
-            let v = v * scale;
-            if v.is_finite() {
-                v.round().clamp(f64::from(i32::MIN), f64::from(i32::MAX)) as i32
-            } else {
+            let scaled = (v * scale).round();
+            if v.is_nan() && here {
                 0
+            } else if scaled.is_finite()
+                && scaled >= f64::from(i32::MIN)
+                && scaled < f64::from(i32::MAX)
+            {
+                scaled as i32
+            } else {
+                i32::MAX
             }
         };
         Self {
@@ -252,6 +260,10 @@ impl MissionItem {
         f64::from(self.y) * 1e-7
     }
 }
+
+/// The largest altitude (above or below the reference of the item's frame, m) an item may give:
+/// beyond it the number is an error, never a height to fly to.
+pub const ALTITUDE_LIMIT_M: f64 = 10_000.0;
 
 /// Why an item or a list was refused; maps onto `MAV_MISSION_RESULT`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -424,7 +436,14 @@ pub fn validate_item(list: MissionType, seq: u16, item: &MissionItem) -> Result<
                 return Err(ItemError::BadPosition { seq, lat, lon });
             }
         }
-        if !item.z.is_finite() && !matches!(c, NAV_LAND) {
+        // Above mean sea level, home or the local origin: the limit holds for each.
+        let z = f64::from(item.z);
+        let z_bad = if z.is_finite() {
+            z.abs() > ALTITUDE_LIMIT_M
+        } else {
+            !matches!(c, NAV_LAND)
+        };
+        if z_bad {
             return Err(ItemError::BadParam {
                 seq,
                 param: 7,
@@ -469,6 +488,18 @@ pub fn validate_item(list: MissionType, seq: u16, item: &MissionItem) -> Result<
             if !whole(p[3], 59.0, false) {
                 return Err(bad(4, p[3]));
             }
+        }
+        // Param 1 = 1: the current position; otherwise the item's, which must be one.
+        DO_SET_HOME
+            if (p[0].is_nan() || p[0] < 0.5)
+                && frame::is_global(item.frame)
+                && (item.lat().abs() > 90.0 || item.lon().abs() > 180.0) =>
+        {
+            return Err(ItemError::BadPosition {
+                seq,
+                lat: item.lat(),
+                lon: item.lon(),
+            });
         }
         FENCE_CIRCLE_INCLUSION | FENCE_CIRCLE_EXCLUSION if !(p[0].is_finite() && p[0] > 0.0) => {
             return Err(bad(1, p[0]));

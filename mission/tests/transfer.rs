@@ -290,3 +290,88 @@ fn bad_items_are_refused_with_the_matching_result() {
         Some(TransferResult::NoSpace)
     );
 }
+
+/// Hostile numbers in an item are refused with the MAV_MISSION result that names them, and the
+/// stored list is left as it was: never a waypoint at 0°N 0°E from a NaN, never 1e30 m.
+#[test]
+fn impossible_positions_and_altitudes_are_refused_whole() {
+    let mut s = MissionServer::<u8>::default();
+    assert_eq!(
+        upload(&mut s, MissionType::Mission, &[wp(0), wp(1)]),
+        TransferResult::Accepted
+    );
+    let nan_float = MissionItem::from_float_xy(
+        cmd::NAV_WAYPOINT,
+        frame::GLOBAL_RELATIVE_ALT,
+        [0.0; 4],
+        f64::NAN,
+        f64::NAN,
+        5.0,
+    );
+    assert_ne!((nan_float.x, nan_float.y), (0, 0), "NaN became 0°N 0°E");
+    let inf_float = MissionItem::from_float_xy(
+        cmd::NAV_WAYPOINT,
+        frame::GLOBAL,
+        [0.0; 4],
+        47.0,
+        f64::INFINITY,
+        500.0,
+    );
+    let huge =
+        MissionItem::from_float_xy(cmd::NAV_WAYPOINT, frame::GLOBAL, [0.0; 4], 1e30, 8.0, 500.0);
+    let mut lat_91 = wp(0);
+    lat_91.x = 910_000_000;
+    let mut lon_181 = wp(0);
+    lon_181.y = 1_810_000_000;
+    let mut alt_huge = wp(0);
+    alt_huge.z = 1e30;
+    let mut alt_inf = wp(0);
+    alt_inf.z = f32::NEG_INFINITY;
+    let mut home_far = speed(1.0);
+    home_far.command = cmd::DO_SET_HOME;
+    home_far.frame = frame::GLOBAL_INT;
+    home_far.params = [0.0; 4];
+    home_far.x = 950_000_000;
+    for (what, bad, want) in [
+        ("NaN position", nan_float, TransferResult::InvalidParam(5)),
+        (
+            "infinite longitude",
+            inf_float,
+            TransferResult::InvalidParam(5),
+        ),
+        ("latitude 1e30", huge, TransferResult::InvalidParam(5)),
+        ("latitude 91", lat_91, TransferResult::InvalidParam(5)),
+        ("longitude 181", lon_181, TransferResult::InvalidParam(5)),
+        ("altitude 1e30", alt_huge, TransferResult::InvalidParam(7)),
+        ("altitude -inf", alt_inf, TransferResult::InvalidParam(7)),
+        (
+            "home at latitude 95",
+            home_far,
+            TransferResult::InvalidParam(5),
+        ),
+    ] {
+        assert_eq!(
+            upload(&mut s, MissionType::Mission, &[wp(0), bad]),
+            want,
+            "{what}"
+        );
+        assert_eq!(
+            &s.list(MissionType::Mission)[..],
+            &[wp(0), wp(1)][..],
+            "{what} changed the stored list"
+        );
+    }
+    // NaN is "here" for a landing, as before.
+    let land_here = MissionItem::from_float_xy(
+        cmd::NAV_LAND,
+        frame::GLOBAL_RELATIVE_ALT,
+        [0.0; 4],
+        f64::NAN,
+        f64::NAN,
+        0.0,
+    );
+    assert_eq!(
+        upload(&mut s, MissionType::Mission, &[wp(0), land_here]),
+        TransferResult::Accepted
+    );
+}
