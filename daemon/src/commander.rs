@@ -215,6 +215,18 @@ impl RcSticks {
     }
 }
 
+/// What DO_CHANGE_SPEED asks for (its param 2: -1 and -2 are the spec's "no change" and
+/// "default").
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum SpeedChange {
+    /// No change.
+    Keep,
+    /// Back to the cruise speed (MPC_XY_CRUISE).
+    Default,
+    /// This horizontal speed, m/s (0–20).
+    To(f64),
+}
+
 /// What a ground station or script asks of the vehicle.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Request {
@@ -254,8 +266,8 @@ pub enum Request {
         /// Heading, rad.
         yaw: Option<f64>,
     },
-    /// Change the horizontal speed (DO_CHANGE_SPEED), m/s.
-    ChangeSpeed(f64),
+    /// Change the horizontal speed (DO_CHANGE_SPEED).
+    ChangeSpeed(SpeedChange),
     /// A new mission (validated).
     Mission(Arc<[MissionItem]>),
     /// Make an item current (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT).
@@ -942,11 +954,21 @@ impl Commander {
                     Some(Leg::new(here, target, self.now, self.cruise()).joining(self.sp.velocity));
                 Outcome::Accepted
             }
-            Request::ChangeSpeed(v) => {
-                if !(v.is_finite() && v > 0.0 && v <= 20.0) {
-                    return Outcome::Denied("Speed change denied: out of range".into());
-                }
-                self.speed = Some(v);
+            Request::ChangeSpeed(change) => {
+                let v = match change {
+                    SpeedChange::Keep => return Outcome::Accepted,
+                    SpeedChange::Default => {
+                        self.speed = None;
+                        self.cruise()
+                    }
+                    SpeedChange::To(v) if v.is_finite() && v > 0.0 && v <= 20.0 => {
+                        self.speed = Some(v);
+                        v
+                    }
+                    SpeedChange::To(_) => {
+                        return Outcome::Denied("Speed change denied: out of range".into());
+                    }
+                };
                 // The leg in progress goes on at the new speed.
                 if let Some(l) = self.leg {
                     let from = self.sp.position;
@@ -964,7 +986,14 @@ impl Commander {
                 Outcome::Accepted
             }
             Request::Mission(items) => {
+                let cleared = items.is_empty();
                 self.mission = Some(Executor::new(items));
+                // The mission flown was deleted (MISSION_CLEAR_ALL): stop and hold where it is,
+                // as PX4 loiters; never fly the deleted leg on.
+                if cleared && self.mode == FlightMode::Mission && self.armed && !self.landed {
+                    self.takeoff_from = None;
+                    return self.set_mode(FlightMode::Hold, est);
+                }
                 Outcome::Accepted
             }
             Request::MissionSetCurrent(seq) => {
@@ -1126,12 +1155,16 @@ impl Commander {
         } else {
             self.params.takeoff_altitude
         };
-        let from = if self.landed {
-            est.position
+        let (from, climb) = if self.landed {
+            (est.position, alt)
         } else {
-            self.sp.position
+            // In the air the altitude is above home, as on the ground: climb to it, never by
+            // it again; already higher, hold the height (PX4's navigator does the same).
+            let from = self.sp.position;
+            let base = self.home.map_or(from[2], |h| h[2]);
+            (from, (from[2] - (base - alt)).max(0.0))
         };
-        self.takeoff_from = Some((self.now.max(self.arm_time + SPOOL_UP), from, alt));
+        self.takeoff_from = Some((self.now.max(self.arm_time + SPOOL_UP), from, climb));
         self.leg = None;
         self.mode = FlightMode::Takeoff;
     }

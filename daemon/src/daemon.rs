@@ -53,7 +53,17 @@ pub struct DaemonConfig {
     /// The flight thread at real-time priority (SCHED_FIFO 60) on the simulator backend too,
     /// as it always asks for on the serial backend.
     pub realtime: bool,
+    /// The watchdog's limit: the flight thread publishing no tick for this long (wall clock;
+    /// longer in proportion at a simulator speed below 1) is a stall, reported as a failure.
+    pub watchdog_stall: std::time::Duration,
+    /// Faults injected into the simulator backend at these flight times, s (drills; the serial
+    /// backend ignores them).
+    pub sim_faults: Vec<(f64, t3_hal::sim::SimFault)>,
 }
+
+/// The default [`DaemonConfig::watchdog_stall`]: 250 ticks at 500 Hz. A flight thread that has
+/// not ticked for half a second is not flying the vehicle.
+pub const WATCHDOG_STALL: std::time::Duration = std::time::Duration::from_millis(500);
 
 impl Default for DaemonConfig {
     /// As PX4 SITL: a ground-station link sending to 14550, an API link sending to 14540, a TCP
@@ -81,6 +91,8 @@ impl Default for DaemonConfig {
             tlog: false,
             signing: None,
             realtime: false,
+            watchdog_stall: WATCHDOG_STALL,
+            sim_faults: Vec::new(),
         };
         cfg.set_links(&settings.links);
         cfg
@@ -243,12 +255,30 @@ pub struct Running {
     flight: std::thread::JoinHandle<Result<(), t3_hal::HalError>>,
     stop: Arc<AtomicBool>,
     snapshot: tokio::sync::watch::Receiver<crate::runtime::Snapshot>,
+    failure: tokio::sync::watch::Receiver<Option<String>>,
 }
 
 impl Running {
     /// The vehicle's latest state.
     pub fn snapshot(&self) -> crate::runtime::Snapshot {
         *self.snapshot.borrow()
+    }
+
+    /// Waits until the watchdog finds the flight thread ended or stalled (see
+    /// [`DaemonConfig::watchdog_stall`]): what it found. The ground stations have been told by
+    /// then; `t3d` exits with status 1 on it, for its service manager to restart it.
+    pub async fn failed(&self) -> String {
+        let mut rx = self.failure.clone();
+        match rx.wait_for(Option::is_some).await {
+            Ok(f) => f.clone().unwrap_or_default(),
+            // The watchdog is gone only when the links are (cancelled): never a failure then.
+            Err(_) => std::future::pending().await,
+        }
+    }
+
+    /// The watchdog's finding, if it has one.
+    pub fn failure(&self) -> Option<String> {
+        self.failure.borrow().clone()
     }
 
     /// Stops the flight thread and waits for it.
@@ -400,7 +430,8 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
             Err(e) => tracing::error!("{e}"),
         }
     }
-    let setup = LinkSetup {
+    let mut setup = LinkSetup {
+        watchdog: None,
         joint_travel: [
             vehicle.joint.roll_travel_deg.to_radians(),
             vehicle.joint.pitch_travel_deg.to_radians(),
@@ -438,7 +469,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         _ => None,
     };
     let log2 = log.clone();
-    let ask_realtime = || match realtime_priority() {
+    let ask_realtime = || match t3_hal::realtime::fifo(t3_hal::realtime::FLIGHT_PRIORITY) {
         Ok(()) => tracing::info!("flight thread at real-time priority (SCHED_FIFO 60)"),
         Err(e) => tracing::warn!(
             "flight thread at normal priority: {e} (give the service CAP_SYS_NICE \
@@ -451,12 +482,24 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         .as_ref()
         .and_then(|s| s.rc.as_ref())
         .and_then(crate::commander::RcSticks::from_settings);
+    let pulse = flight_side.pulse();
+    let (pulse_serial, pulse_sim) = (pulse.clone(), pulse.clone());
+    // The thread tells its pulse how it ended: asked to stop, or why not (a panic too, through
+    // the guard).
+    let ended = |pulse: &crate::runtime::Pulse, r: &Result<(), t3_hal::HalError>| match r {
+        Ok(()) => pulse.stop_cleanly(),
+        Err(e) => {
+            tracing::error!("flight thread: {e}");
+            pulse.end(&e.to_string());
+        }
+    };
     let flight = match serial_hal {
         Some(hal) => std::thread::Builder::new()
             .name("flight".into())
             .spawn(move || {
+                let _guard = crate::runtime::PulseGuard(pulse_serial.clone());
                 ask_realtime();
-                run_flight(
+                let r = run_flight(
                     &vehicle,
                     hal,
                     flight_side,
@@ -464,10 +507,12 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
                     utc,
                     rc_sticks,
                     log2,
-                )
+                );
+                ended(&pulse_serial, &r);
+                r
             })?,
         None => {
-            let hal = SimHal::new(
+            let mut hal = SimHal::new(
                 &vehicle,
                 SimHalConfig {
                     pacing: Pacing::RealTime { speed: cfg.speed },
@@ -479,16 +524,29 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
                     ..SimHalConfig::default()
                 },
             )?;
+            for (at, fault) in &cfg.sim_faults {
+                hal.schedule(*at, *fault);
+            }
             std::thread::Builder::new()
                 .name("flight".into())
                 .spawn(move || {
+                    let _guard = crate::runtime::PulseGuard(pulse_sim.clone());
                     if realtime {
                         ask_realtime();
                     }
-                    run_flight(&vehicle, hal, flight_side, stop_flight, utc, None, log2)
+                    let r = run_flight(&vehicle, hal, flight_side, stop_flight, utc, None, log2);
+                    ended(&pulse_sim, &r);
+                    r
                 })?
         }
     };
+    let (failed_tx, failure) = tokio::sync::watch::channel(None);
+    let stall = cfg.watchdog_stall.mul_f64(1.0 / cfg.speed.min(1.0));
+    setup.watchdog = Some(crate::link::Watchdog {
+        pulse,
+        stall,
+        failed: failed_tx,
+    });
     let links = serve(
         cfg.links,
         cfg.tcp_servers,
@@ -517,28 +575,6 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         flight,
         stop,
         snapshot,
+        failure,
     })
-}
-
-/// Puts the calling thread at SCHED_FIFO priority 60 (of 1–99), if the process may.
-fn realtime_priority() -> Result<(), String> {
-    #[cfg(unix)]
-    {
-        use thread_priority::unix::{
-            RealtimeThreadSchedulePolicy, ThreadSchedulePolicy, set_thread_priority_and_policy,
-            thread_native_id,
-        };
-        use thread_priority::{ThreadPriority, ThreadPriorityValue};
-        let value = ThreadPriorityValue::try_from(60u8).map_err(|e| e.to_string())?;
-        set_thread_priority_and_policy(
-            thread_native_id(),
-            ThreadPriority::Crossplatform(value),
-            ThreadSchedulePolicy::Realtime(RealtimeThreadSchedulePolicy::Fifo),
-        )
-        .map_err(|e| format!("{e:?}"))
-    }
-    #[cfg(not(unix))]
-    {
-        Err("not on this platform".into())
-    }
 }

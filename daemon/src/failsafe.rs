@@ -225,8 +225,9 @@ pub struct FailsafeParams {
     /// Roll and pitch of the thrust part beyond which the attitude has failed, degrees
     /// (FD_FAIL_R, FD_FAIL_P).
     pub attitude_limit_deg: [f64; 2],
-    /// Tilt of the fuselage in `level` mode beyond which the servos have failed, degrees.
-    pub fuselage_limit_deg: f64,
+    /// A joint this far from its command while its servo pushes is jammed, degrees
+    /// (T3_FD_JAM_ANG; see [`crate::core::JointTracking`]).
+    pub jam_angle_deg: f64,
     /// An IMU silent for this long is stale, s (T3_FD_IMU_T).
     pub imu_stale: f64,
 }
@@ -243,7 +244,7 @@ impl Default for FailsafeParams {
             gnss_delay: 1.0,
             saturation_time: 2.0,
             attitude_limit_deg: [60.0, 60.0],
-            fuselage_limit_deg: 12.0,
+            jam_angle_deg: 5.0,
             imu_stale: IMU_STALE,
         }
     }
@@ -270,12 +271,10 @@ pub struct Observation<'a> {
     pub fence_breached: bool,
     /// Estimated roll and pitch of the thrust part, rad.
     pub tgp_roll_pitch: [f64; 2],
-    /// Estimated tilt of the fuselage, rad.
-    pub fp_tilt: f64,
-    /// The fuselage is asked to be level (the servos hold it against the TGP's tilt).
-    pub fuselage_level: bool,
-    /// Angle between the thrust part's attitude setpoint and its estimate, rad (0 when none).
-    pub tgp_attitude_error: f64,
+    /// What the fuselage is asked to do.
+    pub fuselage: crate::core::FuselageMode,
+    /// The joint against its command, and whether its servos push (the flight core's).
+    pub joint_tracking: crate::core::JointTracking,
     /// The mixer could not give the collective or the roll and pitch torques in full.
     pub saturated: bool,
     /// The estimator's counters.
@@ -394,12 +393,20 @@ pub fn apply_param(p: &mut FailsafeParams, name: &str, value: f64) -> bool {
         "FD_FAIL_R" => p.attitude_limit_deg[0] = value,
         "FD_FAIL_P" => p.attitude_limit_deg[1] = value,
         "T3_FD_SAT_T" => p.saturation_time = value,
-        "T3_FD_FP_TILT" => p.fuselage_limit_deg = value,
+        "T3_FD_JAM_ANG" => p.jam_angle_deg = value,
         "T3_FD_IMU_T" => p.imu_stale = value,
         _ => return false,
     }
     true
 }
+
+/// How long the evidence of a jam must hold to be one, s (aggressive flying: at most 0.5 s).
+pub const JAM_TIME: f64 = 1.0;
+
+/// A thrust part tilting slower than this on average (over 0.2 s) while far from its setpoint
+/// is stuck, rad/s (about 57°/s; aggressive flying that leaves it behind its setpoint turns it
+/// several times faster).
+pub const JAM_RATE: f64 = 1.0;
 
 /// The monitor.
 #[derive(Debug, Clone, PartialEq)]
@@ -416,8 +423,12 @@ pub struct Monitor {
     saturated_since: Option<f64>,
     servo_last: Option<f64>,
     servo_seen: bool,
-    tilted_since: Option<f64>,
-    level_since: Option<f64>,
+    /// Since when the joint has been away from its command while the servos push.
+    jammed_since: Option<f64>,
+    /// When the mixer last saturated.
+    saturated_at: Option<f64>,
+    /// The fuselage mode and since when it has been asked for.
+    fuselage_since: Option<(crate::core::FuselageMode, f64)>,
     /// Charge drawn since the start, mAh, and the charge at the start (fraction).
     drawn_mah: f64,
     initial: Option<f64>,
@@ -447,8 +458,9 @@ impl Monitor {
             saturated_since: None,
             servo_last: None,
             servo_seen: false,
-            tilted_since: None,
-            level_since: None,
+            jammed_since: None,
+            saturated_at: None,
+            fuselage_since: None,
             drawn_mah: 0.0,
             initial: None,
             remaining: f64::NAN,
@@ -497,7 +509,7 @@ impl Monitor {
             self.latched = FaultSet::default();
             self.resets_at_arm = o.ekf.divergence_resets;
             self.saturated_since = None;
-            self.tilted_since = None;
+            self.jammed_since = None;
         }
         let mut f = FaultSet::default();
         let t = o.tick;
@@ -577,30 +589,39 @@ impl Monitor {
             self.servo_last = Some(o.now);
         }
         let no_feedback = self.servo_seen && self.servo_last.is_some_and(|l| o.now - l > 0.2);
-        // A jammed joint: the fuselage tilts with the thrust part, or the thrust part cannot
-        // follow its setpoint (the rotors then turn the whole vehicle, which the decoupled
-        // loops do not expect; `follow` flies it as the rigid body it has become).
-        // Only once the fuselage has been asked to be level for 2 s (a posture takes a moment
-        // to undo), and the thrust part's error only when large for long (a hard manoeuvre
-        // leaves it behind its setpoint for a moment).
-        let level_for = if o.fuselage_level {
-            o.now - *self.level_since.get_or_insert(o.now)
-        } else {
-            self.level_since = None;
-            0.0
+        // A jammed joint, from what a jam is rather than from attitude error alone: the joint
+        // stays more than T3_FD_JAM_ANG from where its servos are commanded to put it, or the
+        // thrust part stays more than twice that from its setpoint without turning (slower
+        // than JAM_RATE: it drags a fuselage it cannot move against; not while the mixer
+        // has saturated within JAM_TIME, which explains it), for JAM_TIME.
+        // Aggressive flying leaves the thrust part behind its setpoint too, but turning fast
+        // (`tests/jam_detector.rs` measures both). Judged once the fuselage's mode has stood
+        // for a second (a new posture takes a moment).
+        if o.saturated {
+            self.saturated_at = Some(o.now);
+        }
+        let saturated_lately = self.saturated_at.is_some_and(|t| o.now - t < JAM_TIME);
+        let steady_for = match self.fuselage_since {
+            Some((mode, since)) if mode == o.fuselage => o.now - since,
+            _ => {
+                self.fuselage_since = Some((o.fuselage, o.now));
+                0.0
+            }
         };
-        let limit = p.fuselage_limit_deg.to_radians();
-        let tilted = o.flying
-            && level_for > 2.0
-            && (o.fp_tilt > limit || o.tgp_attitude_error > 1.5 * limit);
-        let tilted_long = if tilted {
-            o.now - *self.tilted_since.get_or_insert(o.now) > 0.5
+        let limit = p.jam_angle_deg.to_radians();
+        let jt = &o.joint_tracking;
+        let jammed = o.flying
+            && steady_for > 1.0
+            && (jt.error.iter().any(|e| e.abs() > limit)
+                || (jt.tgp_error > 2.0 * limit && jt.tgp_rate < JAM_RATE && !saturated_lately));
+        let jammed_long = if jammed {
+            o.now - *self.jammed_since.get_or_insert(o.now) > JAM_TIME
         } else {
-            self.tilted_since = None;
+            self.jammed_since = None;
             false
         };
         f.set(Fault::Servo, no_feedback);
-        self.latch(Fault::Servo, o.armed && (no_feedback || tilted_long));
+        self.latch(Fault::Servo, o.armed && (no_feedback || jammed_long));
 
         // Motors.
         let saturated = o.flying && o.saturated;
@@ -710,9 +731,8 @@ mod tests {
             manual_lost: false,
             fence_breached: false,
             tgp_roll_pitch: [0.0; 2],
-            fp_tilt: 0.0,
-            fuselage_level: true,
-            tgp_attitude_error: 0.0,
+            fuselage: crate::core::FuselageMode::Level,
+            joint_tracking: Default::default(),
             saturated: false,
             ekf: Default::default(),
             battery: (16.4, 10.0),

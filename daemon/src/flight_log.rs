@@ -99,6 +99,7 @@ pub enum LogRecord {
 pub struct LogSender {
     tx: SyncSender<LogRecord>,
     dropped: Arc<AtomicU64>,
+    failing: Arc<std::sync::atomic::AtomicBool>,
 }
 
 impl LogSender {
@@ -111,6 +112,12 @@ impl LogSender {
             }
             Err(TrySendError::Disconnected(_)) => {}
         }
+    }
+
+    /// The log is being written (false while a file cannot be opened or written: a full or
+    /// read-only disk; SYS_STATUS's logging health and a STATUSTEXT say so).
+    pub fn healthy(&self) -> bool {
+        !self.failing.load(Ordering::Relaxed)
     }
 
     /// Hands a record over, waiting for room: for lockstep runs (the mission runner), where time
@@ -136,11 +143,19 @@ pub fn start(
     // One second of ticks at 500 Hz.
     let (tx, rx) = std::sync::mpsc::sync_channel(512);
     let dropped = Arc::new(AtomicU64::new(0));
-    let d = dropped.clone();
+    let failing = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let (d, f) = (dropped.clone(), failing.clone());
     let handle = std::thread::Builder::new()
         .name("logger".into())
-        .spawn(move || run(cfg, params, vehicle, rx, d))?;
-    Ok((LogSender { tx, dropped }, handle))
+        .spawn(move || run(cfg, params, vehicle, rx, d, &Failures::new(f)))?;
+    Ok((
+        LogSender {
+            tx,
+            dropped,
+            failing,
+        },
+        handle,
+    ))
 }
 
 /// A UTC time as `YYYY-MM-DD_HH-MM-SS` (the proleptic Gregorian calendar, no time zone).
@@ -875,12 +890,77 @@ fn rotate(dir: &Path, max: u64) {
     }
 }
 
+/// The writer's failures: the flag the flight thread reads, and the error lines rate-limited
+/// (the first, then one every [`FAILURE_REPORT_INTERVAL`] with how many were like it), so a full
+/// disk is one line in ten seconds, not seven a second.
+struct Failures {
+    failing: Arc<std::sync::atomic::AtomicBool>,
+    /// When the last line was written, and how many failures since.
+    state: std::cell::Cell<(Option<std::time::Instant>, u64)>,
+    /// When opening a file was last tried while failing.
+    last_try: std::cell::Cell<Option<std::time::Instant>>,
+}
+
+/// How often a persisting log failure is written to the daemon's own log.
+const FAILURE_REPORT_INTERVAL: std::time::Duration = std::time::Duration::from_secs(10);
+
+impl Failures {
+    fn new(failing: Arc<std::sync::atomic::AtomicBool>) -> Self {
+        Self {
+            failing,
+            state: std::cell::Cell::new((None, 0)),
+            last_try: std::cell::Cell::new(None),
+        }
+    }
+
+    fn failed(&self, what: &dyn std::fmt::Display) {
+        self.failing.store(true, Ordering::Relaxed);
+        #[allow(clippy::disallowed_methods)] // rate-limiting the logger's own error lines
+        let now = std::time::Instant::now();
+        let (last, suppressed) = self.state.get();
+        if last.is_none_or(|l| now - l >= FAILURE_REPORT_INTERVAL) {
+            if suppressed > 0 {
+                tracing::error!("flight log: {what} (and {suppressed} more failures)");
+            } else {
+                tracing::error!("flight log: {what}");
+            }
+            self.state.set((Some(now), 0));
+        } else {
+            self.state.set((last, suppressed + 1));
+        }
+    }
+
+    fn succeeded(&self) {
+        if self.failing.swap(false, Ordering::Relaxed) {
+            tracing::info!("flight log: written again");
+            self.state.set((None, 0));
+        }
+    }
+
+    /// Whether to try opening a log again now (once a second while it fails).
+    fn may_retry(&self) -> bool {
+        if !self.failing.load(Ordering::Relaxed) {
+            return true;
+        }
+        #[allow(clippy::disallowed_methods)] // pacing the retries of a failing disk
+        let now = std::time::Instant::now();
+        match self.last_try.get() {
+            Some(t) if now - t < std::time::Duration::from_secs(1) => false,
+            _ => {
+                self.last_try.set(Some(now));
+                true
+            }
+        }
+    }
+}
+
 fn run(
     cfg: LogConfig,
     mut params: Vec<(usize, f64)>,
     vehicle: String,
     rx: Receiver<LogRecord>,
     dropped: Arc<AtomicU64>,
+    failures: &Failures,
 ) {
     let mut log: Option<Open> = None;
     let mut n = 0u64;
@@ -901,10 +981,10 @@ fn run(
             LogMode::Always => true,
             LogMode::OnArm => s.snapshot.armed,
         };
-        if want && log.is_none() {
+        if want && log.is_none() && failures.may_retry() {
             match open(&cfg, &s, &params, &vehicle) {
                 Ok(o) => log = Some(o),
-                Err(e) => tracing::error!("flight log in {}: {e}", cfg.dir.display()),
+                Err(e) => failures.failed(&format_args!("in {}: {e}", cfg.dir.display())),
             }
         }
         if !want && let Some(mut o) = log.take() {
@@ -937,10 +1017,11 @@ fn run(
         }
         write_sample(&mut o.writer, &s);
         n += 1;
-        if n.is_multiple_of(50)
-            && let Err(e) = flush(o)
-        {
-            tracing::error!("flight log {}: {e}", o.path.display());
+        if n.is_multiple_of(50) {
+            match flush(o) {
+                Ok(()) => failures.succeeded(),
+                Err(e) => failures.failed(&format_args!("{}: {e}", o.path.display())),
+            }
         }
     }
     if let Some(o) = log.take() {

@@ -151,6 +151,9 @@ impl FaultSpec {
                 F::MotorFailure(_) => Fault::MotorFailure,
                 F::MotorWeak(_) => Fault::MotorSaturation,
                 F::RcLoss => Fault::Rc,
+                // Not offered by `--fault` (a lockstep run has no watchdog): the HAL is the
+                // tick source, as the primary IMU is.
+                F::HalHang | F::HalFailure | F::HalStall(_) => Fault::ImuTgp,
             },
         }
     }

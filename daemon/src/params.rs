@@ -291,12 +291,12 @@ pub const PARAMS: &[ParamDef] = &[
         reboot_required: false,
     },
     ParamDef {
-        name: "T3_FD_FP_TILT",
-        default: ParamValue::Real(12.0),
-        min: 5.0,
-        max: 60.0,
+        name: "T3_FD_JAM_ANG",
+        default: ParamValue::Real(5.0),
+        min: 2.0,
+        max: 30.0,
         unit: "deg",
-        description: "Fuselage tilt in level mode beyond which the servos have failed (follow, land)",
+        description: "Joint this far from its command for 0.5 s while its servo pushes: jammed (follow, land)",
         reboot_required: false,
     },
     // The parameters QGroundControl's PX4 plugin reads on connection (it reports any that are

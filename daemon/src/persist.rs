@@ -161,6 +161,11 @@ impl Saver {
         generation
     }
 
+    /// The writes as they end: (generation, succeeded).
+    pub fn results(&self) -> tokio::sync::watch::Receiver<(u64, bool)> {
+        self.written.clone()
+    }
+
     /// Waits until `generation` (or a newer text) is on the disk: whether that write succeeded;
     /// `false` too when the saver has stopped.
     pub async fn saved(&self, generation: u64) -> bool {

@@ -76,6 +76,9 @@ pub struct Snapshot {
     pub hal_note: Note,
     /// Every device of the HAL is ready (always on the simulator).
     pub devices_ready: bool,
+    /// The flight log is written (`None`: no flight log; `Some(false)`: it cannot be — a full
+    /// or read-only disk; SYS_STATUS's logging bits).
+    pub logging: Option<bool>,
 }
 
 /// A short text with a counter, kept in the (copied) snapshot without allocating.
@@ -179,6 +182,61 @@ impl Requests {
 pub struct FlightChannels {
     pub(crate) requests: Receiver<Envelope>,
     snapshot: SyncSender<Snapshot>,
+    pulse: Arc<Pulse>,
+}
+
+/// The flight thread's pulse, for the daemon's watchdog: a count of the ticks it published, and
+/// why it ended once it has (set by [`Pulse::end`], or by the [`PulseGuard`] the thread holds
+/// when it unwinds).
+#[derive(Debug, Default)]
+pub struct Pulse {
+    ticks: std::sync::atomic::AtomicU64,
+    ended: std::sync::Mutex<Option<String>>,
+    stopped: AtomicBool,
+}
+
+impl Pulse {
+    /// Ticks published so far.
+    pub fn ticks(&self) -> u64 {
+        self.ticks.load(Ordering::Relaxed)
+    }
+
+    /// Why the flight thread ended, once it has.
+    pub fn ended(&self) -> Option<String> {
+        self.ended.lock().unwrap_or_else(|e| e.into_inner()).clone()
+    }
+
+    /// The flight thread stopped because it was asked to (not a failure).
+    pub fn stopped(&self) -> bool {
+        self.stopped.load(Ordering::Relaxed)
+    }
+
+    /// Records a stop that was asked for.
+    pub fn stop_cleanly(&self) {
+        self.stopped.store(true, Ordering::Relaxed);
+    }
+
+    /// Records why the flight thread ends (the first reason given stands).
+    pub fn end(&self, why: &str) {
+        let mut e = self.ended.lock().unwrap_or_else(|e| e.into_inner());
+        if e.is_none() {
+            *e = Some(why.to_owned());
+        }
+    }
+}
+
+/// Held by the flight thread: when it is dropped without a reason given (a panic unwinding),
+/// the pulse records that the thread died.
+pub struct PulseGuard(pub Arc<Pulse>);
+
+impl Drop for PulseGuard {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.end("the flight thread panicked");
+        } else if !self.0.stopped() {
+            self.0.end("the flight thread ended");
+        }
+    }
 }
 
 impl FlightChannels {
@@ -188,7 +246,13 @@ impl FlightChannels {
     /// must not wait on a normal-priority thread (the soak test saw 80 ms stalls). A full queue
     /// drops the snapshot: the next tick's follows 2 ms later.
     pub fn publish(&self, snapshot: Snapshot) {
+        self.pulse.ticks.fetch_add(1, Ordering::Relaxed);
         let _ = self.snapshot.try_send(snapshot);
+    }
+
+    /// The pulse the watchdog reads.
+    pub fn pulse(&self) -> Arc<Pulse> {
+        self.pulse.clone()
     }
 }
 
@@ -223,6 +287,7 @@ pub fn channels(
         FlightChannels {
             requests: rx,
             snapshot: ptx,
+            pulse: Arc::default(),
         },
     )
 }
@@ -250,6 +315,7 @@ pub fn initial_snapshot() -> Snapshot {
         prearm_ok: false,
         hal_note: Note::default(),
         devices_ready: true,
+        logging: None,
         late_ticks: 0,
         tick_work: t3_hal::TickWork::default(),
         mission: MissionStatus {
@@ -553,7 +619,6 @@ impl FlightLoop {
         use t3_hal::types::Part;
         let c = &self.commander;
         let (roll, pitch, _) = est.q_tgp.euler_angles();
-        let (fr, fp, _) = est.q_fp.euler_angles();
         let mixer = &self.core.status().mixer;
         let obs = crate::failsafe::Observation {
             now: self.now,
@@ -565,13 +630,8 @@ impl FlightLoop {
             manual_lost: c.manual_lost(),
             fence_breached: c.fence_breached(),
             tgp_roll_pitch: [roll, pitch],
-            fp_tilt: (fr.cos() * fp.cos()).clamp(-1.0, 1.0).acos(),
-            fuselage_level: self.core.fuselage_mode() == FuselageMode::Level,
-            tgp_attitude_error: self
-                .core
-                .status()
-                .q_tgp_sp
-                .map_or(0.0, |sp| sp.angle_to(&est.q_tgp)),
+            fuselage: self.core.fuselage_mode(),
+            joint_tracking: self.core.status().joint_tracking,
             saturated: mixer.thrust_saturated || mixer.saturated[0] || mixer.saturated[1],
             ekf: self.core.ekf().status(),
             battery: self.battery,
@@ -594,8 +654,25 @@ impl FlightLoop {
         if failed_imu != self.core.failed_imu() {
             self.core.set_failed_imu(failed_imu);
         }
+        // Saturated motors cannot give the thrust part the torques to move against the
+        // fuselage as well as to fly: the joint is locked (`follow`) and the vehicle lands as
+        // one rigid body (measured: motor-weak:0.65 lands at 0.01 m/s so, and tips over at
+        // the touchdown without).
+        if d.active.contains(Fault::MotorSaturation)
+            && self.core.fuselage_mode() != FuselageMode::Follow
+        {
+            self.core.set_fuselage_mode(FuselageMode::Follow);
+        }
         if d.active.contains(Fault::Servo) && !self.core.servo_failed() {
             self.core.set_servo_failed();
+        } else if !d.active.contains(Fault::Servo)
+            && self.core.servo_failed()
+            && !self.commander.armed()
+        {
+            // Landed and disarmed, the fault let go (the monitor's latch ends with the flight):
+            // the servos are trusted again, so the pre-arm checks judge the joint as it is now —
+            // armable again once it is back at its centre.
+            self.core.clear_servo_failed();
         }
         if let Some((fault, action)) = d.new {
             tracing::warn!(fault = fault.name(), action = action.name(), "failsafe");
@@ -644,6 +721,7 @@ impl FlightLoop {
             gcs_connected: commander.gcs_connected(),
             hal_note: Note::default(),
             devices_ready: true,
+            logging: None,
             sensors: self.sensor_health(),
             prearm_ok: self.prearm_ok,
         }
@@ -671,6 +749,7 @@ pub fn run_flight<H: Hal>(
     let mut note = Note::default();
     let mut ticks = 0u64;
     let mut last_cmd = t3_hal::types::ActuatorCommand::Disarmed;
+    let mut last_logging = log.as_ref().map(|_| true);
     while !stop.load(Ordering::Relaxed) {
         let tick = match hal.wait_tick() {
             Ok(t) => t,
@@ -711,10 +790,24 @@ pub fn run_flight<H: Hal>(
         let cmd = fl.control(&tick);
         hal.write_actuators(&cmd)?;
         last_cmd = cmd;
+        let logging = log.as_ref().map(crate::flight_log::LogSender::healthy);
+        if logging != last_logging {
+            match logging {
+                Some(false) => {
+                    note = note.next("Flight log cannot be written (disk full or read-only?)")
+                }
+                Some(true) if last_logging == Some(false) => {
+                    note = note.next("Flight log written again")
+                }
+                _ => {}
+            }
+            last_logging = logging;
+        }
         let mut snap = fl.snapshot(cmd, hal.late_ticks());
         snap.tick_work = hal.tick_work();
         snap.hal_note = note;
         snap.devices_ready = devices.iter().all(|d| d.ready);
+        snap.logging = logging;
         ch.publish(snap);
         if let Some(l) = &log {
             let sample = fl.log_sample(&tick, snap, hal.truth());

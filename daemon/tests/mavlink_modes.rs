@@ -48,15 +48,7 @@ fn sender(
             }
             n += 1;
             if n.is_multiple_of(20) && *heartbeats.borrow() {
-                let hb = MavMessage::HEARTBEAT(mav::HEARTBEAT_DATA {
-                    custom_mode: 0,
-                    mavtype: mav::MavType::MAV_TYPE_GCS,
-                    autopilot: mav::MavAutopilot::MAV_AUTOPILOT_INVALID,
-                    base_mode: mav::MavModeFlag::empty(),
-                    system_status: mav::MavState::MAV_STATE_ACTIVE,
-                    mavlink_version: 3,
-                });
-                let _ = socket.send_to(&frame(&hb), to).await;
+                let _ = socket.send_to(&frame(&common::gcs_heartbeat()), to).await;
             }
             let msg = match *stream.borrow() {
                 Stream::Nothing => None,

@@ -113,7 +113,15 @@ async fn every_stream_runs_at_its_rate() {
         let mut r = mavlink::MavlinkReader::new(&buf[..n]);
         while let Ok((_, m)) = r.read_any_message::<MavMessage>() {
             match m {
-                MavMessage::HIGHRES_IMU(i) => imu = Some(i),
+                // The first samples may come before the first barometer reading (a loaded
+                // machine starts the streams within the first ticks): one that has it.
+                MavMessage::HIGHRES_IMU(i)
+                    if i.fields_updated.contains(
+                        mav::HighresImuUpdatedFlags::HIGHRES_IMU_UPDATED_ABS_PRESSURE,
+                    ) =>
+                {
+                    imu = Some(i)
+                }
                 MavMessage::SERVO_OUTPUT_RAW(o) => outputs = Some(o),
                 _ => {}
             }

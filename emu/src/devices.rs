@@ -84,8 +84,23 @@ pub struct Servo {
     pub present_position: i32,
     /// The goal positions written, lowest and highest.
     pub goal_range: (i32, i32),
+    /// The largest |Goal Current| the servo has driven with torque on in current mode, units
+    /// (what a driver's arming sequence let through).
+    pub peak_torqued_current: i16,
     /// Emulator time of the last instruction to it, s.
     last_heard: f64,
+}
+
+/// The XM430-W350's Current Limit (38), units of 2.69 mA: about 3.2 A. Goal Current cannot be
+/// set above it, and a change of Operating Mode resets Goal Current to it.
+pub const DXL_CURRENT_LIMIT: i16 = dxl::CURRENT_LIMIT_UNITS;
+
+impl Servo {
+    fn note_current(&mut self) {
+        if self.torque && self.mode == dxl::mode::CURRENT {
+            self.peak_torqued_current = self.peak_torqued_current.max(self.goal_current.abs());
+        }
+    }
 }
 
 /// What the servos are told to do, as the rig applies it.
@@ -179,9 +194,16 @@ impl DxlBus {
         const ACCESS: u8 = 7;
         match (addr, data.len()) {
             (dxl::addr::RETURN_DELAY_TIME, 1) if !s.torque => s.return_delay = data[0],
-            (dxl::addr::OPERATING_MODE, 1) if !s.torque => s.mode = data[0],
+            (dxl::addr::OPERATING_MODE, 1) if !s.torque => {
+                s.mode = data[0];
+                // As the XM430 does: the goal current returns to the limit.
+                s.goal_current = DXL_CURRENT_LIMIT;
+            }
             (dxl::addr::RETURN_DELAY_TIME | dxl::addr::OPERATING_MODE, 1) => return ACCESS,
-            (dxl::addr::TORQUE_ENABLE, 1) => s.torque = data[0] != 0,
+            (dxl::addr::TORQUE_ENABLE, 1) => {
+                s.torque = data[0] != 0;
+                s.note_current();
+            }
             (dxl::addr::BUS_WATCHDOG, 1) => {
                 if data[0] > 127 {
                     return DATA_RANGE;
@@ -200,7 +222,12 @@ impl DxlBus {
                 );
             }
             (dxl::addr::GOAL_CURRENT, 2) => {
-                s.goal_current = i16::from_le_bytes([data[0], data[1]]);
+                let g = i16::from_le_bytes([data[0], data[1]]);
+                if g.unsigned_abs() > DXL_CURRENT_LIMIT.unsigned_abs() {
+                    return DATA_RANGE;
+                }
+                s.goal_current = g;
+                s.note_current();
             }
             _ => return DATA_RANGE,
         }

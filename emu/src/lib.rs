@@ -9,6 +9,11 @@
 
 pub mod devices;
 pub mod faults;
+
+/// The SCHED_FIFO priority of the emulated devices' threads and of the rig's physics: above the
+/// flight stack's ([`t3_hal::realtime::FLIGHT_PRIORITY`]), as real devices are independent of
+/// the companion computer's load.
+pub const DEVICE_PRIORITY: u8 = 70;
 pub mod port;
 pub mod pty;
 pub mod rig;

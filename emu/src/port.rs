@@ -112,6 +112,9 @@ impl<P: Protocol> Port<P> {
             std::thread::Builder::new()
                 .name("emu-port".into())
                 .spawn(move || {
+                    // The emulated device is hardware: a loaded test machine must not make it
+                    // late (best effort: without the privilege it runs at normal priority).
+                    let _ = t3_hal::realtime::fifo(crate::DEVICE_PRIORITY);
                     let mut buf = [0u8; 1024];
                     while !stop.load(Ordering::Relaxed) {
                         match pty.read(&mut buf) {

@@ -248,7 +248,12 @@ impl Rig {
             let vehicle = cfg.vehicle.clone();
             std::thread::Builder::new()
                 .name("rig".into())
-                .spawn(move || run(world, &vehicle, frame, &s, &devices, &stats, &truth, &stop))
+                .spawn(move || {
+                    // The vehicle's physics and its devices' clocks: real time, whatever else
+                    // the machine does (best effort).
+                    let _ = t3_hal::realtime::fifo(crate::DEVICE_PRIORITY);
+                    run(world, &vehicle, frame, &s, &devices, &stats, &truth, &stop)
+                })
                 .map_err(err)?
         };
         Ok(Self {

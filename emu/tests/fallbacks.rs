@@ -222,3 +222,45 @@ fn hardware_failsafes_fire_when_commands_stop_and_clear_when_they_resume() {
     drop(rig);
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Switching the DYNAMIXEL servos to current mode (the torque command at arming) never drives
+/// them at the Current Limit the mode change leaves in Goal Current: the driver writes Goal
+/// Current 0 before it enables the torque (before: full current, about 3.2 A, for 0.4–2.5 ms at
+/// every arming — a twitch of up to 4.1 N·m).
+#[test]
+fn the_switch_to_current_mode_never_drives_the_current_limit() {
+    use t3_hal::types::ServoOutput;
+    let (rig, _rt, mut hal, dir) = open("dxl-current", 7, |_| {});
+    for output in [
+        ServoOutput::Angle([0.0, 0.0]),
+        ServoOutput::Torque([0.01, -0.01]),
+        ServoOutput::Angle([0.02, 0.0]),
+        ServoOutput::Torque([0.0, 0.0]),
+    ] {
+        for _ in 0..300 {
+            hal.write_outputs(Some(&[0.0; 4]), &output).unwrap();
+            let _ = hal.wait_tick();
+        }
+    }
+    let (peak, modes) = {
+        let b = t3_emu::port::lock(rig.devices.servos.shared());
+        (
+            b.device
+                .servos
+                .iter()
+                .map(|s| s.peak_torqued_current)
+                .max()
+                .unwrap(),
+            b.device.servos.map(|s| s.mode),
+        )
+    };
+    println!(
+        "largest goal current with torque on: {peak} units of {} (the limit)",
+        t3_emu::devices::DXL_CURRENT_LIMIT
+    );
+    assert_eq!(modes, [t3_hal::serial::dxl::mode::CURRENT; 2]);
+    assert!(peak < 50, "drove {peak} units");
+    drop(hal);
+    drop(rig);
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -8,7 +8,8 @@
 //! - [`device`]: narrow device traits (IMU, GNSS, servo bus, motor output, battery, RC), null
 //!   devices for absent hardware, and [`device::DeviceHal`], which paces ticks on the IMU;
 //! - [`serial`]: the serial backend's device protocols;
-//! - [`sim`]: [`sim::SimHal`], the lockstep backend over `t3-sim`.
+//! - [`sim`]: [`sim::SimHal`], the lockstep backend over `t3-sim`;
+//! - [`realtime`]: SCHED_FIFO for the threads that fly.
 //!
 //! **The HAL owns the clock.** [`Hal::wait_tick`] waits for the next IMU-paced tick on hardware
 //! and *steps the physics* in simulation; the [`Tick`] it returns carries `now` and
@@ -27,6 +28,7 @@
 
 pub mod device;
 pub mod geo;
+pub mod realtime;
 pub mod serial;
 pub mod sim;
 pub mod types;

@@ -95,6 +95,15 @@ pub enum SimFault {
     MotorWeak(f64),
     /// The RC link drops: the receiver sends no more frames (ExpressLRS's "no pulses").
     RcLoss,
+    /// The HAL itself hangs: `wait_tick` never returns (a driver deadlocked on a port), so the
+    /// flight thread stops ticking. For drills of the daemon's watchdog.
+    HalHang,
+    /// The HAL fails: `wait_tick` returns an error (a device the HAL cannot run without), so
+    /// the flight thread ends. For drills of the daemon's watchdog.
+    HalFailure,
+    /// The HAL stalls once for this many milliseconds of wall-clock time (a starved or
+    /// descheduled thread), then ticks on. For drills of the daemon's watchdog.
+    HalStall(u64),
 }
 
 /// The simulator as a HAL.
@@ -110,6 +119,8 @@ pub struct SimHal {
     max_thrust: f64,
     late_ticks: u64,
     faults: Vec<SimFault>,
+    /// Faults to inject at a simulated time, s (see [`SimHal::schedule`]).
+    scheduled: Vec<(f64, SimFault)>,
     /// When the last pacing sleep ended (the software's work since is the tick's), and the
     /// work's record.
     woke: Option<std::time::Duration>,
@@ -157,6 +168,7 @@ impl SimHal {
             max_thrust: vehicle.rotors.max_thrust,
             late_ticks: 0,
             faults: Vec::new(),
+            scheduled: Vec::new(),
             woke: None,
             work: crate::TickWork::default(),
             frozen: [None; 2],
@@ -183,6 +195,12 @@ impl SimHal {
         if fault == SimFault::ServoStuck {
             self.jammed = Some(self.last_servo);
         }
+    }
+
+    /// Injects `fault` once the simulated time reaches `at_s` (the daemon's drills: the flight
+    /// thread owns the HAL, so a fault for later is given before it starts).
+    pub fn schedule(&mut self, at_s: f64, fault: SimFault) {
+        self.scheduled.push((at_s, fault));
     }
 
     /// Clears every injected fault.
@@ -369,6 +387,31 @@ fn v3(v: &t3_sim::math::Vec3) -> Vector3<f64> {
 
 impl Hal for SimHal {
     fn wait_tick(&mut self) -> Result<Tick, HalError> {
+        let now = self.world.time();
+        while let Some(i) = self.scheduled.iter().position(|(at, _)| *at <= now) {
+            let (_, f) = self.scheduled.swap_remove(i);
+            self.inject(f);
+        }
+        if self.has(SimFault::HalFailure) {
+            return Err(HalError::Device {
+                device: "simulator",
+                reason: "injected HAL failure".into(),
+            });
+        }
+        if let Some(i) = self
+            .faults
+            .iter()
+            .position(|f| matches!(f, SimFault::HalStall(_)))
+            && let SimFault::HalStall(ms) = self.faults.swap_remove(i)
+        {
+            std::thread::sleep(std::time::Duration::from_millis(ms));
+        }
+        if self.has(SimFault::HalHang) {
+            // Never returns, as a deadlocked driver.
+            loop {
+                std::thread::sleep(std::time::Duration::from_secs(3600));
+            }
+        }
         let input = self.input();
         let mut tick = Tick::default();
         let (mut tgp, mut fp) = (ImuAccumulator::default(), ImuAccumulator::default());

@@ -29,6 +29,41 @@ struct Cli {
     /// Where flight logs go (overrides the file's `log_dir`; default: `log/` in the state dir).
     #[arg(long, value_name = "DIR")]
     log_dir: Option<std::path::PathBuf>,
+    /// A fault injected into the simulator at a flight time, s (a drill; repeatable): the
+    /// simulator kinds of `mission run --fault`, and `hal-hang` (the HAL stops returning ticks)
+    /// and `hal-failure` (it fails), which the watchdog reports before t3d exits with status 1.
+    #[arg(long, value_name = "KIND@SECONDS")]
+    sim_fault: Vec<String>,
+}
+
+/// A `--sim-fault` spec: a simulator fault and its time.
+fn sim_fault(spec: &str) -> Result<(f64, t3_hal::sim::SimFault), String> {
+    use t3_daemon::mission_run::{FaultSpec, InjectedFault};
+    use t3_hal::sim::SimFault;
+    let own = |kind: &str, fault: SimFault| {
+        let at = spec.strip_prefix(kind)?.strip_prefix('@')?;
+        Some(
+            at.parse::<f64>()
+                .ok()
+                .filter(|t| t.is_finite() && *t >= 0.0)
+                .map(|t| (t, fault))
+                .ok_or_else(|| format!("{spec:?}: {at:?} is not a time in seconds")),
+        )
+    };
+    if let Some(r) =
+        own("hal-hang", SimFault::HalHang).or_else(|| own("hal-failure", SimFault::HalFailure))
+    {
+        return r;
+    }
+    match spec.parse::<FaultSpec>()? {
+        FaultSpec {
+            at,
+            fault: InjectedFault::Sim(f),
+        } => Ok((at, f)),
+        _ => Err(format!(
+            "{spec:?}: not a simulator fault (gcs-loss and battery are `mission run` faults)"
+        )),
+    }
 }
 
 #[derive(Clone, Copy, ValueEnum)]
@@ -219,6 +254,7 @@ fn run_daemon(
     config: Option<&std::path::Path>,
     state_dir: Option<std::path::PathBuf>,
     log_dir: Option<std::path::PathBuf>,
+    sim_faults: &[String],
 ) -> ExitCode {
     let mut cfg = match config {
         None => t3_daemon::daemon::DaemonConfig::default(),
@@ -241,6 +277,15 @@ fn run_daemon(
     };
     if let Some(s) = speed {
         cfg.speed = s;
+    }
+    for spec in sim_faults {
+        match sim_fault(spec) {
+            Ok(f) => cfg.sim_faults.push(f),
+            Err(e) => {
+                eprintln!("t3d: --sim-fault {e}");
+                return ExitCode::from(2);
+            }
+        }
     }
     use t3_daemon::flight_log::LogConfig;
     if let Some(dir) = &state_dir {
@@ -280,6 +325,16 @@ fn run_daemon(
         tokio::select! {
             _ = tokio::signal::ctrl_c() => {}
             _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending::<()>().await } } => {}
+            why = running.failed() => {
+                // The ground stations have been told; a second of telemetry lets the word
+                // (and the EMERGENCY/CRITICAL heartbeat) reach them, then exit for a restart. A
+                // stalled thread may never join: do not wait for it.
+                tracing::error!("t3d: {why}; exiting for a restart");
+                eprintln!("t3d: {why}");
+                tokio::time::sleep(std::time::Duration::from_secs(1)).await;
+                cancel.cancel();
+                return ExitCode::from(1);
+            }
         }
         tracing::info!("t3d: shutting down");
         cancel.cancel();
@@ -303,7 +358,13 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .init();
     let Some(command) = cli.command else {
-        return run_daemon(cli.speed, cli.config.as_deref(), cli.state_dir, cli.log_dir);
+        return run_daemon(
+            cli.speed,
+            cli.config.as_deref(),
+            cli.state_dir,
+            cli.log_dir,
+            &cli.sim_fault,
+        );
     };
     let command = match command {
         Command::Mission { command } => return run_mission(command, cli.speed),

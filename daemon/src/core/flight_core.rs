@@ -114,6 +114,27 @@ pub struct CoreStatus {
     pub mixer: MixerOutput,
     /// Servo command.
     pub servo: ServoOutput,
+    /// How well the joint follows what it is commanded to be (the jammed-joint detector's
+    /// evidence).
+    pub joint_tracking: JointTracking,
+}
+
+/// The joint against its command — the jammed-joint detector's evidence, from both sides of
+/// the joint. The servos' side: per axis (roll, pitch), the joint angles the fuselage's setpoint
+/// asks for under the estimated TGP attitude (what the servos are commanded towards; clamped to
+/// the travel, so a joint at its stop is where it can be) less the measured ones. The rotors'
+/// side: how far the thrust part is from its own setpoint, and how fast it turns — a thrust
+/// part that stays far from its setpoint without turning is dragging a fuselage it cannot move
+/// against (aggressive flying leaves it behind its setpoint too, but turning fast).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct JointTracking {
+    /// Commanded minus measured joint angles, rad (zero without trusted feedback).
+    pub error: [f64; 2],
+    /// Angle between the thrust part's thrust axis as set and as estimated, rad.
+    pub tgp_error: f64,
+    /// The thrust part's tilt rate (roll and pitch, not yaw), low-passed over
+    /// [`TILT_RATE_TAU`], rad/s.
+    pub tgp_rate: f64,
 }
 
 /// The flight core.
@@ -154,11 +175,22 @@ pub struct FlightCore {
     failed_imu: Option<t3_hal::types::Part>,
     /// The servos failed: no joint angles are trusted.
     servo_failed: bool,
+    /// The servo and fuselage modes before a servo failure (restored when it is cleared).
+    before_servo_failure: Option<(ServoMode, FuselageMode)>,
+    /// The joint's travel (roll, pitch), rad.
+    joint_travel: Vector2<f64>,
+    /// The thrust part's tilt rate (body roll and pitch rates, not yaw), low-passed over
+    /// [`TILT_RATE_TAU`], rad/s.
+    tgp_tilt_rate: f64,
     /// Joint rates (roll, pitch), rad/s, filtered from the servo feedback, and the feedback's
     /// last time.
     joint_rate: Vector2<f64>,
     joint_at: Option<Timestamp>,
 }
+
+/// The time constant of [`JointTracking::tgp_rate`]'s low-pass, s: a TGP rocking to and fro
+/// (stick reversals) turns fast on average, though its rate passes through zero.
+pub const TILT_RATE_TAU: f64 = 0.2;
 
 /// A gyro beyond this is implausible for this airframe, rad/s (≈ 1400 °/s).
 pub const GYRO_MAX: f64 = 25.0;
@@ -281,7 +313,13 @@ impl FlightCore {
             thrust_limit: None,
             failed_imu: None,
             servo_failed: false,
+            before_servo_failure: None,
+            joint_travel: Vector2::new(
+                vehicle.joint.roll_travel_deg.to_radians(),
+                vehicle.joint.pitch_travel_deg.to_radians(),
+            ),
             joint_rate: Vector2::zeros(),
+            tgp_tilt_rate: 0.0,
             joint_at: None,
             status: CoreStatus::default(),
         }
@@ -382,10 +420,24 @@ impl FlightCore {
     /// trusted, the thrust part's attitude comes from its own IMU, and the servos are held at
     /// the joint's centre by their own position loop (`follow`).
     pub fn set_servo_failed(&mut self) {
+        if !self.servo_failed {
+            self.before_servo_failure = Some((self.servo_mode, self.fuselage));
+        }
         self.servo_failed = true;
         self.joint_measured = false;
         self.servo_mode = ServoMode::Position;
         self.fuselage = FuselageMode::Follow;
+    }
+
+    /// Trusts the servos again (on the ground, disarmed, once the failsafe monitor has let go
+    /// of the fault): their feedback is read again and the modes of before come back, so the
+    /// pre-arm checks judge the joint as it is now, not as it was when it failed.
+    pub fn clear_servo_failed(&mut self) {
+        if let Some((servo, fuselage)) = self.before_servo_failure.take() {
+            self.servo_mode = servo;
+            self.fuselage = fuselage;
+        }
+        self.servo_failed = false;
     }
 
     /// The joint's rotation from the TGP frame to the FP frame.
@@ -624,6 +676,11 @@ impl FlightCore {
                 )
             }
         };
+        let tilt_rate = est.rates_tgp.xy().norm();
+        if tilt_rate.is_finite() {
+            self.tgp_tilt_rate += (tilt_rate - self.tgp_tilt_rate) * (dt / TILT_RATE_TAU).min(1.0);
+        }
+        let joint_tracking = self.joint_tracking(&est, q_fp_sp.as_ref(), &q_tgp_sp);
         let mix = self.mixer.mix(thrust, &alloc.tau_rotors);
         self.saturated = [mix.saturated[0], mix.saturated[1], mix.saturated[2]];
         self.thrust_saturated = mix.thrust_saturated;
@@ -644,11 +701,48 @@ impl FlightCore {
             allocation: alloc,
             mixer: mix,
             servo,
+            joint_tracking,
         };
         ActuatorCommand::Armed {
             motors,
             servos: servo,
         }
+    }
+
+    /// The joint against its command (see [`JointTracking`]): the fuselage at `q_fp_sp` (none:
+    /// `follow`, the joint at its centre), the thrust part asked for `q_tgp_sp`.
+    fn joint_tracking(
+        &self,
+        est: &Estimate,
+        q_fp_sp: Option<&UnitQuaternion<f64>>,
+        q_tgp_sp: &UnitQuaternion<f64>,
+    ) -> JointTracking {
+        if self.servo_failed || !self.joint_measured {
+            return JointTracking::default();
+        }
+        let wanted = match q_fp_sp {
+            Some(q) => {
+                let r_rel = (q.inverse() * est.q_tgp).to_rotation_matrix();
+                let (roll, pitch) =
+                    t3_sim::math::cardan_angles(&t3_sim::math::Mat3::from_fn(|i, j| r_rel[(i, j)]));
+                Vector2::new(roll, pitch)
+            }
+            None => Vector2::zeros(),
+        };
+        let mut t = JointTracking {
+            // The thrust direction's error: yaw is not the joint's business.
+            tgp_error: (q_tgp_sp * V3::z())
+                .dot(&(est.q_tgp * V3::z()))
+                .clamp(-1.0, 1.0)
+                .acos(),
+            tgp_rate: self.tgp_tilt_rate,
+            ..JointTracking::default()
+        };
+        for k in 0..2 {
+            let travel = self.joint_travel[k];
+            t.error[k] = wanted[k].clamp(-travel, travel) - self.joint[k];
+        }
+        t
     }
 
     /// Shaft torques for joint torques `q` on the Cardan angles (`q = J⁻ᵀ·τ_β` ⇒ `τ_β = Jᵀ·q`).
@@ -676,8 +770,12 @@ impl FlightCore {
                 // plus the torque law as feed-forward through the servo's own stiffness.
                 // During the spool-up the FP stands on the ground: the servos then set the TGP
                 // to its setpoint directly (the rotors have too little thrust to do it).
+                // Its tilt only: the joint has no yaw, and the setpoint's heading may differ from
+                // the fuselage's (the commander's yaw), which read through the Cardan angles
+                // would command roll and pitch that grow as the vehicle turns on the ground.
                 let q_tgp = if self.thrust_limit.is_some() {
-                    *q_tgp_sp
+                    let (r, p, _) = q_tgp_sp.euler_angles();
+                    UnitQuaternion::from_euler_angles(r, p, est.q_fp.euler_angles().2)
                 } else {
                     est.q_tgp
                 };

@@ -10,4 +10,4 @@ pub mod flight_core;
 pub mod land_detector;
 pub mod position_control;
 
-pub use flight_core::{CoreStatus, Estimate, FlightCore, FuselageMode, ServoMode};
+pub use flight_core::{CoreStatus, Estimate, FlightCore, FuselageMode, JointTracking, ServoMode};

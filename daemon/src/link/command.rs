@@ -5,6 +5,7 @@
 #![allow(deprecated)]
 
 use super::*;
+use crate::commander::SpeedChange;
 
 /// A command's arguments as either transport carries them: COMMAND_INT's x and y are exact
 /// degrees·1e7 (`lat`, `lon` here, NaN when not given), COMMAND_LONG's params 5 and 6 are
@@ -21,11 +22,16 @@ pub(super) struct Args {
     pub frame: mav::MavFrame,
 }
 
+/// The fastest go-to or speed change accepted, m/s (the commander's own limit).
+const MAX_SPEED_M_S: f64 = 20.0;
+
 fn finite(v: f32) -> Option<f64> {
     v.is_finite().then_some(f64::from(v))
 }
 
-/// A geodetic target to local NED: NaN components stay NaN ("keep").
+/// A geodetic target to local NED: NaN components stay NaN ("keep"); `None` without a local
+/// origin, or when the target is not a place (see [`validate::lat_lon`] and
+/// [`validate::altitude`]: out of range, infinite, one coordinate only, absurdly high or low).
 pub(super) fn local_target(
     s: &Snapshot,
     lat: f64,
@@ -45,15 +51,19 @@ pub(super) fn local_target(
     } else {
         alt
     };
-    let (n, e) = if lat.is_finite() && lon.is_finite() {
-        let ned = f.to_ned(&GeoPoint {
-            lat_deg: lat,
-            lon_deg: lon,
-            alt_m: origin.alt_m,
-        });
-        (ned[0], ned[1])
-    } else {
-        (f64::NAN, f64::NAN)
+    if !validate::altitude(amsl, origin.alt_m) {
+        return None;
+    }
+    let (n, e) = match validate::lat_lon(lat, lon)? {
+        validate::LatLon::At(lat, lon) => {
+            let ned = f.to_ned(&GeoPoint {
+                lat_deg: lat,
+                lon_deg: lon,
+                alt_m: origin.alt_m,
+            });
+            (ned[0], ned[1])
+        }
+        validate::LatLon::Keep => (f64::NAN, f64::NAN),
     };
     Some(V3::new(n, e, origin.alt_m - amsl))
 }
@@ -70,6 +80,11 @@ fn command_request(
     let denied = mav::MavResult::MAV_RESULT_DENIED;
     Ok(match command {
         C::MAV_CMD_COMPONENT_ARM_DISARM => {
+            // Param 1 is 1 (arm) or 0 (disarm); anything else (NaN, 7, −1) is neither, and a
+            // disarm must never be read into it.
+            if !((p[0] - 1.0).abs() < 0.5 || p[0].abs() < 0.5) {
+                return Err(denied);
+            }
             if p[0] > 0.5 {
                 Request::Arm {
                     // 21196: the spec's forced arming; 2989: ArduPilot's older value.
@@ -85,6 +100,9 @@ fn command_request(
         // identity it is above home, as the clients' generic paths send it (MAVSDK).
         C::MAV_CMD_NAV_TAKEOFF => {
             let alt = f64::from(p[6]);
+            if alt.is_infinite() || (alt.is_finite() && alt.abs() > validate::ALTITUDE_LIMIT_M) {
+                return Err(denied);
+            }
             let altitude = match (alt.is_finite(), shared.identity, s.home.map(|h| h.alt_m)) {
                 (false, _, _) => f64::NAN,
                 (true, t3_config::daemon::Identity::Generic, _) if alt > 0.0 => alt,
@@ -119,16 +137,33 @@ fn command_request(
         }
         C::MAV_CMD_DO_REPOSITION => {
             let target = local_target(s, a.lat, a.lon, f64::from(p[6]), a.frame).ok_or(denied)?;
+            // Param 1: the ground speed (-1 or any non-positive: the cruise speed); a speed the
+            // vehicle cannot fly is refused, not taken as the cruise speed for the rest of the
+            // flight.
+            let speed = finite(p[0]).filter(|v| *v > 0.0);
+            if speed.is_some_and(|v| v > MAX_SPEED_M_S) || p[0].is_infinite() {
+                return Err(denied);
+            }
             Request::Reposition {
                 target,
-                speed: finite(p[0]).filter(|v| *v > 0.0),
-                // Radians, as PX4 reads it and MAVSDK sends it.
-                yaw: finite(p[3]),
+                speed,
+                // Radians, as PX4 reads it and MAVSDK sends it; NaN keeps the heading.
+                yaw: match finite(p[3]) {
+                    Some(y) => Some(validate::heading(y).ok_or(denied)?),
+                    None if p[3].is_infinite() => return Err(denied),
+                    None => None,
+                },
             }
         }
         C::MAV_CMD_DO_CHANGE_SPEED => {
-            // -1 (or any non-positive speed): back to the default.
-            Request::ChangeSpeed(finite(p[1]).filter(|v| *v > 0.0).unwrap_or(f64::NAN))
+            // Param 2: -1 no change, -2 back to the default (the spec's values, as PX4 reads
+            // them); otherwise a speed, which the commander checks. Anything else is refused.
+            match finite(p[1]) {
+                Some(v) if (v + 1.0).abs() < 1e-3 => Request::ChangeSpeed(SpeedChange::Keep),
+                Some(v) if (v + 2.0).abs() < 1e-3 => Request::ChangeSpeed(SpeedChange::Default),
+                Some(v) if v > 0.0 => Request::ChangeSpeed(SpeedChange::To(v)),
+                _ => return Err(denied),
+            }
         }
         C::MAV_CMD_DO_SET_MISSION_CURRENT => {
             let seq = finite(p[0])

@@ -40,6 +40,7 @@ impl Harness {
         let (requests, snapshot, flight) = channels(initial_snapshot());
         let vehicle = t3_config::Vehicle::default();
         let setup = LinkSetup {
+            watchdog: None,
             joint_travel: [
                 vehicle.joint.roll_travel_deg.to_radians(),
                 vehicle.joint.pitch_travel_deg.to_radians(),

@@ -158,12 +158,10 @@ pub(super) async fn set_attitude(
         _ => (0.0, 0.0),
     };
     let (roll, pitch) = if m.q.iter().all(|c| c.is_finite()) {
-        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-            f64::from(m.q[0]),
-            f64::from(m.q[1]),
-            f64::from(m.q[2]),
-            f64::from(m.q[3]),
-        ));
+        // Finite but not a rotation (zero, scaled): the whole message is ignored.
+        let Some(q) = validate::unit_quaternion(m.q) else {
+            return;
+        };
         let (r, p, _) = q.euler_angles();
         (r, p)
     } else {

@@ -27,6 +27,65 @@ async fn list(dir: &std::path::Path) -> Vec<(std::path::PathBuf, u32, u32)> {
     out
 }
 
+/// Sends bytes `ofs..ofs + count` of the log at `path` as LOG_DATA, reading what it sends as it
+/// goes (a buffer of 16 packets: the memory of a transfer is bounded whatever the file's size
+/// or the count asked for). A short last packet, or an empty one at or past the end, ends it.
+async fn stream_log(
+    link: &Link,
+    path: &std::path::Path,
+    id: u16,
+    (ofs, count): (u32, u32),
+    from: SocketAddr,
+) -> std::io::Result<()> {
+    use tokio::io::{AsyncReadExt, AsyncSeekExt};
+    const CHUNK: usize = 90 * 16;
+    let mut file = tokio::fs::File::open(path).await?;
+    let len = file.metadata().await?.len();
+    let start = u64::from(ofs).min(len);
+    let end = start.saturating_add(u64::from(count)).min(len);
+    file.seek(std::io::SeekFrom::Start(start)).await?;
+    let mut buf = vec![0u8; CHUNK];
+    let mut at = start;
+    loop {
+        let want = (end - at).min(CHUNK as u64) as usize;
+        let mut got = 0;
+        while got < want {
+            let n = file.read(&mut buf[got..want]).await?;
+            if n == 0 {
+                break; // the file shrank (rotated or erased): what there is
+            }
+            got += n;
+        }
+        let mut sent = 0;
+        loop {
+            let n = (got - sent).min(90);
+            let mut data = [0u8; 90];
+            data[..n].copy_from_slice(&buf[sent..sent + n]);
+            let m = MavMessage::LOG_DATA(mav::LOG_DATA_DATA {
+                ofs: (at + sent as u64) as u32,
+                id,
+                count: n as u8,
+                data,
+            });
+            link.send_to(&m, from).await;
+            sent += n;
+            if n < 90 {
+                return Ok(());
+            }
+            if sent >= got {
+                break;
+            }
+        }
+        at += got as u64;
+        if at >= end {
+            // Ended on a whole packet: the ground station asked for exactly this much.
+            return Ok(());
+        }
+        // About 1 MB/s: a ground station on a radio link asks for less at a time.
+        tokio::time::sleep(Duration::from_millis(1)).await;
+    }
+}
+
 /// LOG_* messages.
 pub(super) async fn handle(link: &Link, shared: &Shared, msg: MavMessage, from: SocketAddr) {
     let Some(dir) = shared.log_dir.clone() else {
@@ -75,35 +134,27 @@ pub(super) async fn handle(link: &Link, shared: &Shared, msg: MavMessage, from: 
                 return;
             };
             let id = r.id;
+            if shared.snap().armed {
+                // As ArduPilot: no transfer in flight (it reads the disk the flight log is
+                // written to). An empty packet ends the ground station's request at once.
+                let m = MavMessage::LOG_DATA(mav::LOG_DATA_DATA {
+                    ofs: r.ofs,
+                    id,
+                    count: 0,
+                    data: [0; 90],
+                });
+                link.send_to(&m, from).await;
+                for m in statustext(
+                    mav::MavSeverity::MAV_SEVERITY_WARNING,
+                    "Log download refused while armed",
+                ) {
+                    link.send_to(&m, from).await;
+                }
+                return;
+            }
             let task = tokio::spawn(async move {
-                let Ok(bytes) = tokio::fs::read(&path).await else {
-                    return;
-                };
-                let start = (r.ofs as usize).min(bytes.len());
-                let end = start.saturating_add(r.count as usize).min(bytes.len());
-                let mut ofs = start;
-                let mut sent = 0u32;
-                loop {
-                    let n = (end - ofs).min(90);
-                    let mut data = [0u8; 90];
-                    data[..n].copy_from_slice(&bytes[ofs..ofs + n]);
-                    let m = MavMessage::LOG_DATA(mav::LOG_DATA_DATA {
-                        ofs: ofs as u32,
-                        id,
-                        count: n as u8,
-                        data,
-                    });
-                    link2.send_to(&m, from).await;
-                    ofs += n;
-                    sent += 1;
-                    // A short last packet (or an empty one past the end) ends the transfer.
-                    if n < 90 || ofs >= end {
-                        break;
-                    }
-                    // About 1 MB/s: a ground station on a radio link asks for less at a time.
-                    if sent.is_multiple_of(16) {
-                        tokio::time::sleep(Duration::from_millis(1)).await;
-                    }
+                if let Err(e) = stream_log(&link2, &path, id, (r.ofs, r.count), from).await {
+                    tracing::warn!("log download of {}: {e}", path.display());
                 }
             });
             let old = shared

@@ -331,6 +331,105 @@ pub(super) async fn handle(
     publish_changes(shared).await;
 }
 
+/// A MISSION_ITEM_INT (73) or MISSION_ITEM (39) whose command or frame the dialect lacks, so
+/// that it did not parse: read from its payload (zero-extended; the two share a layout, x and y
+/// integers or floats), to be answered MAV_MISSION_UNSUPPORTED(_FRAME) by the validation,
+/// instead of being dropped and left to the ground station's timeout.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct RawItem {
+    seq: u16,
+    target: (u8, u8),
+    mission_type: u8,
+    item: MissionItem,
+}
+
+impl RawItem {
+    pub(super) fn target(&self) -> (u8, u8) {
+        self.target
+    }
+
+    /// The item of a MISSION_ITEM_INT (73) or MISSION_ITEM (39) payload; `None` for another id.
+    pub(super) fn parse(id: u32, payload: &[u8]) -> Option<Self> {
+        if id != 73 && id != 39 {
+            return None;
+        }
+        let mut p = [0u8; 38];
+        let n = payload.len().min(p.len());
+        p[..n].copy_from_slice(&payload[..n]);
+        let f = |i: usize| f32::from_le_bytes([p[i], p[i + 1], p[i + 2], p[i + 3]]);
+        let int = |i: usize| i32::from_le_bytes([p[i], p[i + 1], p[i + 2], p[i + 3]]);
+        let params = [f(0), f(4), f(8), f(12)];
+        let command = u16::from_le_bytes([p[30], p[31]]);
+        let frame = p[34];
+        let item = if id == 73 {
+            MissionItem {
+                frame,
+                command,
+                current: false,
+                autocontinue: true,
+                params,
+                x: int(16),
+                y: int(20),
+                z: f(24),
+            }
+        } else {
+            MissionItem::from_float_xy(
+                command,
+                frame,
+                params,
+                f64::from(f(16)),
+                f64::from(f(20)),
+                f(24),
+            )
+        };
+        Some(Self {
+            seq: u16::from_le_bytes([p[28], p[29]]),
+            target: (p[32], p[33]),
+            mission_type: p[37],
+            item: MissionItem {
+                current: p[35] != 0,
+                autocontinue: p[36] != 0,
+                ..item
+            },
+        })
+    }
+}
+
+/// An item that did not parse (see [`RawItem`]): through the transfer protocol as any other,
+/// whose validation refuses it with the result that names why.
+pub(super) async fn handle_raw_item(
+    link: &Link,
+    shared: &Shared,
+    header: &MavHeader,
+    raw: RawItem,
+    from: SocketAddr,
+) {
+    if !shared.targets_us(raw.target.0, raw.target.1) {
+        return;
+    }
+    let Some(list) = MissionType::from_number(raw.mission_type) else {
+        return;
+    };
+    let partner = Partner {
+        system: header.system_id as u8,
+        component: header.component_id,
+    };
+    let outs = shared
+        .missions
+        .lock()
+        .unwrap_or_else(|e| e.into_inner())
+        .on_item(
+            now_s(shared),
+            (link.index, from),
+            partner,
+            list,
+            raw.seq,
+            raw.item,
+        );
+    send_all(&[link], outs, false).await;
+    publish_changes(shared).await;
+}
+
 /// MISSION_SET_CURRENT: answered with MISSION_CURRENT (MAVSDK waits for its seq), or a
 /// STATUSTEXT when there is no such item.
 async fn set_current(link: &Link, shared: &Shared, seq: u16, from: SocketAddr) {

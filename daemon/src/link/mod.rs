@@ -16,6 +16,7 @@ mod setpoint;
 pub mod signing;
 mod telemetry;
 pub mod tlog;
+pub mod validate;
 
 use command::*;
 use param::*;
@@ -64,26 +65,104 @@ pub enum LinkKind {
     Onboard,
 }
 
-/// The peers of a link. A plain mutex: held only to copy or append, never across an await, and
-/// the flight thread never touches it.
+/// How long a peer that spoke to a link is served after its last valid frame (a ground
+/// station sends a heartbeat a second; PX4 declares it lost after 10 s, as [`GCS_LOSS`]).
+pub const PEER_TIMEOUT: Duration = Duration::from_secs(10);
+
+/// The most peers a link serves at once (a UDP link's senders, a TCP server's connections).
+pub const MAX_PEERS: usize = 16;
+
+/// One peer: its address, when it last sent a valid frame (`None`: a peer for good — the
+/// configured one, a serial port, a TCP connection until it closes), and whether it sent a
+/// HEARTBEAT (a ground station or an API, as opposed to a one-off sender).
+#[derive(Debug, Clone, Copy)]
+struct Peer {
+    addr: SocketAddr,
+    heard: Option<tokio::time::Instant>,
+    heartbeat: bool,
+}
+
+/// The peers of a link. A plain mutex: held only to copy or update, never across an await, and
+/// the flight thread never touches it. A sender becomes a peer by a valid frame (CRC-checked,
+/// signed where the link requires it), never by a datagram of garbage; it is forgotten after
+/// [`PEER_TIMEOUT`] of silence; when the table is full a newcomer takes the place of the peer
+/// heard longest ago, one that never sent a HEARTBEAT first — so junk and one-off senders can
+/// never starve a ground station of telemetry.
 #[derive(Debug, Default)]
-struct Peers(Mutex<Vec<SocketAddr>>);
+struct Peers(Mutex<Vec<Peer>>);
 
 impl Peers {
+    /// A peer for good (until [`Peers::remove`]).
     fn add(&self, a: SocketAddr) {
         let mut v = self.0.lock().unwrap_or_else(|e| e.into_inner());
-        if !v.contains(&a) && v.len() < 16 {
-            v.push(a);
+        match v.iter_mut().find(|p| p.addr == a) {
+            Some(p) => p.heard = None,
+            None => {
+                if v.len() >= MAX_PEERS {
+                    evict(&mut v);
+                }
+                v.push(Peer {
+                    addr: a,
+                    heard: None,
+                    heartbeat: true,
+                });
+            }
         }
     }
+
+    /// `a` sent a valid frame (a HEARTBEAT if `heartbeat`).
+    fn heard(&self, a: SocketAddr, heartbeat: bool) {
+        let now = tokio::time::Instant::now();
+        let mut v = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(p) = v.iter_mut().find(|p| p.addr == a) {
+            if p.heard.is_some() {
+                p.heard = Some(now);
+            }
+            p.heartbeat |= heartbeat;
+            return;
+        }
+        v.retain(|p| p.heard.is_none_or(|t| now - t < PEER_TIMEOUT));
+        if v.len() >= MAX_PEERS && !evict(&mut v) {
+            return;
+        }
+        v.push(Peer {
+            addr: a,
+            heard: Some(now),
+            heartbeat,
+        });
+    }
+
     fn remove(&self, a: SocketAddr) {
         self.0
             .lock()
             .unwrap_or_else(|e| e.into_inner())
-            .retain(|p| *p != a);
+            .retain(|p| p.addr != a);
     }
+
+    /// The peers served now.
     fn all(&self) -> Vec<SocketAddr> {
-        self.0.lock().unwrap_or_else(|e| e.into_inner()).clone()
+        let now = tokio::time::Instant::now();
+        let mut v = self.0.lock().unwrap_or_else(|e| e.into_inner());
+        v.retain(|p| p.heard.is_none_or(|t| now - t < PEER_TIMEOUT));
+        v.iter().map(|p| p.addr).collect()
+    }
+}
+
+/// Makes room in a full table: drops the peer heard longest ago of those that never sent a
+/// HEARTBEAT, else of those that did; peers for good stay. Whether a place was freed.
+fn evict(v: &mut Vec<Peer>) -> bool {
+    let victim = v
+        .iter()
+        .enumerate()
+        .filter_map(|(i, p)| p.heard.map(|t| (i, p.heartbeat, t)))
+        .min_by_key(|&(_, hb, t)| (hb, t))
+        .map(|(i, ..)| i);
+    match victim {
+        Some(i) => {
+            v.remove(i);
+            true
+        }
+        None => false,
     }
 }
 
@@ -93,10 +172,20 @@ enum Transport {
     Udp(UdpSocket),
     /// A TCP server; a peer is a connection, written by its own task through a bounded queue (a
     /// slow client loses messages, it never stalls the others).
-    Tcp(Mutex<Vec<(SocketAddr, tokio::sync::mpsc::Sender<Vec<u8>>)>>),
+    Tcp(Mutex<Vec<TcpClient>>),
     /// A serial port, written by its task through a bounded queue; its one peer is
     /// [`SERIAL_PEER`].
     Serial(tokio::sync::mpsc::Sender<Vec<u8>>),
+}
+
+/// A TCP connection: where its writer task takes frames, when it last sent a valid frame
+/// (`None`: never), and how to close it.
+#[derive(Debug)]
+struct TcpClient {
+    addr: SocketAddr,
+    tx: tokio::sync::mpsc::Sender<Vec<u8>>,
+    heard: Option<tokio::time::Instant>,
+    close: CancellationToken,
 }
 
 /// The peer address of a serial link (it has one peer: whatever is on the wire).
@@ -292,6 +381,9 @@ struct Shared {
     gcs_heard: Mutex<Option<tokio::time::Instant>>,
     /// MAVLink 2 signing, when configured.
     signing: Option<SigningSetup>,
+    /// The watchdog's finding once the flight thread ended or stalled: the vehicle is no longer
+    /// flown, and HEARTBEAT and SYS_STATUS say so.
+    flight_failure: Mutex<Option<String>>,
 }
 
 /// Signing, as the links use it: the shared signer, where a provisioned key is written, and
@@ -347,13 +439,33 @@ async fn gcs_monitor(shared: Arc<Shared>, cancel: CancellationToken) {
                 )
             };
             tracing::warn!("{text}");
-            if let Some(links) = shared.links.get() {
-                for l in links {
-                    for m in statustext(severity, text) {
-                        l.broadcast(&m).await;
-                    }
-                }
-            }
+            shared.tell_all(severity, text).await;
+        }
+    }
+}
+
+/// Tells every ground station when a file of the state directory could not be written (a full
+/// or read-only disk): a parameter or a mission that the vehicle will not have after a restart
+/// is something the operator must know, not a line on the companion computer's console.
+async fn report_failed_saves(
+    saver: crate::persist::Saver,
+    what: &'static str,
+    shared: Arc<Shared>,
+    cancel: CancellationToken,
+) {
+    let mut results = saver.results();
+    loop {
+        tokio::select! {
+            _ = cancel.cancelled() => return,
+            r = results.changed() => if r.is_err() { return },
+        }
+        let ok = results.borrow_and_update().1;
+        if !ok {
+            let text = format!("{what} not saved: the state directory cannot be written");
+            tracing::error!("{text}");
+            shared
+                .tell_all(mav::MavSeverity::MAV_SEVERITY_ERROR, &text)
+                .await;
         }
     }
 }
@@ -367,6 +479,25 @@ impl Shared {
     /// The latest snapshot (a copy: no lock held).
     fn snap(&self) -> Snapshot {
         *self.snapshot.borrow()
+    }
+
+    /// The flight thread has ended or stalled (the watchdog's finding).
+    fn flight_failed(&self) -> bool {
+        self.flight_failure
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_some()
+    }
+
+    /// A STATUSTEXT to every peer of every link.
+    async fn tell_all(&self, severity: mav::MavSeverity, text: &str) {
+        if let Some(links) = self.links.get() {
+            for l in links {
+                for m in statustext(severity, text) {
+                    l.broadcast(&m).await;
+                }
+            }
+        }
     }
 }
 
@@ -469,8 +600,8 @@ impl Link {
                     .lock()
                     .unwrap_or_else(|e| e.into_inner())
                     .iter()
-                    .find(|c| c.0 == to)
-                    .map(|c| c.1.clone());
+                    .find(|c| c.addr == to)
+                    .map(|c| c.tx.clone());
                 if let Some(tx) = tx {
                     let _ = tx.try_send(bytes);
                 }
@@ -507,6 +638,91 @@ pub struct LinkSetup {
     pub tlog: Option<(std::path::PathBuf, u64)>,
     /// MAVLink 2 signing, when configured.
     pub signing: Option<SigningSetup>,
+    /// The flight thread's watchdog, when there is a flight thread to watch.
+    pub watchdog: Option<Watchdog>,
+}
+
+/// What the links' watchdog of the flight thread needs.
+#[derive(Debug, Clone)]
+pub struct Watchdog {
+    /// The flight thread's pulse.
+    pub pulse: Arc<crate::runtime::Pulse>,
+    /// No tick for this long (wall clock) is a stall.
+    pub stall: Duration,
+    /// Where the finding goes (the daemon's owner exits on it).
+    pub failed: tokio::sync::watch::Sender<Option<String>>,
+}
+
+/// Watches the flight thread: once it has ended (an error, a panic) or published no tick for
+/// [`Watchdog::stall`], every ground station is told at once (STATUSTEXT CRITICAL, and a
+/// HEARTBEAT that no longer claims a healthy vehicle: MAV_STATE_EMERGENCY if it was armed,
+/// MAV_STATE_CRITICAL if not; SYS_STATUS without the health of what the thread provided), it is
+/// logged, and the finding is handed on (t3d exits with status 1 for its service manager to
+/// restart it; on the vehicle the servos' and ESCs' own timeouts take over).
+async fn flight_watchdog(w: Watchdog, shared: Arc<Shared>, cancel: CancellationToken) {
+    let mut every = tokio::time::interval(Duration::from_millis(50));
+    every.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Skip);
+    let mut last = (w.pulse.ticks(), tokio::time::Instant::now());
+    let mut stalled = false;
+    loop {
+        tokio::select! {
+            biased;
+            _ = cancel.cancelled() => return,
+            _ = every.tick() => {}
+        }
+        if w.pulse.stopped() || cancel.is_cancelled() {
+            return;
+        }
+        let n = w.pulse.ticks();
+        if n != last.0 {
+            last = (n, tokio::time::Instant::now());
+            if stalled {
+                // Ticking again (a stall, not an end): said, and the health comes back. The
+                // finding stands (t3d is on its way to a restart by then).
+                stalled = false;
+                let text = "Flight thread ticking again";
+                tracing::warn!("{text}");
+                *shared
+                    .flight_failure
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner()) = None;
+                shared
+                    .tell_all(mav::MavSeverity::MAV_SEVERITY_WARNING, text)
+                    .await;
+            }
+        }
+        let silent = last.1.elapsed();
+        let (text, end) = match w.pulse.ended() {
+            Some(why) => (format!("Flight thread ended: {why}"), true),
+            None if n > 0 && silent > w.stall && !stalled => (
+                format!(
+                    "Flight thread stalled: no tick for {:.1} s",
+                    silent.as_secs_f64()
+                ),
+                false,
+            ),
+            None => continue,
+        };
+        tracing::error!("{text}");
+        *shared
+            .flight_failure
+            .lock()
+            .unwrap_or_else(|e| e.into_inner()) = Some(text.clone());
+        shared
+            .tell_all(mav::MavSeverity::MAV_SEVERITY_CRITICAL, &text)
+            .await;
+        if let Some(links) = shared.links.get() {
+            let hb = heartbeat(&shared, &shared.snap());
+            for l in links {
+                l.broadcast(&hb).await;
+            }
+        }
+        w.failed.send_replace(Some(text));
+        if end {
+            return;
+        }
+        stalled = true;
+    }
 }
 
 impl Shared {
@@ -593,6 +809,7 @@ fn shared_state(
         routes: Mutex::new(Vec::new()),
         gcs_heard: Mutex::new(None),
         signing: setup.signing.clone(),
+        flight_failure: Mutex::new(None),
     })
 }
 
@@ -611,6 +828,8 @@ pub async fn serve(
     let mut bound = Vec::new();
     let mut tasks = tokio::task::JoinSet::new();
     let sysid = setup.system_id;
+    let mut setup = setup;
+    let watchdog = setup.watchdog.take();
     let shared = shared_state(&setup, requests, snapshot, &cancel);
     if let Some(s) = &setup.signing
         && let Some(path) = &s.timestamp_file
@@ -686,6 +905,22 @@ pub async fn serve(
     }
     let _ = shared.links.set(all.clone());
     tasks.spawn(gcs_monitor(shared.clone(), cancel.clone()));
+    if let Some(w) = watchdog {
+        tasks.spawn(flight_watchdog(w, shared.clone(), cancel.clone()));
+    }
+    for (saver, what) in [
+        (&shared.param_saver, "Parameters"),
+        (&shared.mission_saver, "Mission"),
+    ] {
+        if let Some(s) = saver {
+            tasks.spawn(report_failed_saves(
+                s.clone(),
+                what,
+                shared.clone(),
+                cancel.clone(),
+            ));
+        }
+    }
     tasks.spawn(mission::retry(all, shared, cancel));
     let addrs = bound.clone();
     tokio::spawn(async move { while tasks.join_next().await.is_some() {} });
@@ -709,13 +944,31 @@ async fn tcp_accept(
         let _ = stream.set_nodelay(true);
         let (mut rd, mut wr) = stream.into_split();
         let (tx, mut rx) = tokio::sync::mpsc::channel::<Vec<u8>>(256);
+        // Each connection is a peer; at most MAX_PEERS of them: a newcomer closes the one heard
+        // from longest ago (idle connections first), so a ground station always gets in.
+        let conn = cancel.child_token();
         if let Transport::Tcp(clients) = &link.socket {
-            clients
-                .lock()
-                .unwrap_or_else(|e| e.into_inner())
-                .push((peer, tx));
+            let mut c = clients.lock().unwrap_or_else(|e| e.into_inner());
+            if c.len() >= MAX_PEERS
+                && let Some(i) = (0..c.len()).min_by_key(|&i| c[i].heard)
+            {
+                let old = c.remove(i);
+                tracing::info!(
+                    "TCP: {} closed for {peer} ({MAX_PEERS} connections at most)",
+                    old.addr
+                );
+                old.close.cancel();
+                link.peers.remove(old.addr);
+            }
+            c.push(TcpClient {
+                addr: peer,
+                tx,
+                heard: None,
+                close: conn.clone(),
+            });
         }
         link.peers.add(peer);
+        let cancel = conn;
         let writer_cancel = cancel.clone();
         tokio::spawn(async move {
             use tokio::io::AsyncWriteExt;
@@ -741,8 +994,19 @@ async fn tcp_accept(
                 };
                 buf.extend_from_slice(&chunk[..n]);
                 while let Some(inbound) = next_frame(&mut buf) {
+                    if let Transport::Tcp(clients) = &link.socket
+                        && let Some(c) = clients
+                            .lock()
+                            .unwrap_or_else(|e| e.into_inner())
+                            .iter_mut()
+                            .find(|c| c.addr == peer)
+                    {
+                        c.heard = Some(tokio::time::Instant::now());
+                    }
                     handle(&link, &shared, inbound, peer).await;
                 }
+                // One read's worth of work, then the other connections' turn.
+                tokio::task::yield_now().await;
                 if buf.len() > 64 * 1024 {
                     buf.clear(); // a peer that sends only garbage
                 }
@@ -752,7 +1016,7 @@ async fn tcp_accept(
                 clients
                     .lock()
                     .unwrap_or_else(|e| e.into_inner())
-                    .retain(|c| c.0 != peer);
+                    .retain(|c| c.addr != peer);
             }
         });
     }
@@ -769,6 +1033,13 @@ enum Inbound {
         header: MavHeader,
         command: u16,
         target: (u8, u8),
+        raw: mavlink::MAVLinkMessageRaw,
+    },
+    /// A mission item whose command or frame the dialect lacks (answered UNSUPPORTED by the
+    /// mission protocol).
+    UnknownItem {
+        header: MavHeader,
+        item: mission::RawItem,
         raw: mavlink::MAVLinkMessageRaw,
     },
 }
@@ -804,7 +1075,11 @@ fn decode(raw: mavlink::MAVLinkMessageRaw) -> Option<Inbound> {
                 raw,
             })
         }
-        Err(_) => None,
+        Err(_) => mission::RawItem::parse(id, raw.payload()).map(|item| Inbound::UnknownItem {
+            header,
+            item,
+            raw,
+        }),
     }
 }
 
@@ -833,39 +1108,46 @@ async fn ack_unknown(link: &Link, to: &MavHeader, command: u16, from: SocketAddr
     link.send_bytes(bytes, from).await;
 }
 
-/// Takes the next CRC-valid frame off the front of a TCP byte stream, skipping garbage; `None`
-/// when no complete frame is there yet.
+/// Takes the next CRC-valid frame off the front of a TCP (or serial) byte stream, skipping
+/// garbage; `None` when no complete frame is there yet. The skipped bytes go in one drain at the
+/// end, so each byte costs at most one candidate parse (a frame's length), however long the
+/// garbage — not a move of the whole buffer per byte.
 fn next_frame(buf: &mut Vec<u8>) -> Option<Inbound> {
-    loop {
-        let start = buf.iter().position(|&b| b == 0xFD || b == 0xFE)?;
-        buf.drain(..start);
-        if buf.len() < 3 {
-            return None;
+    let mut at = 0;
+    let found = loop {
+        let Some(off) = buf[at..].iter().position(|&b| b == 0xFD || b == 0xFE) else {
+            at = buf.len();
+            break None;
+        };
+        at += off;
+        let rest = &buf[at..];
+        if rest.len() < 3 {
+            break None;
         }
-        let len = usize::from(buf[1]);
-        let total = if buf[0] == 0xFD {
-            12 + len + if buf[2] & 1 != 0 { 13 } else { 0 }
+        let len = usize::from(rest[1]);
+        let total = if rest[0] == 0xFD {
+            12 + len + if rest[2] & 1 != 0 { 13 } else { 0 }
         } else {
             8 + len
         };
-        if buf.len() < total {
-            return None;
+        if rest.len() < total {
+            break None;
         }
-        let parsed = mavlink::MavlinkReader::new(&buf[..total])
+        let parsed = mavlink::MavlinkReader::new(&rest[..total])
             .read_any_raw_message::<MavMessage>()
             .ok()
             .and_then(decode);
         match parsed {
             Some(m) => {
-                buf.drain(..total);
-                return Some(m);
+                at += total;
+                break Some(m);
             }
             // Not a frame after all (or a bad CRC, or an unknown id): resynchronise one byte on.
-            None => {
-                buf.drain(..1);
-            }
+            None => at += 1,
         }
-    }
+    };
+    buf.drain(..at);
+    found
 }
 
 async fn receive(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken) {
@@ -881,7 +1163,6 @@ async fn receive(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken
                 Err(e) => { tracing::debug!("recv: {e}"); continue; }
             },
         };
-        link.peers.add(from);
         let mut reader = mavlink::MavlinkReader::new(&buf[..n]);
         // Every CRC-valid frame of the datagram; garbage and unknown ids are skipped by the reader.
         while let Ok(raw) = reader.read_any_raw_message::<MavMessage>() {
@@ -1046,7 +1327,9 @@ async fn route(
 #[allow(deprecated)]
 async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr) {
     let raw = match &inbound {
-        Inbound::Message(_, _, raw) | Inbound::UnknownCommand { raw, .. } => raw,
+        Inbound::Message(_, _, raw)
+        | Inbound::UnknownCommand { raw, .. }
+        | Inbound::UnknownItem { raw, .. } => raw,
     };
     let bytes = frame_bytes(raw);
     // Signing first: a dropped frame is neither handled, nor routed, nor logged.
@@ -1055,6 +1338,12 @@ async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr
     {
         tracing::debug!("link {}: frame from {from} dropped: {why:?}", link.index);
         return;
+    }
+    // A valid frame: its sender is a peer (UDP; a TCP connection or a serial port is one
+    // already, for good).
+    if matches!(link.socket, Transport::Udp(_)) {
+        link.peers
+            .heard(from, signing::message_id(bytes) == Some(0));
     }
     let setup_signing = signing::message_id(bytes) == Some(signing::SETUP_SIGNING);
     if let Some(t) = &link.tlog
@@ -1077,18 +1366,17 @@ async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr
             target,
             raw,
         } => {
-            route(
-                link,
-                shared,
-                &header,
-                (Some(target.0), Some(target.1)),
-                frame_bytes(&raw),
-                from,
-            )
-            .await;
+            let to = (Some(target.0), Some(target.1));
+            route(link, shared, &header, to, frame_bytes(&raw), from).await;
             if shared.targets_us(target.0, target.1) {
                 ack_unknown(link, &header, command, from).await;
             }
+            return;
+        }
+        Inbound::UnknownItem { header, item, raw } => {
+            let to = (Some(item.target().0), Some(item.target().1));
+            route(link, shared, &header, to, frame_bytes(&raw), from).await;
+            mission::handle_raw_item(link, shared, &header, item, from).await;
             return;
         }
         Inbound::Message(header, msg, raw) => {

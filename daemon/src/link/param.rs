@@ -95,12 +95,21 @@ pub(super) async fn handle_param(
                 .unwrap_or("")
                 .trim_end_matches('\0')
                 .to_owned();
-            let is_int = r.param_type == mav::MavParamType::MAV_PARAM_TYPE_INT32;
-            let set = shared.params.lock().unwrap_or_else(|e| e.into_inner()).set(
-                &name,
-                r.param_value,
-                is_int,
-            );
+            // Our parameters are INT32 or REAL32; any other type (REAL64, UINT8, …) is a
+            // mismatch, whatever the parameter (as PX4 answers it).
+            let set = match r.param_type {
+                mav::MavParamType::MAV_PARAM_TYPE_INT32 => Some(true),
+                mav::MavParamType::MAV_PARAM_TYPE_REAL32 => Some(false),
+                _ => None,
+            }
+            .ok_or(ParamRefusal::TypeMismatch)
+            .and_then(|is_int| {
+                shared.params.lock().unwrap_or_else(|e| e.into_inner()).set(
+                    &name,
+                    r.param_value,
+                    is_int,
+                )
+            });
             match set {
                 Ok((index, value)) => {
                     shared.save_params();

@@ -39,6 +39,10 @@ fn parts(mask: u16, vel: [f32; 3], acc: [f32; 3], yaw: f32, yaw_rate: f32) -> Of
 }
 
 fn offer(shared: &Shared, sp: OffboardSetpoint) {
+    // Used whole or not at all: one absurd part (1e30 m, 1e9 m/s) refuses the setpoint.
+    if !validate::offboard_plausible(&sp) {
+        return;
+    }
     let useful = sp.position.is_some()
         || sp.velocity.is_some()
         || sp.acceleration.is_some()
@@ -107,6 +111,7 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
                     | F::MAV_FRAME_GLOBAL_TERRAIN_ALT => F::MAV_FRAME_GLOBAL_RELATIVE_ALT,
                     _ => return,
                 };
+                // The whole position or nothing: in range, finite, a plausible altitude.
                 let p = command::local_target(
                     &s,
                     f64::from(m.lat_int) * 1e-7,
@@ -125,10 +130,11 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
             if shared.targets_us(m.target_system, m.target_component) =>
         {
             let mask = m.type_mask.bits();
-            // ATTITUDE_IGNORE: body rates only, which this vehicle does not take offboard.
-            if mask & 128 != 0 || !m.q.iter().all(|c| c.is_finite()) {
+            // ATTITUDE_IGNORE: body rates only, which this vehicle does not take offboard. A
+            // quaternion that is not a rotation (zero, scaled, NaN) makes the whole target unusable.
+            let Some(q) = validate::unit_quaternion(m.q).filter(|_| mask & 128 == 0) else {
                 return;
-            }
+            };
             let thrust = if mask & 32 != 0 {
                 -m.thrust_body[2]
             } else if mask & 64 == 0 {
@@ -139,12 +145,6 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
             if !thrust.is_finite() {
                 return;
             }
-            let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                f64::from(m.q[0]),
-                f64::from(m.q[1]),
-                f64::from(m.q[2]),
-                f64::from(m.q[3]),
-            ));
             offer(
                 shared,
                 OffboardSetpoint {

@@ -110,10 +110,13 @@ pub(super) fn heartbeat(shared: &Shared, s: &Snapshot) -> MavMessage {
             t3_config::daemon::Identity::Generic => mav::MavAutopilot::MAV_AUTOPILOT_GENERIC,
         },
         base_mode: base,
-        system_status: if s.armed {
-            mav::MavState::MAV_STATE_ACTIVE
-        } else {
-            mav::MavState::MAV_STATE_STANDBY
+        // A flight thread that ended or stalled flies nothing: mayday if it was flying (as
+        // PX4 reports a vehicle out of control), critical on the ground.
+        system_status: match (shared.flight_failed(), s.armed) {
+            (true, true) => mav::MavState::MAV_STATE_EMERGENCY,
+            (true, false) => mav::MavState::MAV_STATE_CRITICAL,
+            (false, true) => mav::MavState::MAV_STATE_ACTIVE,
+            (false, false) => mav::MavState::MAV_STATE_STANDBY,
         },
         mavlink_version: 3,
     })
@@ -312,7 +315,7 @@ pub(super) fn telemetry(
                 },
             ));
             use mav::MavSysStatusSensor as S;
-            let present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
+            let mut present = S::MAV_SYS_STATUS_SENSOR_3D_GYRO
                 | S::MAV_SYS_STATUS_SENSOR_3D_ACCEL
                 | S::MAV_SYS_STATUS_SENSOR_3D_MAG
                 | S::MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
@@ -342,6 +345,17 @@ pub(super) fn telemetry(
                 if ok {
                     health |= bits;
                 }
+            }
+            // The flight log, when there is one: present, enabled, healthy while it is written.
+            if let Some(ok) = s.logging {
+                present |= S::MAV_SYS_STATUS_LOGGING;
+                if ok {
+                    health |= S::MAV_SYS_STATUS_LOGGING;
+                }
+            }
+            if shared.flight_failed() {
+                // The last snapshot is stale: nothing the flight thread provides is healthy.
+                health = S::empty();
             }
             if due(1) {
                 out.push(MavMessage::SYS_STATUS(mav::SYS_STATUS_DATA {

@@ -48,6 +48,34 @@ pub fn command_long(command: mav::MavCmd, p: [f32; 7]) -> MavMessage {
     })
 }
 
+/// A ground station's HEARTBEAT.
+pub fn gcs_heartbeat() -> MavMessage {
+    MavMessage::HEARTBEAT(mav::HEARTBEAT_DATA {
+        custom_mode: 0,
+        mavtype: mav::MavType::MAV_TYPE_GCS,
+        autopilot: mav::MavAutopilot::MAV_AUTOPILOT_INVALID,
+        base_mode: mav::MavModeFlag::empty(),
+        system_status: mav::MavState::MAV_STATE_ACTIVE,
+        mavlink_version: 3,
+    })
+}
+
+/// Waits up to `secs` (wall clock) for the daemon's snapshot to satisfy `f`.
+pub async fn wait_until(
+    running: &Running,
+    secs: f64,
+    f: impl Fn(&t3_daemon::runtime::Snapshot) -> bool,
+) -> bool {
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    while tokio::time::Instant::now() < deadline {
+        if f(&running.snapshot()) {
+            return true;
+        }
+        tokio::time::sleep(Duration::from_millis(10)).await;
+    }
+    false
+}
+
 /// The ground station.
 pub struct Gcs {
     /// Its socket (shared with the reader task).
@@ -156,6 +184,16 @@ impl Gcs {
             MavMessage::COMMAND_ACK(a) if a.command == command => Some(a.result),
             _ => None,
         })
+        .await
+    }
+
+    /// ARM_DISARM 1 and its ACK.
+    pub async fn arm(&self) -> Option<mav::MavResult> {
+        let nan = f32::NAN;
+        self.command(
+            mav::MavCmd::MAV_CMD_COMPONENT_ARM_DISARM,
+            [1.0, nan, nan, nan, nan, nan, nan],
+        )
         .await
     }
 

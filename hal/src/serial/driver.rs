@@ -328,11 +328,19 @@ impl DxlBus<'_> {
     }
 }
 
+/// Changes the servos' Operating Mode (torque off, mode, torque on). An X-series servo resets
+/// Goal Current to its Current Limit when the mode changes, so in current mode Goal Current is
+/// written 0 before the torque comes back on: else each servo would run at full current (about
+/// 3.2 A on an XM430) until the next command.
 async fn dxl_set_mode(bus: &mut DxlBus<'_>, ids: [u8; 2], mode: u8) -> Result<(), String> {
     for id in ids {
         bus.write_reg(id, dxl::addr::TORQUE_ENABLE, &[0]).await?;
         bus.write_reg(id, dxl::addr::OPERATING_MODE, &[mode])
             .await?;
+        if mode == dxl::mode::CURRENT {
+            bus.write_reg(id, dxl::addr::GOAL_CURRENT, &0i16.to_le_bytes())
+                .await?;
+        }
         bus.write_reg(id, dxl::addr::TORQUE_ENABLE, &[1]).await?;
     }
     Ok(())
@@ -436,7 +444,9 @@ async fn dxl_session(
                             }
                             let units = t.map(|x| {
                                 let u = x / cfg.torque_per_unit;
-                                if u.is_finite() { u.round().clamp(-2047.0, 2047.0) as i16 } else { 0 }
+                                // Within the Current Limit: a goal beyond it is refused whole.
+                                let lim = f64::from(dxl::CURRENT_LIMIT_UNITS);
+                                if u.is_finite() { u.round().clamp(-lim, lim) as i16 } else { 0 }
                             });
                             let g = units.map(i16::to_le_bytes);
                             bus.exchange(
@@ -1200,6 +1210,61 @@ pub struct SerialHal {
     hal: DeviceHal,
     devices: Vec<DeviceInfo>,
     tasks: Vec<tokio::task::JoinHandle<()>>,
+    readers: Vec<Reader>,
+}
+
+/// A driver on a thread of its own, with a runtime of its own, at the flight thread's real-time
+/// priority where the process may: the IMUs pace the flight core, so their samples must reach
+/// it as promptly as the tick itself runs — a reader among ordinary tasks on a loaded machine
+/// delivered them late enough for "primary IMU silent" and a failed fuselage IMU, while the
+/// devices wrote on time.
+struct Reader {
+    stop: watch::Sender<bool>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl Reader {
+    /// Runs the future `make` builds on a thread named `name`, until the reader is stopped.
+    fn start<F, Fut>(name: &str, make: F) -> Result<Self, HalError>
+    where
+        F: FnOnce() -> Fut + Send + 'static,
+        Fut: std::future::Future<Output = ()>,
+    {
+        let (stop, mut stopped) = watch::channel(false);
+        let thread = std::thread::Builder::new()
+            .name(format!("{name}-reader"))
+            .spawn(move || {
+                // Best effort: without the privilege it reads at normal priority.
+                let _ = crate::realtime::fifo(crate::realtime::FLIGHT_PRIORITY);
+                let Ok(rt) = tokio::runtime::Builder::new_current_thread()
+                    .enable_all()
+                    .build()
+                else {
+                    return;
+                };
+                rt.block_on(async move {
+                    tokio::select! {
+                        _ = stopped.wait_for(|s| *s) => {}
+                        _ = make() => {}
+                    }
+                });
+            })
+            .map_err(|e| HalError::Device {
+                device: "serial",
+                reason: format!("cannot start the {name} reader thread: {e}"),
+            })?;
+        Ok(Self {
+            stop,
+            thread: Some(thread),
+        })
+    }
+
+    fn stop(&mut self) {
+        let _ = self.stop.send(true);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+    }
 }
 
 impl SerialHal {
@@ -1223,27 +1288,29 @@ impl SerialHal {
         };
         let baro: Latest<BaroSample> = Arc::default();
         let mag: Latest<MagSample> = Arc::default();
-        let mut imu = |name: &'static str, v: &VnSettings, h: Arc<Health>| -> ChannelImu {
-            let (tx, rx) = std::sync::mpsc::sync_channel(64);
-            let out = Arc::new(VnOut {
-                imu: tx,
-                baro: baro.clone(),
-                mag: mag.clone(),
-            });
-            let v = v.clone();
-            tasks.push(
-                rt.spawn(supervise(h.clone(), v.port.clone(), v.baud, move |port| {
-                    let (v, out, h) = (v.clone(), out.clone(), h.clone());
-                    async move { vn_session(port, &v, &out, &h, clock).await }
-                })),
-            );
-            ChannelImu { rx, name }
-        };
+        let mut readers = Vec::new();
+        let mut imu =
+            |name: &'static str, v: &VnSettings, h: Arc<Health>| -> Result<ChannelImu, HalError> {
+                let (tx, rx) = std::sync::mpsc::sync_channel(64);
+                let out = Arc::new(VnOut {
+                    imu: tx,
+                    baro: baro.clone(),
+                    mag: mag.clone(),
+                });
+                let v = v.clone();
+                readers.push(Reader::start(name, move || {
+                    supervise(h.clone(), v.port.clone(), v.baud, move |port| {
+                        let (v, out, h) = (v.clone(), out.clone(), h.clone());
+                        async move { vn_session(port, &v, &out, &h, clock).await }
+                    })
+                })?);
+                Ok(ChannelImu { rx, name })
+            };
         let h = info("imu_tgp", &cfg.imu_tgp.port);
-        hal_devices.imu_tgp = Box::new(imu("imu_tgp", &cfg.imu_tgp, h));
+        hal_devices.imu_tgp = Box::new(imu("imu_tgp", &cfg.imu_tgp, h)?);
         if let Some(v) = &cfg.imu_fp {
             let h = info("imu_fp", &v.port);
-            hal_devices.imu_fp = Box::new(imu("imu_fp", v, h));
+            hal_devices.imu_fp = Box::new(imu("imu_fp", v, h)?);
             if v.mag_pressure {
                 hal_devices.baro = Box::new(Slot(baro.clone()));
                 hal_devices.mag = Box::new(Slot(mag.clone()));
@@ -1375,6 +1442,9 @@ impl SerialHal {
             for t in &tasks {
                 t.abort();
             }
+            for r in &mut readers {
+                r.stop();
+            }
             return Err(HalError::Device {
                 device: "serial",
                 reason: format!(
@@ -1392,6 +1462,7 @@ impl SerialHal {
             hal,
             devices,
             tasks,
+            readers,
         })
     }
 
@@ -1427,6 +1498,9 @@ impl Drop for SerialHal {
     fn drop(&mut self) {
         for t in &self.tasks {
             t.abort();
+        }
+        for r in &mut self.readers {
+            r.stop();
         }
     }
 }

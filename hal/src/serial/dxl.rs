@@ -52,6 +52,10 @@ pub mod addr {
     pub const PRESENT_POSITION: u16 = 132;
 }
 
+/// The XM430-W350's Current Limit (register 38, factory value), units of 2.69 mA: a Goal Current
+/// beyond it is refused by the servo, so goals are clamped to it.
+pub const CURRENT_LIMIT_UNITS: i16 = 1193;
+
 /// Operating modes.
 pub mod mode {
     /// Current (torque) control.
