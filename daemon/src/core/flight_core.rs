@@ -149,7 +149,12 @@ pub struct FlightCore {
     max_thrust: f64,
     min_thrust: f64,
     servo_kp: f64,
+    servo_kd: f64,
     servo_stall: f64,
+    /// Position servo mode: the last shaft goal (before feed-forwards) and when it was set.
+    servo_goal: Option<(Timestamp, Vector2<f64>)>,
+    /// Its rate, low-passed (τ 10 ms), rad/s: fed forward through the servo's damping.
+    servo_goal_rate: Vector2<f64>,
     field_yaw: f64,
     linkage: Linkage,
     mixer: Mixer,
@@ -187,6 +192,16 @@ pub struct FlightCore {
     joint_rate: Vector2<f64>,
     joint_at: Option<Timestamp>,
 }
+
+/// The part of the servo's configured damping (`servos.damping`) that position servo mode
+/// cancels by feeding the shaft goal's rate forward. Cancelling more than the servo has is
+/// negative damping (the thrust part oscillates by ±20° if the servo is twice as stiff as
+/// configured with the same damping); cancelling none leaves a drag that lets the position loop
+/// swing the thrust part by ±4°. At 0.6, measured in lockstep over seeds
+/// (`daemon/tests/posture_position.rs`): the configured servo, one twice as stiff and one five
+/// times as stiff with three times the damping all hold a posture within ±2.2°; a servo with
+/// twice the configured damping swings by up to ±11° (the vehicle file must describe it).
+pub const DAMPING_FF: f64 = 0.6;
 
 /// The time constant of [`JointTracking::tgp_rate`]'s low-pass, s: a TGP rocking to and fro
 /// (stick reversals) turns fast on average, though its rate passes through zero.
@@ -269,7 +284,10 @@ impl FlightCore {
             max_thrust: vehicle.rotors.max_thrust,
             min_thrust: vehicle.rotors.min_thrust,
             servo_kp: vehicle.servos.position_gain,
+            servo_kd: vehicle.servos.damping,
             servo_stall: vehicle.servos.stall_torque,
+            servo_goal: None,
+            servo_goal_rate: Vector2::zeros(),
             field_yaw: field[1].atan2(field[0]),
             linkage: Linkage::from_vehicle(vehicle),
             mixer: Mixer::from_vehicle(vehicle),
@@ -593,6 +611,7 @@ impl FlightCore {
             self.tgp_ctrl.reset();
             self.tgp_follow_ctrl.reset();
             self.fp_ctrl.reset();
+            self.servo_goal = None;
             self.status.servo = ServoOutput::Off;
             return ActuatorCommand::Disarmed;
         };
@@ -628,6 +647,7 @@ impl FlightCore {
                     dt,
                     self.saturated,
                 );
+                self.servo_goal = None;
                 let servo = self.servo_hold_centre(&est);
                 let alloc = Allocation {
                     tau_rotors: tau.torque_frd,
@@ -643,9 +663,20 @@ impl FlightCore {
                 };
                 let yaw_fp = est.q_fp.euler_angles().2;
                 let q_fp_sp = UnitQuaternion::from_euler_angles(roll, pitch, yaw_fp);
-                let tau_t =
-                    self.tgp_ctrl
-                        .update(&tgp_sp, &est.q_tgp, &est.rates_tgp, dt, self.saturated);
+                // Position servo mode on the ground (the spool-up's thrust limit): the servos set
+                // the thrust part's tilt (see `servo_output`); the rotors keep the yaw only, and
+                // the roll and pitch integrators wait, or the two would fight, the mixer
+                // saturate and the yaw be lost.
+                let servos_tilt =
+                    self.servo_mode == ServoMode::Position && self.thrust_limit.is_some();
+                let frozen = if servos_tilt {
+                    [true, true, self.saturated[2]]
+                } else {
+                    self.saturated
+                };
+                let tau_t = self
+                    .tgp_ctrl
+                    .update(&tgp_sp, &est.q_tgp, &est.rates_tgp, dt, frozen);
                 let tau_f = self.fp_ctrl.update(
                     &AttitudeSetpoint {
                         q: q_fp_sp,
@@ -656,7 +687,7 @@ impl FlightCore {
                     dt,
                     [false; 3],
                 );
-                let alloc = allocate(
+                let mut alloc = allocate(
                     &tau_t.torque_frd,
                     &tau_f.torque_frd,
                     &forces,
@@ -665,7 +696,11 @@ impl FlightCore {
                     self.l_uf,
                     self.l_ut,
                 );
-                let servo = self.servo_output(&alloc, &est, &q_tgp_sp, &q_fp_sp);
+                if servos_tilt {
+                    alloc.tau_rotors.x = 0.0;
+                    alloc.tau_rotors.y = 0.0;
+                }
+                let servo = self.servo_output(tick.now, &alloc, &est, &q_tgp_sp, &q_fp_sp);
                 (
                     alloc,
                     tau_t.torque_frd,
@@ -752,7 +787,8 @@ impl FlightCore {
     }
 
     fn servo_output(
-        &self,
+        &mut self,
+        now: Timestamp,
         alloc: &Allocation,
         est: &Estimate,
         q_tgp_sp: &UnitQuaternion<f64>,
@@ -764,7 +800,10 @@ impl FlightCore {
             return ServoOutput::Off;
         };
         match self.servo_mode {
-            ServoMode::Torque => ServoOutput::Torque([tau_beta[0], tau_beta[1]]),
+            ServoMode::Torque => {
+                self.servo_goal = None;
+                ServoOutput::Torque([tau_beta[0], tau_beta[1]])
+            }
             ServoMode::Position => {
                 // The joint angles that put the FP at its setpoint under the present TGP attitude,
                 // plus the torque law as feed-forward through the servo's own stiffness.
@@ -786,10 +825,31 @@ impl FlightCore {
                     }));
                 match self.linkage.inverse(&Vector2::new(roll, pitch)) {
                     Ok(beta) => {
-                        let ff = tau_beta / self.servo_kp.max(1e-6);
+                        // The goal's own rate through the servo's damping (a part of it, see
+                        // [`DAMPING_FF`]): without it the servo's loop (kp·(goal − β) − kd·β̇)
+                        // drags on every motion of the thrust part relative to the fuselage, a
+                        // torque the allocation does not know of, the thrust part lags its
+                        // setpoint and the position loop swings it (±4° at 0.5 Hz).
+                        if let Some((at, prev)) = self.servo_goal {
+                            let h = now.secs_since(at);
+                            if h > 0.0 && h < 0.1 {
+                                let raw = (beta - prev) / h;
+                                let k = (h / 0.01).min(1.0);
+                                self.servo_goal_rate += (raw - self.servo_goal_rate) * k;
+                            }
+                        } else {
+                            self.servo_goal_rate = Vector2::zeros();
+                        }
+                        self.servo_goal = Some((now, beta));
+                        let kp = self.servo_kp.max(1e-6);
+                        let ff = tau_beta / kp
+                            + self.servo_goal_rate * (DAMPING_FF * self.servo_kd / kp);
                         ServoOutput::Angle([beta[0] + ff[0], beta[1] + ff[1]])
                     }
-                    Err(_) => ServoOutput::Torque([tau_beta[0], tau_beta[1]]),
+                    Err(_) => {
+                        self.servo_goal = None;
+                        ServoOutput::Torque([tau_beta[0], tau_beta[1]])
+                    }
                 }
             }
         }
