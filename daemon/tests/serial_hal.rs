@@ -222,18 +222,35 @@ async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() 
     // home (1000 µs) and the servos' bus watchdog drops their torque.
     cancel.cancel();
     running.stop().unwrap();
-    let rig2 = rig.clone();
-    until(
-        2.0,
-        "the Maestro's serial timeout and the servo watchdog trip",
-        move || {
-            let m = lock(rig2.devices.motors.shared());
-            let b = lock(rig2.devices.servos.shared());
-            m.device.errors & t3_hal::serial::maestro::error::SERIAL_TIMEOUT != 0
-                && m.device.targets[..4] == [4000; 4]
-                && b.device.servos.iter().all(|s| s.watchdog == 0xFF)
-        },
-    )
-    .await;
+    let tripped = || {
+        let m = lock(rig.devices.motors.shared());
+        let b = lock(rig.devices.servos.shared());
+        let maestro = m.device.errors & t3_hal::serial::maestro::error::SERIAL_TIMEOUT != 0
+            && m.device.targets[..4] == [4000; 4];
+        let servos = b.device.servos.iter().all(|s| s.watchdog == 0xFF);
+        let state = format!(
+            "Maestro errors {:#06x}, targets {:?}; servos (torque, watchdog) {:?}",
+            m.device.errors,
+            &m.device.targets[..4],
+            b.device
+                .servos
+                .iter()
+                .map(|s| (s.torque, s.watchdog))
+                .collect::<Vec<_>>()
+        );
+        (maestro && servos, state)
+    };
+    let deadline = tokio::time::Instant::now() + Duration::from_secs(2);
+    loop {
+        let (done, state) = tripped();
+        if done {
+            break;
+        }
+        assert!(
+            tokio::time::Instant::now() < deadline,
+            "the Maestro's serial timeout and the servo watchdog trip within 2 s: {state}"
+        );
+        tokio::time::sleep(Duration::from_millis(50)).await;
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }
