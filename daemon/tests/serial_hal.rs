@@ -227,7 +227,15 @@ async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() 
         let b = lock(rig.devices.servos.shared());
         let maestro = m.device.errors & t3_hal::serial::maestro::error::SERIAL_TIMEOUT != 0
             && m.device.targets[..4] == [4000; 4];
-        let servos = b.device.servos.iter().all(|s| s.watchdog == 0xFF);
+        // No servo exerts torque: its watchdog tripped, or its torque was already off. The
+        // latter happens when the daemon stops while the driver is between a servo's Torque
+        // Enable 0 and 1 (the mode change to position at the disarm, or a session restarted
+        // after an injected dropped reply): seen once in ten runs under two CPU hogs.
+        let servos = b
+            .device
+            .servos
+            .iter()
+            .all(|s| s.watchdog == 0xFF || !s.torque);
         let state = format!(
             "Maestro errors {:#06x}, targets {:?}; servos (torque, watchdog) {:?}",
             m.device.errors,
@@ -248,7 +256,7 @@ async fn takes_off_hovers_and_lands_through_the_serial_drivers_despite_faults() 
         }
         assert!(
             tokio::time::Instant::now() < deadline,
-            "the Maestro's serial timeout and the servo watchdog trip within 2 s: {state}"
+            "the Maestro's serial timeout and the servos torque-free (watchdog) within 2 s: {state}"
         );
         tokio::time::sleep(Duration::from_millis(50)).await;
     }
