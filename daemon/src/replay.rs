@@ -91,8 +91,11 @@ pub fn replay(
                 let Some((tick, input)) = pending.take() else {
                     continue;
                 };
+                // As the flight loop does: set at the failure, cleared after the landing.
                 if input.servo_failed && !core.servo_failed() {
                     core.set_servo_failed();
+                } else if !input.servo_failed && core.servo_failed() {
+                    core.clear_servo_failed();
                 }
                 core.set_failed_imu(input.failed_imu);
                 core.set_thrust_limit(input.thrust_limit);
