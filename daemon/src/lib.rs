@@ -2,10 +2,10 @@
 //! MAVLink links — and the `t3d` binary.
 //!
 //! Module map:
-//! - [`core`]: the flight core — attitude estimation per IMU, the position/velocity Kalman
-//!   filter, the outer loop, the two attitude loops (TGP and FP), force estimation (eq. 18–19),
-//!   allocation (eq. 20–21), the quad-X mixer, and [`core::FlightCore`], which runs them once per
-//!   HAL tick;
+//! - [`core`]: the flight core, the crate `t3-core` (`daemon/core`, no tokio, no mavlink) —
+//!   attitude estimation per IMU, the position/velocity Kalman filter, the outer loop, the two
+//!   attitude loops (TGP and FP), force estimation (eq. 18–19), allocation (eq. 20–21), the
+//!   quad-X mixer, and [`core::FlightCore`], which runs them once per HAL tick;
 //! - [`commander`]: arming, the ten PX4 modes and their navigation, missions, the geofence;
 //! - [`runtime`]: [`runtime::FlightLoop`] (one tick of the flight software) and the flight
 //!   thread behind a bounded request queue;
@@ -16,11 +16,12 @@
 //! - [`scenario`] and [`report`]: the paper's manoeuvres as scenarios (`t3d scenario NAME`),
 //!   their CSV and plots, and the mission reports.
 //!
-//! Still to come (later issues): the serial HAL backend, flight logs and persistent parameters,
-//! the failsafes and signing.
+//! Issue 14 splits the rest along the same lines (`t3-vehicle`, `t3-log`, `t3-lockstep` under
+//! `daemon/`); `t3-core` is the first of them.
 
 pub mod commander;
-pub mod core;
+/// The flight core, its own crate ([`t3_core`]): re-exported so `t3_daemon::core::…` paths stay.
+pub use t3_core as core;
 pub mod daemon;
 pub mod failsafe;
 pub mod flight_log;

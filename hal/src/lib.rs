@@ -7,8 +7,8 @@
 //! - [`geo`]: WGS-84 geodetic positions and the local tangent-plane projection;
 //! - [`device`]: narrow device traits (IMU, GNSS, servo bus, motor output, battery, RC), null
 //!   devices for absent hardware, and [`device::DeviceHal`], which paces ticks on the IMU;
-//! - [`serial`]: the serial backend's device protocols;
-//! - [`sim`]: [`sim::SimHal`], the lockstep backend over `t3-sim`;
+//! - `serial` (feature `serial`): the serial backend's device protocols and drivers;
+//! - `sim` (feature `sim`): `sim::SimHal`, the lockstep backend over `t3-sim`;
 //! - [`realtime`]: SCHED_FIFO for the threads that fly.
 //!
 //! **The HAL owns the clock.** [`Hal::wait_tick`] waits for the next IMU-paced tick on hardware
@@ -29,7 +29,9 @@
 pub mod device;
 pub mod geo;
 pub mod realtime;
+#[cfg(feature = "serial")]
 pub mod serial;
+#[cfg(feature = "sim")]
 pub mod sim;
 pub mod types;
 

@@ -1,4 +1,6 @@
-//! The flight core: synchronous, deterministic, no allocation per tick. Estimation from sensors
+//! `t3-core`, the flight core: synchronous, deterministic, no allocation per tick, no I/O (it
+//! depends on the configuration, the HAL's sample and command types and geodesy, and the
+//! simulator's linkage and math; never on tokio or mavlink). Estimation from sensors
 //! only, the outer loop, the two attitude loops (TGP and FP), force estimation, allocation and the
 //! mixer; [`FlightCore::update`] runs them in that order once per HAL tick.
 
