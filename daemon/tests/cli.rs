@@ -3,6 +3,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
+mod common;
+
 use std::process::Command;
 
 fn run_with(name: &str, text: &str) -> (Option<i32>, String) {
@@ -67,14 +69,7 @@ fn bad_config_files_are_refused_with_file_and_key() {
 #[test]
 #[allow(clippy::disallowed_methods)] // waiting on a child process is wall-clock time
 fn sigterm_stops_the_daemon_cleanly() {
-    let dir = std::env::temp_dir().join(format!("t3d-cli-term-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("t3d.toml");
-    std::fs::write(
-        &path,
-        "speed = 4.0\n[[links]]\ntype = \"udp\"\nbind = \"127.0.0.1:0\"\nmode = \"gcs\"\n",
-    )
-    .unwrap();
+    let (_, path) = common::udp_daemon_config("t3d-cli-term");
     let mut child = Command::new(env!("CARGO_BIN_EXE_t3d"))
         .arg("--config")
         .arg(&path)

@@ -124,14 +124,7 @@ async fn a_hung_hal_is_a_stall_and_an_armed_vehicle_is_an_emergency() {
 #[allow(clippy::disallowed_methods)] // waiting on a child process is wall-clock time
 fn t3d_exits_with_status_1_when_the_flight_thread_dies() {
     use std::process::Command;
-    let dir = std::env::temp_dir().join(format!("t3d-watchdog-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("t3d.toml");
-    std::fs::write(
-        &path,
-        "speed = 4.0\n[[links]]\ntype = \"udp\"\nbind = \"127.0.0.1:0\"\nmode = \"gcs\"\n",
-    )
-    .unwrap();
+    let (_, path) = common::udp_daemon_config("t3d-watchdog");
     for fault in ["hal-failure@2", "hal-hang@2"] {
         let mut child = Command::new(env!("CARGO_BIN_EXE_t3d"))
             .arg("--config")

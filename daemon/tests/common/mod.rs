@@ -279,3 +279,17 @@ impl MissionClient for Gcs {
         .await
     }
 }
+
+/// A `t3d.toml` in a fresh folder named after `tag`: the simulator at 4× real time and one UDP
+/// ground-station link on a free port, for tests that start the binary. The folder and the file.
+pub fn udp_daemon_config(tag: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let dir = std::env::temp_dir().join(format!("{tag}-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("t3d.toml");
+    std::fs::write(
+        &path,
+        "speed = 4.0\n[[links]]\ntype = \"udp\"\nbind = \"127.0.0.1:0\"\nmode = \"gcs\"\n",
+    )
+    .unwrap();
+    (dir, path)
+}
