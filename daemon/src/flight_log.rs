@@ -15,7 +15,8 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 
 use crate::core::{CoreStatus, FuselageMode};
-use crate::runtime::Snapshot;
+use crate::flight_loop::FlightLoop;
+use crate::status::Snapshot;
 use crate::ulog::{FieldType as T, Format, Level, Writer};
 
 /// When a log is written (the configuration's type: arm to disarm by default, always, off).
@@ -1027,6 +1028,33 @@ fn run(
     if let Some(o) = log.take() {
         close(o, dropped.swap(0, Ordering::Relaxed));
         rotate(&cfg.dir, cfg.max_bytes);
+    }
+}
+
+/// One tick's state of `fl` for the flight log (`truth`: the simulator's, where there is one).
+pub fn log_sample(
+    fl: &FlightLoop,
+    tick: &t3_hal::types::Tick,
+    snapshot: Snapshot,
+    truth: Option<t3_hal::TruthSample>,
+) -> LogSample {
+    let core = fl.core();
+    LogSample {
+        tick: *tick,
+        snapshot,
+        core: *core.status(),
+        utc: fl.commander().utc(),
+        setpoint: fl.commander().setpoint(),
+        truth,
+        core_input: CoreInput {
+            setpoint: fl.core_setpoint(),
+            thrust_limit: core.thrust_limit(),
+            fuselage: core.fuselage_mode(),
+            servo_mode: core.servo_mode(),
+            failed_imu: core.failed_imu(),
+            servo_failed: core.servo_failed(),
+        },
+        failsafe: (fl.failsafe(), fl.monitor().battery_remaining()),
     }
 }
 

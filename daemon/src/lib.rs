@@ -7,8 +7,9 @@
 //!   attitude loops (TGP and FP), force estimation (eq. 18–19), allocation (eq. 20–21), the
 //!   quad-X mixer, and [`core::FlightCore`], which runs them once per HAL tick;
 //! - [`commander`]: arming, the ten PX4 modes and their navigation, missions, the geofence;
-//! - [`runtime`]: [`runtime::FlightLoop`] (one tick of the flight software) and the flight
-//!   thread behind a bounded request queue;
+//! - [`flight_loop`]: [`flight_loop::FlightLoop`] (one tick of the flight software) and
+//!   [`status`], the state it publishes ([`status::Snapshot`]);
+//! - [`runtime`]: the flight thread behind a bounded request queue;
 //! - [`link`]: MAVLink over UDP, TCP and serial — commands, parameters, missions, offboard, the
 //!   fuselage as a gimbal, routing, telemetry streams;
 //! - [`daemon`]: starting it all from a [`daemon::DaemonConfig`] (`t3d --config`);
@@ -25,6 +26,7 @@ pub use t3_core as core;
 pub mod daemon;
 pub mod failsafe;
 pub mod flight_log;
+pub mod flight_loop;
 pub mod fuzzing;
 pub mod hardware;
 pub mod link;
@@ -36,4 +38,5 @@ pub mod replay;
 pub mod report;
 pub mod runtime;
 pub mod scenario;
+pub mod status;
 pub mod ulog;

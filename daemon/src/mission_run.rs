@@ -569,7 +569,8 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         let cmd = fl.control(&tick);
         hal.write_actuators(&cmd)?;
         if let Some((l, _)) = &logger {
-            let sample = fl.log_sample(&tick, fl.snapshot(cmd, 0), hal.truth());
+            let sample =
+                crate::flight_log::log_sample(&fl, &tick, fl.snapshot(cmd, 0), hal.truth());
             l.send_blocking(crate::flight_log::LogRecord::Sample(sample));
         }
         let d = fl.failsafe();

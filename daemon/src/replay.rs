@@ -64,7 +64,7 @@ pub fn replay(
     );
     let param = |core: &mut FlightCore, commander: &mut Commander, name: &str, v: f64| {
         if let Some(i) = crate::params::index_of(name) {
-            crate::runtime::apply_param(core, commander, i, v);
+            crate::flight_loop::apply_param(core, commander, i, v);
         }
     };
     let mut out = ReplayResult::default();

@@ -19,7 +19,7 @@ mod sensors;
 use crate::commander::{Commander, FlightMode};
 use crate::core::Estimate;
 use crate::failsafe::{FailsafeParams, FaultSet};
-use crate::runtime::SensorHealth;
+use crate::status::SensorHealth;
 
 /// What the checks look at.
 #[derive(Debug, Clone, Copy)]
