@@ -1,12 +1,12 @@
 //! The vehicle's state as the flight loop publishes it: [`Snapshot`] (after each tick, for
 //! telemetry and the flight log), the sensors' health, operator notes. Data only: the flight
-//! thread that publishes it is in [`crate::runtime`], the loop that fills it in
+//! thread that publishes it is in `t3_daemon::runtime`, the loop that fills it in
 //! [`crate::flight_loop`].
 
 use t3_hal::geo::{GeoPoint, LocalFrame};
 
 use crate::commander::{FlightMode, MissionStatus};
-use crate::core::{Estimate, FlightCore, FuselageMode, ServoMode};
+use t3_core::{Estimate, FlightCore, FuselageMode, ServoMode};
 
 /// The vehicle's state after a tick, for telemetry.
 #[derive(Debug, Clone, Copy, PartialEq)]

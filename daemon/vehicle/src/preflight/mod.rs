@@ -17,9 +17,9 @@ mod params;
 mod sensors;
 
 use crate::commander::{Commander, FlightMode};
-use crate::core::Estimate;
 use crate::failsafe::{FailsafeParams, FaultSet};
 use crate::status::SensorHealth;
+use t3_core::Estimate;
 
 /// What the checks look at.
 #[derive(Debug, Clone, Copy)]

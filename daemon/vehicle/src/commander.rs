@@ -17,9 +17,9 @@ use nalgebra::{UnitQuaternion, Vector3};
 use t3_hal::geo::LocalFrame;
 use t3_mission::{Context, Executor, Fence, MissionItem, Nav, Progress, VehicleState};
 
-use crate::core::Estimate;
-use crate::core::land_detector::{LandDetector, LandDetectorParams};
-use crate::core::position_control::PositionSetpoint;
+use t3_core::Estimate;
+use t3_core::land_detector::{LandDetector, LandDetectorParams};
+use t3_core::position_control::PositionSetpoint;
 
 type V3 = Vector3<f64>;
 
@@ -277,7 +277,7 @@ pub enum Request {
     /// Stick input.
     Manual(ManualInput),
     /// A fuselage posture (gimbal protocol): applied by the flight thread.
-    Fuselage(crate::core::FuselageMode),
+    Fuselage(t3_core::FuselageMode),
     /// A new fence list (validated).
     Fence(Arc<[MissionItem]>),
     /// A new rally list (validated): Return goes to the nearest of home and these.

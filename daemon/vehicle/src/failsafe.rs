@@ -226,7 +226,7 @@ pub struct FailsafeParams {
     /// (FD_FAIL_R, FD_FAIL_P).
     pub attitude_limit_deg: [f64; 2],
     /// A joint this far from its command while its servo pushes is jammed, degrees
-    /// (T3_FD_JAM_ANG; see [`crate::core::JointTracking`]).
+    /// (T3_FD_JAM_ANG; see [`t3_core::JointTracking`]).
     pub jam_angle_deg: f64,
     /// An IMU silent for this long is stale, s (T3_FD_IMU_T).
     pub imu_stale: f64,
@@ -272,13 +272,13 @@ pub struct Observation<'a> {
     /// Estimated roll and pitch of the thrust part, rad.
     pub tgp_roll_pitch: [f64; 2],
     /// What the fuselage is asked to do.
-    pub fuselage: crate::core::FuselageMode,
+    pub fuselage: t3_core::FuselageMode,
     /// The joint against its command, and whether its servos push (the flight core's).
-    pub joint_tracking: crate::core::JointTracking,
+    pub joint_tracking: t3_core::JointTracking,
     /// The mixer could not give the collective or the roll and pitch torques in full.
     pub saturated: bool,
     /// The estimator's counters.
-    pub ekf: crate::core::ekf::EkfStatus,
+    pub ekf: t3_core::ekf::EkfStatus,
     /// Battery voltage (NaN unknown), V, and current (NaN unknown), A.
     pub battery: (f64, f64),
 }
@@ -359,7 +359,7 @@ impl ImuCheck {
             self.seen = true;
             self.last = Some(now);
             // The same rule the core drops samples by.
-            if !crate::core::flight_core::imu_plausible(s) {
+            if !t3_core::flight_core::imu_plausible(s) {
                 self.wild = self.wild.saturating_add(1);
             } else {
                 self.wild = 0;
@@ -428,7 +428,7 @@ pub struct Monitor {
     /// When the mixer last saturated.
     saturated_at: Option<f64>,
     /// The fuselage mode and since when it has been asked for.
-    fuselage_since: Option<(crate::core::FuselageMode, f64)>,
+    fuselage_since: Option<(t3_core::FuselageMode, f64)>,
     /// Charge drawn since the start, mAh, and the charge at the start (fraction).
     drawn_mah: f64,
     initial: Option<f64>,
@@ -731,7 +731,7 @@ mod tests {
             manual_lost: false,
             fence_breached: false,
             tgp_roll_pitch: [0.0; 2],
-            fuselage: crate::core::FuselageMode::Level,
+            fuselage: t3_core::FuselageMode::Level,
             joint_tracking: Default::default(),
             saturated: false,
             ekf: Default::default(),

@@ -1,12 +1,12 @@
 //! [`FlightLoop`]: one vehicle's flight software, tick by tick — the flight core, the
 //! commander, the failsafe monitor and the pre-arm checks — and [`apply_param`]. Sans-IO: the
-//! flight thread ([`crate::runtime`]) and the lockstep runners drive the same code.
+//! flight thread (`t3_daemon::runtime`) and the lockstep runners drive the same code.
 
 use t3_hal::geo::LocalFrame;
 
 use crate::commander::{Commander, Outcome, Request};
-use crate::core::{Estimate, FlightCore, FuselageMode, ServoMode};
 use crate::status::{Note, SensorHealth, Snapshot};
+use t3_core::{Estimate, FlightCore, FuselageMode, ServoMode};
 
 /// Applies a validated parameter to the core or the commander.
 pub fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usize, value: f64) {
@@ -57,7 +57,7 @@ pub struct FlightLoop {
     /// Home is set once the estimate is good (as PX4 does), and again at each arming.
     home_pre_arm: Option<nalgebra::Vector3<f64>>,
     /// The setpoint the core flew this tick (the flight log records it for replay).
-    core_setpoint: Option<crate::core::position_control::PositionSetpoint>,
+    core_setpoint: Option<t3_core::position_control::PositionSetpoint>,
     now: f64,
     /// Joint travel (roll, pitch), rad: bounds a fuselage posture.
     joint_travel: [f64; 2],
@@ -160,7 +160,7 @@ impl FlightLoop {
     }
 
     /// The setpoint the core flew in the last tick (the flight log records it for replay).
-    pub fn core_setpoint(&self) -> Option<crate::core::position_control::PositionSetpoint> {
+    pub fn core_setpoint(&self) -> Option<t3_core::position_control::PositionSetpoint> {
         self.core_setpoint
     }
 

@@ -454,8 +454,8 @@ impl ParamStore {
 /// The table as Markdown (`docs/parameters.md` is this, kept in step by a test).
 pub fn markdown() -> String {
     let mut out = String::from(
-        "# Parameters\n\nGenerated from the table in `daemon/src/params.rs` (a test keeps this file in \
-         step: `T3_UPDATE_DOCS=1 cargo test -p t3-daemon --lib params` rewrites it). Set them over \
+        "# Parameters\n\nGenerated from the table in `daemon/vehicle/src/params.rs` (a test keeps this file in \
+         step: `T3_UPDATE_DOCS=1 cargo test -p t3-vehicle --lib params` rewrites it). Set them over \
          MAVLink (QGroundControl's parameter editor, `PARAM_SET`) or in `t3d --config`'s \
          `[params]`; with a state directory they persist (`MAV_CMD_PREFLIGHT_STORAGE` saves, \
          reloads or resets them).\n\n| name | type | default | min | max | unit | reboot | description |\n|---|---|---|---|---|---|---|---|\n",
@@ -484,7 +484,7 @@ mod tests {
 
     #[test]
     fn docs_parameters_md_is_the_table() {
-        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/parameters.md");
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../docs/parameters.md");
         let now = markdown();
         if std::env::var_os("T3_UPDATE_DOCS").is_some() {
             #[allow(clippy::unwrap_used)]
@@ -494,7 +494,7 @@ mod tests {
         let doc = std::fs::read_to_string(path).unwrap_or_default();
         assert!(
             doc == now,
-            "docs/parameters.md is not the table: T3_UPDATE_DOCS=1 cargo test -p t3-daemon --lib params"
+            "docs/parameters.md is not the table: T3_UPDATE_DOCS=1 cargo test -p t3-vehicle --lib params"
         );
     }
 
