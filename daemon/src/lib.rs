@@ -10,7 +10,8 @@
 //! - from `t3-vehicle` (`daemon/vehicle`): [`commander`] (arming, the PX4 modes and their
 //!   navigation, missions, the geofence), [`failsafe`] (the monitor), [`preflight`] (the pre-arm
 //!   checks), [`params`] (the parameter table), [`flight_loop`] ([`flight_loop::FlightLoop`], one
-//!   tick of the flight software) and [`status`] (the state it publishes, [`status::Snapshot`]).
+//!   tick of the flight software) and [`status`] (the state it publishes, [`status::Snapshot`]);
+//! - from `t3-log` (`daemon/log`): [`flight_log`], [`ulog`] and [`replay`], the flight logs.
 //!
 //! This crate's own, the I/O edge and what issue 14 has still to move out:
 //! - [`runtime`]: the flight thread behind a bounded request queue;
@@ -18,23 +19,20 @@
 //!   fuselage as a gimbal, routing, telemetry streams;
 //! - [`daemon`]: starting it all from a [`daemon::DaemonConfig`] (`t3d --config`);
 //! - [`persist`]: parameters and state on disk; [`hardware`]: the bench commands;
-//! - [`flight_log`], [`ulog`] and [`replay`]: the flight logs (to move to `t3-log`);
 //! - [`mission_run`], [`scenario`] and [`report`]: `t3d mission run`, the paper's manoeuvres
 //!   as scenarios, their CSV, plots and reports (to move to `t3-lockstep`);
 //! - [`fuzzing`]: the fuzz targets' entry points.
 
 pub use t3_core as core;
+pub use t3_log::{flight_log, replay, ulog};
 pub use t3_vehicle::{commander, failsafe, flight_loop, params, preflight, status};
 
 pub mod daemon;
-pub mod flight_log;
 pub mod fuzzing;
 pub mod hardware;
 pub mod link;
 pub mod mission_run;
 pub mod persist;
-pub mod replay;
 pub mod report;
 pub mod runtime;
 pub mod scenario;
-pub mod ulog;

@@ -14,10 +14,10 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::mpsc::{Receiver, SyncSender, TrySendError};
 
-use crate::core::{CoreStatus, FuselageMode};
-use crate::flight_loop::FlightLoop;
-use crate::status::Snapshot;
 use crate::ulog::{FieldType as T, Format, Level, Writer};
+use t3_core::{CoreStatus, FuselageMode};
+use t3_vehicle::flight_loop::FlightLoop;
+use t3_vehicle::status::Snapshot;
 
 /// When a log is written (the configuration's type: arm to disarm by default, always, off).
 pub use t3_config::daemon::LogMode;
@@ -56,26 +56,26 @@ pub struct LogSample {
     /// UTC now, Unix seconds (file names), when the vehicle has a clock.
     pub utc: Option<f64>,
     /// The commander's position setpoint.
-    pub setpoint: crate::core::position_control::PositionSetpoint,
+    pub setpoint: t3_core::position_control::PositionSetpoint,
     /// In simulation, the truth.
     pub truth: Option<Truth>,
     /// What the flight core was given besides the tick (replay feeds it back).
     pub core_input: CoreInput,
     /// The failsafe monitor's decision, and its estimate of the battery's charge (fraction).
-    pub failsafe: (crate::failsafe::Decision, f64),
+    pub failsafe: (t3_vehicle::failsafe::Decision, f64),
 }
 
 /// The flight core's inputs of a tick besides the hardware's samples.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoreInput {
     /// The position setpoint (`None`: none, disarmed).
-    pub setpoint: Option<crate::core::position_control::PositionSetpoint>,
+    pub setpoint: Option<t3_core::position_control::PositionSetpoint>,
     /// The collective thrust limit, N.
     pub thrust_limit: Option<f64>,
     /// The fuselage mode.
     pub fuselage: FuselageMode,
     /// The servo mode.
-    pub servo_mode: crate::core::ServoMode,
+    pub servo_mode: t3_core::ServoMode,
     /// The IMU the failsafe monitor declared failed.
     pub failed_imu: Option<t3_hal::types::Part>,
     /// The servos were declared failed.
@@ -444,8 +444,8 @@ pub fn core_input_row(tick: &t3_hal::types::Tick, c: &CoreInput) -> [f64; CORE_I
     };
     put(&[m, a, b]);
     put(&[match c.servo_mode {
-        crate::core::ServoMode::Torque => 0.0,
-        crate::core::ServoMode::Position => 1.0,
+        t3_core::ServoMode::Torque => 0.0,
+        t3_core::ServoMode::Position => 1.0,
     }]);
     // The failsafe monitor's degradations: bit 0 TGP IMU failed, 1 FP IMU failed, 2 servos.
     let imu = match c.failed_imu {
@@ -514,7 +514,7 @@ pub fn core_input_from_row(t_us: u64, r: &[f64]) -> Option<(t3_hal::types::Tick,
         shaft_angle: [r[s + 2], r[s + 3]],
     });
     let p = 45;
-    let setpoint = (r[p] == 1.0).then(|| crate::core::position_control::PositionSetpoint {
+    let setpoint = (r[p] == 1.0).then(|| t3_core::position_control::PositionSetpoint {
         position: v3(r[p + 1], r[p + 2], r[p + 3]),
         velocity: v3(r[p + 4], r[p + 5], r[p + 6]),
         acceleration: v3(r[p + 7], r[p + 8], r[p + 9]),
@@ -531,9 +531,9 @@ pub fn core_input_from_row(t_us: u64, r: &[f64]) -> Option<(t3_hal::types::Tick,
         _ => FuselageMode::Level,
     };
     let servo_mode = if r[61] == 1.0 {
-        crate::core::ServoMode::Position
+        t3_core::ServoMode::Position
     } else {
-        crate::core::ServoMode::Torque
+        t3_core::ServoMode::Torque
     };
     let failed_imu = match degraded & 3 {
         1 => Some(t3_hal::types::Part::Tgp),
@@ -588,8 +588,8 @@ fn q(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
 }
 
 /// PX4's `nav_state` numbers of our modes.
-fn nav_state(m: crate::commander::FlightMode) -> f64 {
-    use crate::commander::FlightMode as F;
+fn nav_state(m: t3_vehicle::commander::FlightMode) -> f64 {
+    use t3_vehicle::commander::FlightMode as F;
     f64::from(match m {
         F::Manual => 0u8,
         F::Altitude => 1,
@@ -752,7 +752,9 @@ fn write_state(w: &mut Writer, t: u64, sample: &LogSample) {
         &[
             arming,
             nav_state(s.mode),
-            f64::from(u8::from(decision.action > crate::failsafe::Action::Warn)),
+            f64::from(u8::from(
+                decision.action > t3_vehicle::failsafe::Action::Warn,
+            )),
         ],
     );
     w.data(
@@ -777,10 +779,10 @@ struct Open {
     path: PathBuf,
     last_state: Option<(
         bool,
-        crate::commander::FlightMode,
+        t3_vehicle::commander::FlightMode,
         FuselageMode,
-        crate::failsafe::FaultSet,
-        crate::failsafe::Action,
+        t3_vehicle::failsafe::FaultSet,
+        t3_vehicle::failsafe::Action,
     )>,
     last_event: u32,
     last_note: u32,
@@ -812,7 +814,7 @@ fn open(
         writer.format(f);
     }
     // Every parameter of the table: its value at start where one was set, else its default.
-    for (i, def) in crate::params::PARAMS.iter().enumerate() {
+    for (i, def) in t3_vehicle::params::PARAMS.iter().enumerate() {
         let v = params
             .iter()
             .rev()
@@ -831,7 +833,7 @@ fn open(
 }
 
 fn param(w: &mut Writer, index: usize, value: f64) {
-    if let Some(def) = crate::params::PARAMS.get(index) {
+    if let Some(def) = t3_vehicle::params::PARAMS.get(index) {
         if def.default.is_int() {
             w.param_i32(def.name, value as i32);
         } else {

@@ -6,10 +6,10 @@
 
 use t3_hal::types::{ActuatorCommand, ServoOutput};
 
-use crate::commander::Commander;
-use crate::core::{FlightCore, FuselageMode, ServoMode};
 use crate::flight_log::{CORE_OUTPUT_LEN, core_input_from_row, core_output_row};
 use crate::ulog::{Event, Log};
+use t3_core::{FlightCore, FuselageMode, ServoMode};
+use t3_vehicle::commander::Commander;
 
 /// What a replay found.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -63,8 +63,8 @@ pub fn replay(
         4.0 * vehicle.rotors.max_thrust,
     );
     let param = |core: &mut FlightCore, commander: &mut Commander, name: &str, v: f64| {
-        if let Some(i) = crate::params::index_of(name) {
-            crate::flight_loop::apply_param(core, commander, i, v);
+        if let Some(i) = t3_vehicle::params::index_of(name) {
+            t3_vehicle::flight_loop::apply_param(core, commander, i, v);
         }
     };
     let mut out = ReplayResult::default();
