@@ -11,19 +11,20 @@
 //!   navigation, missions, the geofence), [`failsafe`] (the monitor), [`preflight`] (the pre-arm
 //!   checks), [`params`] (the parameter table), [`flight_loop`] ([`flight_loop::FlightLoop`], one
 //!   tick of the flight software) and [`status`] (the state it publishes, [`status::Snapshot`]);
-//! - from `t3-log` (`daemon/log`): [`flight_log`], [`ulog`] and [`replay`], the flight logs.
+//! - from `t3-log` (`daemon/log`): [`flight_log`], [`ulog`] and [`replay`], the flight logs;
+//! - from `t3-lockstep` (`daemon/lockstep`): [`mission_run`] (`t3d mission run`), [`scenario`]
+//!   (the paper's manoeuvres) and [`report`] (their CSV, plots and reports).
 //!
-//! This crate's own, the I/O edge and what issue 14 has still to move out:
+//! This crate's own, the I/O edge:
 //! - [`runtime`]: the flight thread behind a bounded request queue;
 //! - [`link`]: MAVLink over UDP, TCP and serial — commands, parameters, missions, offboard, the
 //!   fuselage as a gimbal, routing, telemetry streams;
 //! - [`daemon`]: starting it all from a [`daemon::DaemonConfig`] (`t3d --config`);
 //! - [`persist`]: parameters and state on disk; [`hardware`]: the bench commands;
-//! - [`mission_run`], [`scenario`] and [`report`]: `t3d mission run`, the paper's manoeuvres
-//!   as scenarios, their CSV, plots and reports (to move to `t3-lockstep`);
 //! - [`fuzzing`]: the fuzz targets' entry points.
 
 pub use t3_core as core;
+pub use t3_lockstep::{mission_run, report, scenario};
 pub use t3_log::{flight_log, replay, ulog};
 pub use t3_vehicle::{commander, failsafe, flight_loop, params, preflight, status};
 
@@ -31,8 +32,5 @@ pub mod daemon;
 pub mod fuzzing;
 pub mod hardware;
 pub mod link;
-pub mod mission_run;
 pub mod persist;
-pub mod report;
 pub mod runtime;
-pub mod scenario;

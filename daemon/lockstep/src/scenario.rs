@@ -8,9 +8,9 @@ use t3_hal::sim::{SimHal, SimHalConfig};
 use t3_sim::environment::WindParams;
 use t3_sim::world::WorldParams;
 
-use crate::core::land_detector::{LandDetector, LandDetectorParams};
-use crate::core::position_control::PositionSetpoint;
-use crate::core::{Estimate, FlightCore, FuselageMode, ServoMode};
+use t3_core::land_detector::{LandDetector, LandDetectorParams};
+use t3_core::position_control::PositionSetpoint;
+use t3_core::{Estimate, FlightCore, FuselageMode, ServoMode};
 
 type V3 = Vector3<f64>;
 

@@ -11,10 +11,10 @@ use t3_hal::geo::{GeoPoint, LocalFrame};
 use t3_hal::sim::{Pacing, SimHal, SimHalConfig};
 use t3_mission::{Fence, MissionItem, Plan, cmd, frame};
 
-use crate::commander::{FlightMode, Outcome, Request};
-use crate::core::FuselageMode;
-use crate::runtime::FlightLoop;
 use crate::scenario::{GnssGrade, scenario_vehicle};
+use t3_core::FuselageMode;
+use t3_vehicle::commander::{FlightMode, Outcome, Request};
+use t3_vehicle::flight_loop::FlightLoop;
 
 type V3 = Vector3<f64>;
 
@@ -130,10 +130,10 @@ impl std::str::FromStr for FaultSpec {
 
 impl FaultSpec {
     /// The failsafe this fault must raise.
-    pub fn expected(&self) -> crate::failsafe::Fault {
-        use crate::failsafe::Fault;
+    pub fn expected(&self) -> t3_vehicle::failsafe::Fault {
         use t3_hal::sim::SimFault as F;
         use t3_hal::types::Part;
+        use t3_vehicle::failsafe::Fault;
         match self.fault {
             InjectedFault::GcsLoss => Fault::GcsLink,
             InjectedFault::Battery(_) => Fault::BatteryLow,
@@ -250,9 +250,13 @@ pub struct RunResult {
     /// The signals at 10 Hz.
     pub samples: Vec<RunSample>,
     /// The failsafes that fired: time, fault, action.
-    pub failsafes: Vec<(f64, crate::failsafe::Fault, crate::failsafe::Action)>,
+    pub failsafes: Vec<(
+        f64,
+        t3_vehicle::failsafe::Fault,
+        t3_vehicle::failsafe::Action,
+    )>,
     /// Every fault the monitor saw active during the flight.
-    pub faults_seen: crate::failsafe::FaultSet,
+    pub faults_seen: t3_vehicle::failsafe::FaultSet,
     /// The commander's messages (STATUSTEXT): time and text.
     pub events: Vec<(f64, &'static str)>,
     /// Where the vehicle ended, NED about the planned home, m (truth).
@@ -418,11 +422,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     let mut fl = FlightLoop::new(&vehicle);
     fl.set_utc_at_zero(opts.utc_start);
     let logger = match &opts.log_dir {
-        Some(dir) => Some(crate::flight_log::start(
-            crate::flight_log::LogConfig {
+        Some(dir) => Some(t3_log::flight_log::start(
+            t3_log::flight_log::LogConfig {
                 dir: dir.clone(),
                 // From the first tick: a replay needs the core's whole history.
-                mode: crate::flight_log::LogMode::Always,
+                mode: t3_log::flight_log::LogMode::Always,
                 max_bytes: u64::MAX,
             },
             Vec::new(),
@@ -434,9 +438,9 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         fl.request(Request::Fuselage(opts.fuselage));
     }
     for (name, value) in &opts.params {
-        let index = crate::params::index_of(name)
+        let index = t3_vehicle::params::index_of(name)
             .ok_or_else(|| RunError::Param(name.clone(), "no such parameter".into()))?;
-        let def = &crate::params::PARAMS[index];
+        let def = &t3_vehicle::params::PARAMS[index];
         if !(value.is_finite() && (def.min..=def.max).contains(value)) {
             return Err(RunError::Param(
                 name.clone(),
@@ -460,7 +464,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         fl.request(Request::GroundStation { connected: true });
     }
     let mut failsafes = Vec::new();
-    let mut faults_seen = crate::failsafe::FaultSet::default();
+    let mut faults_seen = t3_vehicle::failsafe::FaultSet::default();
     let mut events = Vec::new();
     let length: f64 = planned.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
     let holds: f64 = plan
@@ -570,8 +574,8 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         hal.write_actuators(&cmd)?;
         if let Some((l, _)) = &logger {
             let sample =
-                crate::flight_log::log_sample(&fl, &tick, fl.snapshot(cmd, 0), hal.truth());
-            l.send_blocking(crate::flight_log::LogRecord::Sample(sample));
+                t3_log::flight_log::log_sample(&fl, &tick, fl.snapshot(cmd, 0), hal.truth());
+            l.send_blocking(t3_log::flight_log::LogRecord::Sample(sample));
         }
         let d = fl.failsafe();
         faults_seen.0 |= d.active.0;
@@ -698,7 +702,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         tilt_deg(&hal.world().truth().fp.rotation).max(tilt_deg(&hal.world().truth().tgp.rotation));
     let terminated = failsafes
         .iter()
-        .any(|(_, _, a)| *a == crate::failsafe::Action::Disarm);
+        .any(|(_, _, a)| *a == t3_vehicle::failsafe::Action::Disarm);
     let crashed = injecting && (final_tilt > 45.0 || impact_speed > 3.0);
     if crashed && !terminated {
         reasons.push(format!(
@@ -733,7 +737,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             .iter()
             .map(|(_, _, a)| *a)
             .max()
-            .is_some_and(|a| a == crate::failsafe::Action::Return);
+            .is_some_and(|a| a == t3_vehicle::failsafe::Action::Return);
         // Return goes to the nearest of home and the rally points.
         let from_return_point = plan
             .rally
