@@ -160,3 +160,36 @@ fn every_scenario_flies_with_standard_gnss() {
         assert_passed(&r);
     }
 }
+
+/// A check that cannot be judged with the options (the position errors with a standard
+/// receiver, the fuselage's tilt when it follows) is said to be not judged: it is neither
+/// printed as passed nor counted (before, `!judged || …` reported `[ok] pos_err_rms_m … < 0.10`).
+#[test]
+fn checks_that_cannot_be_judged_say_so_and_do_not_pass() {
+    let standard = scenario::hover(&ScenarioOptions {
+        gnss: GnssGrade::Standard,
+        fuselage: FuselageMode::Follow,
+        ..ScenarioOptions::default()
+    })
+    .unwrap();
+    assert!(
+        !standard
+            .checks
+            .iter()
+            .any(|(c, _)| c.starts_with("pos_err_rms_m") || c.starts_with("fp_tilt_rms_deg")),
+        "{:?}",
+        standard.checks
+    );
+    assert_eq!(standard.not_judged.len(), 2, "{:?}", standard.not_judged);
+    assert!(standard.not_judged[0].starts_with("pos_err_rms_m"));
+    assert!(standard.not_judged[1].starts_with("fp_tilt_rms_deg"));
+    let rtk = scenario::hover(&ScenarioOptions::default()).unwrap();
+    assert!(rtk.not_judged.is_empty(), "{:?}", rtk.not_judged);
+    assert!(
+        rtk.checks
+            .iter()
+            .any(|(c, ok)| c.starts_with("pos_err_rms_m") && *ok),
+        "{:?}",
+        rtk.checks
+    );
+}

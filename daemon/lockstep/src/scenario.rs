@@ -131,6 +131,9 @@ pub struct ScenarioResult {
     pub metrics: Vec<(String, f64)>,
     /// Named pass/fail checks with their text.
     pub checks: Vec<(String, bool)>,
+    /// Checks that could not be judged with these options (standard GNSS, follow mode), each
+    /// with why: neither passed nor failed, and not counted in `passed`.
+    pub not_judged: Vec<String>,
     /// The key signals at 50 Hz.
     pub samples: Vec<Sample>,
 }
@@ -444,17 +447,19 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let fp_tilt = rms(window().map(|s| s.fp_tilt.to_degrees()));
     let est_err = rms(window().map(|s| s.fp_att_est_err.to_degrees()));
     let est_tilt = rms(window().map(|s| s.fp_tilt_est.to_degrees()));
-    let judged = opts.gnss == GnssGrade::Rtk;
-    let checks = vec![
-        (
-            format!("pos_err_rms_m {pos_err:.3} < 0.10"),
-            !judged || pos_err < 0.10,
-        ),
-        (
-            format!("fp_tilt_rms_deg {fp_tilt:.3} < 0.5"),
-            opts.fuselage == FuselageMode::Follow || fp_tilt < 0.5,
-        ),
-    ];
+    let (mut checks, mut not_judged) = (Vec::new(), Vec::new());
+    let pos = format!("pos_err_rms_m {pos_err:.3} < 0.10");
+    if opts.gnss == GnssGrade::Rtk {
+        checks.push((pos, pos_err < 0.10));
+    } else {
+        not_judged.push(format!("{pos}: judged with RTK only"));
+    }
+    let tilt = format!("fp_tilt_rms_deg {fp_tilt:.3} < 0.5");
+    if opts.fuselage == FuselageMode::Follow {
+        not_judged.push(format!("{tilt}: the fuselage follows the thrust part"));
+    } else {
+        checks.push((tilt, fp_tilt < 0.5));
+    }
     Ok(result(
         "hover",
         opts,
@@ -466,6 +471,7 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             ("fp_tilt_of_estimate_rms_deg", est_tilt),
         ],
         checks,
+        not_judged,
         samples,
         landed,
         duration,
@@ -549,8 +555,8 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
     let est_err = rms(window().map(|s| s.fp_att_est_err.to_degrees()));
     let est_tilt = rms(window().map(|s| s.fp_tilt_est.to_degrees()));
     let follow = opts.fuselage == FuselageMode::Follow;
-    let judged = opts.gnss == GnssGrade::Rtk;
-    let checks = if follow {
+    let mut not_judged = Vec::new();
+    let mut checks = if follow {
         vec![(
             format!("fp_tilt_rms_deg {fp_rms:.2} > 5 (follow)"),
             fp_rms > 5.0,
@@ -559,12 +565,16 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
         vec![
             (format!("fp_tilt_max_deg {fp_max:.3} < 1.5"), fp_max < 1.5),
             (format!("fp_tilt_rms_deg {fp_rms:.3} < 0.5"), fp_rms < 0.5),
-            (
-                format!("track_err_rms_m {track:.3} < 0.25"),
-                !judged || track < 0.25,
-            ),
         ]
     };
+    if !follow {
+        let t = format!("track_err_rms_m {track:.3} < 0.25");
+        if opts.gnss == GnssGrade::Rtk {
+            checks.push((t, track < 0.25));
+        } else {
+            not_judged.push(format!("{t}: judged with RTK only"));
+        }
+    }
     Ok(result(
         "circle",
         opts,
@@ -580,6 +590,7 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
             ("fp_tilt_of_estimate_rms_deg", est_tilt),
         ],
         checks,
+        not_judged,
         samples,
         landed,
         duration,
@@ -594,6 +605,7 @@ fn result(
     sim_time: f64,
     metrics: Vec<(&str, f64)>,
     mut checks: Vec<(String, bool)>,
+    not_judged: Vec<String>,
     samples: Vec<Sample>,
     landed: Ending,
     duration: f64,
@@ -609,6 +621,7 @@ fn result(
             .map(|(k, v)| (k.to_owned(), v))
             .collect(),
         checks,
+        not_judged,
         samples,
     }
 }
@@ -695,6 +708,7 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             ("final_pos_err_m", end_err),
         ],
         checks,
+        Vec::new(),
         samples,
         landed,
         duration,
@@ -798,6 +812,7 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
             ("posture_err_circle_roll_deg", errs[3]),
         ],
         checks,
+        Vec::new(),
         samples,
         landed,
         duration,
@@ -867,17 +882,24 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             ),
             recovery < gust_len + 3.0,
         ),
-        (
-            format!("fp_tilt_max_deg {fp_max:.3} < 2"),
-            opts.fuselage == FuselageMode::Follow || fp_max < 2.0,
-        ),
     ];
-    let judged = opts.gnss == GnssGrade::Rtk;
-    let checks = if judged {
+    let mut not_judged = Vec::new();
+    let mut checks = if opts.gnss == GnssGrade::Rtk {
         checks
     } else {
-        checks.into_iter().skip(2).collect()
+        not_judged.extend(
+            checks
+                .into_iter()
+                .map(|(c, _)| format!("{c}: judged with RTK only")),
+        );
+        Vec::new()
     };
+    let tilt = format!("fp_tilt_max_deg {fp_max:.3} < 2");
+    if opts.fuselage == FuselageMode::Follow {
+        not_judged.push(format!("{tilt}: the fuselage follows the thrust part"));
+    } else {
+        checks.push((tilt, fp_max < 2.0));
+    }
     Ok(result(
         "gust",
         opts,
@@ -889,6 +911,7 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             ("fp_tilt_max_deg", fp_max),
         ],
         checks,
+        not_judged,
         samples,
         landed,
         duration,
@@ -1020,6 +1043,7 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
             ("height_agl_final_m", final_height),
         ],
         checks,
+        Vec::new(),
         samples,
         landed,
         duration,

@@ -494,6 +494,9 @@ fn main() -> ExitCode {
                 for (c, ok) in &r.checks {
                     println!("  [{}] {c}", if *ok { "ok" } else { "FAIL" });
                 }
+                for c in &r.not_judged {
+                    println!("  [--] {c} (not judged)");
+                }
                 println!(
                     "  {:.1} s simulated in {:.3} s wall ({:.0}× real time)",
                     r.sim_time_s,
