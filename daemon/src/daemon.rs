@@ -356,7 +356,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     } else {
         scenario_vehicle(&cfg.vehicle, GnssGrade::Rtk)
     };
-    let (requests, snapshot, flight_side) = channels(initial_snapshot());
+    let (requests, snapshot, mut flight_side) = channels(initial_snapshot());
     // Parameters at start: the stored ones, then the configuration's (the deployer's explicit
     // word wins); the flight thread applies them before its first control tick.
     let mut params: Vec<(usize, ParamValue)> = Vec::new();
@@ -394,7 +394,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
         params.push((*i, *v));
     }
     for (index, value) in &params {
-        let _ = requests.send(crate::commander::Request::Param {
+        flight_side.at_start(crate::commander::Request::Param {
             index: *index,
             value: value.as_f64(),
         });
@@ -413,7 +413,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
                     if t3_mission::validate(t, &items).is_ok() && !items.is_empty() {
                         let shared: std::sync::Arc<[t3_mission::MissionItem]> =
                             items.clone().into();
-                        let _ = requests.send(match t {
+                        flight_side.at_start(match t {
                             T::Mission => crate::commander::Request::Mission(shared),
                             T::Fence => crate::commander::Request::Fence(shared),
                             T::Rally => crate::commander::Request::Rally(shared),

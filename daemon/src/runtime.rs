@@ -44,6 +44,8 @@ pub struct FlightChannels {
     pub(crate) requests: Receiver<Envelope>,
     snapshot: SyncSender<Snapshot>,
     pulse: Arc<Pulse>,
+    /// Requests for the first tick, in order ([`FlightChannels::at_start`]).
+    startup: Vec<Request>,
 }
 
 /// The flight thread's pulse, for the daemon's watchdog: a count of the ticks it published, and
@@ -101,6 +103,13 @@ impl Drop for PulseGuard {
 }
 
 impl FlightChannels {
+    /// A request the flight thread applies at its first tick, before any from the queue: the
+    /// stored parameters and plans. Not through the bounded queue, where the 65th would drop
+    /// silently before the flight thread exists to drain it.
+    pub fn at_start(&mut self, request: Request) {
+        self.startup.push(request);
+    }
+
     /// Publishes the snapshot of a tick without ever waiting: a relay thread puts it into the
     /// watch. Writing the watch takes its lock, which a telemetry task may hold for as long as
     /// that task is descheduled — and the flight thread, at real-time priority on the vehicle,
@@ -149,6 +158,7 @@ pub fn channels(
             requests: rx,
             snapshot: ptx,
             pulse: Arc::default(),
+            startup: Vec::new(),
         },
     )
 }
@@ -159,7 +169,7 @@ pub fn channels(
 pub fn run_flight<H: Hal>(
     vehicle: &t3_config::Vehicle,
     mut hal: H,
-    ch: FlightChannels,
+    mut ch: FlightChannels,
     stop: Arc<AtomicBool>,
     utc_at_zero: Option<f64>,
     rc_sticks: Option<crate::commander::RcSticks>,
@@ -204,10 +214,17 @@ pub fn run_flight<H: Hal>(
             devices = now;
         }
         fl.observe(&tick);
-        while let Ok(env) = ch.requests.try_recv() {
-            if let (Some(l), Request::Param { index, value }) = (&log, &env.request) {
+        let log_param = |request: &Request| {
+            if let (Some(l), Request::Param { index, value }) = (&log, request) {
                 l.send(crate::flight_log::LogRecord::Param(*index, *value));
             }
+        };
+        for request in std::mem::take(&mut ch.startup) {
+            log_param(&request);
+            fl.request(request);
+        }
+        while let Ok(env) = ch.requests.try_recv() {
+            log_param(&env.request);
             let outcome = fl.request(env.request);
             // The requester may have given up waiting: nothing to do then.
             let _ = env.reply.send(outcome);
@@ -240,4 +257,55 @@ pub fn run_flight<H: Hal>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)] // test code: a failed unwrap is a failed test
+    use super::*;
+    use crate::core::FuselageMode;
+
+    /// Start-up requests are all applied, however many: before, the stored parameters went
+    /// through the 64-slot request queue before the flight thread existed, and the 65th
+    /// dropped silently.
+    #[test]
+    fn every_start_up_request_is_applied_past_the_queue_size() {
+        let vehicle = t3_config::Vehicle::default();
+        let (_requests, snapshot, mut ch) = channels(initial_snapshot());
+        let gain = crate::params::index_of("MPC_XY_P").unwrap();
+        for k in 0..100 {
+            ch.at_start(Request::Param {
+                index: gain,
+                value: 0.9 + f64::from(k) * 0.001,
+            });
+        }
+        ch.at_start(Request::Param {
+            index: crate::params::index_of("T3_FUSE_MODE").unwrap(),
+            value: 1.0,
+        });
+        let hal = t3_hal::sim::SimHal::new(&vehicle, t3_hal::sim::SimHalConfig::default()).unwrap();
+        let stop = Arc::new(AtomicBool::new(false));
+        let stop_flight = stop.clone();
+        let flight = std::thread::spawn(move || {
+            run_flight(&vehicle, hal, ch, stop_flight, None, None, None)
+        });
+        // Lockstep: the flight thread runs as fast as it can; a few ticks are enough. The bound
+        // only ends a broken run (a loaded machine takes milliseconds).
+        let mut seen = None;
+        for _ in 0..60_000 {
+            let s = *snapshot.borrow();
+            if s.t > 0.1 {
+                seen = Some(s.fuselage);
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(1));
+        }
+        stop.store(true, Ordering::Relaxed);
+        flight.join().unwrap().unwrap();
+        assert_eq!(
+            seen,
+            Some(FuselageMode::Follow),
+            "the 101st start-up request"
+        );
+    }
 }

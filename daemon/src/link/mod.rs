@@ -404,29 +404,54 @@ pub struct SigningSetup {
 /// A ground station unheard for this long is lost (PX4's COM_DL_LOSS_T default).
 pub const GCS_LOSS: Duration = Duration::from_secs(10);
 
+/// The ground-station link's state as the flight loop was told it: the edges of "heard within
+/// [`GCS_LOSS`]", each delivered until the flight loop has taken it.
+#[derive(Debug, Default)]
+struct GcsEdges {
+    /// What the flight loop knows (`None`: nothing yet).
+    told: Option<bool>,
+}
+
+impl GcsEdges {
+    /// One look: `heard`, how long ago a ground station was last heard (`None`: never);
+    /// `deliver` hands the state to the flight loop and says whether it took it (a full request
+    /// queue does not: the edge is then tried again at the next look, never lost). Returns the
+    /// news for the operator: `Some(connected)` when an edge other than the first heartbeat was
+    /// delivered.
+    fn look(
+        &mut self,
+        heard: Option<Duration>,
+        deliver: impl FnOnce(bool) -> bool,
+    ) -> Option<bool> {
+        let now_connected = heard? < GCS_LOSS;
+        if self.told == Some(now_connected) || !deliver(now_connected) {
+            return None;
+        }
+        // The first heartbeat is not news.
+        let news = self.told.is_some() || !now_connected;
+        self.told = Some(now_connected);
+        news.then_some(now_connected)
+    }
+}
+
 /// Watches the ground stations' heartbeats: tells every link and the flight thread when the last
 /// one falls silent for [`GCS_LOSS`], and when one is heard again.
 async fn gcs_monitor(shared: Arc<Shared>, cancel: CancellationToken) {
     let mut every = tokio::time::interval(Duration::from_millis(250));
-    let mut connected: Option<bool> = None;
+    let mut edges = GcsEdges::default();
     loop {
         tokio::select! {
             _ = cancel.cancelled() => return,
             _ = every.tick() => {}
         }
         let heard = *shared.gcs_heard.lock().unwrap_or_else(|e| e.into_inner());
-        let Some(at) = heard else { continue };
-        let now_connected = at.elapsed() < GCS_LOSS;
-        if connected == Some(now_connected) {
-            continue;
-        }
-        // The first heartbeat is not news.
-        let news = connected.is_some() || !now_connected;
-        connected = Some(now_connected);
-        let _ = shared.requests.send(Request::GroundStation {
-            connected: now_connected,
+        let news = edges.look(heard.map(|at| at.elapsed()), |connected| {
+            shared
+                .requests
+                .send(Request::GroundStation { connected })
+                .is_some()
         });
-        if news {
+        if let Some(now_connected) = news {
             let (severity, text) = if now_connected {
                 (
                     mav::MavSeverity::MAV_SEVERITY_INFO,
@@ -1492,5 +1517,52 @@ async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr
             link.send_to(&reply, from).await;
         }
         _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A ground-station edge the flight loop could not take (its request queue full) is
+    /// delivered at the next look, not lost: before, the link was marked lost before the send,
+    /// and a refused send lost the edge for good.
+    #[test]
+    fn a_ground_station_edge_refused_by_a_full_queue_is_delivered_at_the_next_look() {
+        let mut e = GcsEdges::default();
+        let fresh = Some(Duration::from_millis(100));
+        let silent = Some(GCS_LOSS + Duration::from_millis(1));
+        assert_eq!(e.look(None, |_| panic!("nothing heard yet")), None);
+        // The first heartbeat: delivered, not news.
+        assert_eq!(e.look(fresh, |c| c), None);
+        assert_eq!(e.told, Some(true));
+        assert_eq!(e.look(fresh, |_| panic!("no edge")), None);
+        // Lost while the queue is full: refused twice, then taken — and announced once.
+        let mut tries = Vec::new();
+        assert_eq!(
+            e.look(silent, |c| {
+                tries.push(c);
+                false
+            }),
+            None
+        );
+        assert_eq!(
+            e.look(silent, |c| {
+                tries.push(c);
+                false
+            }),
+            None
+        );
+        assert_eq!(
+            e.look(silent, |c| {
+                tries.push(c);
+                true
+            }),
+            Some(false)
+        );
+        assert_eq!(tries, [false, false, false]);
+        assert_eq!(e.look(silent, |_| panic!("delivered already")), None);
+        // Regained.
+        assert_eq!(e.look(fresh, |c| c), Some(true));
     }
 }
