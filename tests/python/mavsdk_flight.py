@@ -105,13 +105,22 @@ async def main(port, speed):
         async def holding():
             return FlightMode(await telemetry.flight_mode()) == FlightMode.HOLD
         await wait_for(holding, 3, "Hold")
+        # The vehicle was still closing the last 0.5 m of the goto when Hold was seen (how far
+        # depends on when the script looked: the client runs in real time, the vehicle at
+        # `speed`); it stops where braking ends, as PX4's Hold does. Let it settle 2 s, then
+        # judge the hold itself over 3 s.
+        p_hold = await telemetry.position()
+        await asyncio.sleep(2.0 / speed)
         p0 = await telemetry.position()
+        settle = distance(p_hold.latitude_deg, p_hold.longitude_deg, p0.latitude_deg, p0.longitude_deg)
+        if settle > 1.0:
+            fail(f"hold ran on {settle:.2f} m after it was entered")
         await asyncio.sleep(3.0 / speed)
         p1 = await telemetry.position()
         drift = distance(p0.latitude_deg, p0.longitude_deg, p1.latitude_deg, p1.longitude_deg)
         if drift > 0.3:
             fail(f"hold drifted {drift:.2f} m in 3 s")
-        print("hold: drift %.3f m over 3 s" % drift, flush=True)
+        print("hold: settled %.3f m, then drift %.3f m over 3 s" % (settle, drift), flush=True)
 
         # Gimbal: the fuselage is the gimbal.
         async def gimbals():

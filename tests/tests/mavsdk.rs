@@ -13,7 +13,7 @@ async fn mavsdk_flies_t3d() {
         "health_all_ok and armable",
         "mission: 3 items uploaded, downloaded and equal",
         "goto: arrived",
-        "hold: drift",
+        "hold: settled",
         "gimbal: fuselage pitch",
         "offboard: velocity north",
         "rtl: landed",
