@@ -44,9 +44,11 @@ async def main(port, speed):
         async def healthy():
             return await telemetry.health_all_ok()
         await wait_for(healthy, 30, "health_all_ok")
-        h = await telemetry.health()
-        if not h.is_armable:
-            fail("healthy but not armable")
+        # health_all_ok does not include is_armable (MAVSDK: sensors, positions and home only);
+        # the pre-arm checks may pass a moment later (the estimator settling), as on PX4.
+        async def armable():
+            return (await telemetry.health()).is_armable
+        await wait_for(armable, 10 / speed + 5, "is_armable after health_all_ok")
         print("health_all_ok and armable", flush=True)
 
         await asyncio.wait_for(param.set_param_float("MPC_XY_P", 1.7), 10)
