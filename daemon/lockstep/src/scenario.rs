@@ -447,19 +447,17 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let fp_tilt = rms(window().map(|s| s.fp_tilt.to_degrees()));
     let est_err = rms(window().map(|s| s.fp_att_est_err.to_degrees()));
     let est_tilt = rms(window().map(|s| s.fp_tilt_est.to_degrees()));
-    let (mut checks, mut not_judged) = (Vec::new(), Vec::new());
-    let pos = format!("pos_err_rms_m {pos_err:.3} < 0.10");
-    if opts.gnss == GnssGrade::Rtk {
-        checks.push((pos, pos_err < 0.10));
-    } else {
-        not_judged.push(format!("{pos}: judged with RTK only"));
-    }
-    let tilt = format!("fp_tilt_rms_deg {fp_tilt:.3} < 0.5");
-    if opts.fuselage == FuselageMode::Follow {
-        not_judged.push(format!("{tilt}: the fuselage follows the thrust part"));
-    } else {
-        checks.push((tilt, fp_tilt < 0.5));
-    }
+    let mut judged = Judged::default();
+    judged.check(
+        rtk_only(opts),
+        format!("pos_err_rms_m {pos_err:.3} < 0.10"),
+        pos_err < 0.10,
+    );
+    judged.check(
+        level_only(opts),
+        format!("fp_tilt_rms_deg {fp_tilt:.3} < 0.5"),
+        fp_tilt < 0.5,
+    );
     Ok(result(
         "hover",
         opts,
@@ -470,8 +468,7 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             ("fp_tilt_est_err_rms_deg", est_err),
             ("fp_tilt_of_estimate_rms_deg", est_tilt),
         ],
-        checks,
-        not_judged,
+        judged,
         samples,
         landed,
         duration,
@@ -555,8 +552,7 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
     let est_err = rms(window().map(|s| s.fp_att_est_err.to_degrees()));
     let est_tilt = rms(window().map(|s| s.fp_tilt_est.to_degrees()));
     let follow = opts.fuselage == FuselageMode::Follow;
-    let mut not_judged = Vec::new();
-    let mut checks = if follow {
+    let mut judged = Judged::from(if follow {
         vec![(
             format!("fp_tilt_rms_deg {fp_rms:.2} > 5 (follow)"),
             fp_rms > 5.0,
@@ -566,14 +562,13 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
             (format!("fp_tilt_max_deg {fp_max:.3} < 1.5"), fp_max < 1.5),
             (format!("fp_tilt_rms_deg {fp_rms:.3} < 0.5"), fp_rms < 0.5),
         ]
-    };
+    });
     if !follow {
-        let t = format!("track_err_rms_m {track:.3} < 0.25");
-        if opts.gnss == GnssGrade::Rtk {
-            checks.push((t, track < 0.25));
-        } else {
-            not_judged.push(format!("{t}: judged with RTK only"));
-        }
+        judged.check(
+            rtk_only(opts),
+            format!("track_err_rms_m {track:.3} < 0.25"),
+            track < 0.25,
+        );
     }
     Ok(result(
         "circle",
@@ -589,27 +584,65 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
             ("fp_tilt_est_err_rms_deg", est_err),
             ("fp_tilt_of_estimate_rms_deg", est_tilt),
         ],
-        checks,
-        not_judged,
+        judged,
         samples,
         landed,
         duration,
     ))
 }
 
-/// A scenario's result; the landing check is added to `checks`.
+/// A scenario's checks as judged: each held or not, or not judged with its options (and why).
+#[derive(Debug, Default)]
+struct Judged {
+    checks: Vec<(String, bool)>,
+    not_judged: Vec<String>,
+}
+
+impl Judged {
+    /// `text`, held if `ok` — unless `why_not` says why these options cannot judge it.
+    fn check(&mut self, why_not: Option<&str>, text: String, ok: bool) {
+        match why_not {
+            None => self.checks.push((text, ok)),
+            Some(why) => self.not_judged.push(format!("{text}: {why}")),
+        }
+    }
+}
+
+impl From<Vec<(String, bool)>> for Judged {
+    fn from(checks: Vec<(String, bool)>) -> Self {
+        Self {
+            checks,
+            not_judged: Vec::new(),
+        }
+    }
+}
+
+/// Why a position or track check cannot be judged with these options: a standard receiver.
+fn rtk_only(opts: &ScenarioOptions) -> Option<&'static str> {
+    (opts.gnss != GnssGrade::Rtk).then_some("judged with RTK only")
+}
+
+/// Why a fuselage-tilt check cannot be judged with these options: the fuselage follows.
+fn level_only(opts: &ScenarioOptions) -> Option<&'static str> {
+    (opts.fuselage == FuselageMode::Follow).then_some("the fuselage follows the thrust part")
+}
+
+/// A scenario's result; the landing check is added to the judged checks.
 #[allow(clippy::too_many_arguments)]
 fn result(
     name: &str,
     opts: &ScenarioOptions,
     sim_time: f64,
     metrics: Vec<(&str, f64)>,
-    mut checks: Vec<(String, bool)>,
-    not_judged: Vec<String>,
+    judged: Judged,
     samples: Vec<Sample>,
     landed: Ending,
     duration: f64,
 ) -> ScenarioResult {
+    let Judged {
+        mut checks,
+        not_judged,
+    } = judged;
     checks.push(landing_check(&landed, duration));
     ScenarioResult {
         name: name.into(),
@@ -707,8 +740,7 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             ("fp_tilt_max_deg", fp_max),
             ("final_pos_err_m", end_err),
         ],
-        checks,
-        Vec::new(),
+        checks.into(),
         samples,
         landed,
         duration,
@@ -811,8 +843,7 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
             ("posture_err_circle_pitch_deg", errs[2]),
             ("posture_err_circle_roll_deg", errs[3]),
         ],
-        checks,
-        Vec::new(),
+        checks.into(),
         samples,
         landed,
         duration,
@@ -870,36 +901,25 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         .iter()
         .map(|s| s.fp_tilt.to_degrees())
         .fold(0.0, f64::max);
-    let checks = vec![
-        (
-            format!("recovery_time_s {onset_out:.2} < 3 (to within 0.2 m)"),
-            onset_out < 3.0,
+    let mut judged = Judged::default();
+    judged.check(
+        rtk_only(opts),
+        format!("recovery_time_s {onset_out:.2} < 3 (to within 0.2 m)"),
+        onset_out < 3.0,
+    );
+    judged.check(
+        rtk_only(opts),
+        format!(
+            "recovery after the gust ends: {recovery:.2} s since onset < {:.0}",
+            gust_len + 3.0
         ),
-        (
-            format!(
-                "recovery after the gust ends: {recovery:.2} s since onset < {:.0}",
-                gust_len + 3.0
-            ),
-            recovery < gust_len + 3.0,
-        ),
-    ];
-    let mut not_judged = Vec::new();
-    let mut checks = if opts.gnss == GnssGrade::Rtk {
-        checks
-    } else {
-        not_judged.extend(
-            checks
-                .into_iter()
-                .map(|(c, _)| format!("{c}: judged with RTK only")),
-        );
-        Vec::new()
-    };
-    let tilt = format!("fp_tilt_max_deg {fp_max:.3} < 2");
-    if opts.fuselage == FuselageMode::Follow {
-        not_judged.push(format!("{tilt}: the fuselage follows the thrust part"));
-    } else {
-        checks.push((tilt, fp_max < 2.0));
-    }
+        recovery < gust_len + 3.0,
+    );
+    judged.check(
+        level_only(opts),
+        format!("fp_tilt_max_deg {fp_max:.3} < 2"),
+        fp_max < 2.0,
+    );
     Ok(result(
         "gust",
         opts,
@@ -910,8 +930,7 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
             ("recovery_after_gust_end_s", recovery),
             ("fp_tilt_max_deg", fp_max),
         ],
-        checks,
-        not_judged,
+        judged,
         samples,
         landed,
         duration,
@@ -1042,8 +1061,7 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
             ("tipped_over", f64::from(u8::from(tipped))),
             ("height_agl_final_m", final_height),
         ],
-        checks,
-        Vec::new(),
+        checks.into(),
         samples,
         landed,
         duration,
