@@ -67,7 +67,6 @@ fn bad_config_files_are_refused_with_file_and_key() {
 }
 
 #[test]
-#[allow(clippy::disallowed_methods)] // waiting on a child process is wall-clock time
 fn sigterm_stops_the_daemon_cleanly() {
     let (_, path) = common::udp_daemon_config("t3d-cli-term");
     let mut child = Command::new(env!("CARGO_BIN_EXE_t3d"))
@@ -83,25 +82,11 @@ fn sigterm_stops_the_daemon_cleanly() {
         .status()
         .unwrap();
     assert!(killed.success());
-    let deadline = std::time::Instant::now() + std::time::Duration::from_secs(5);
-    let status = loop {
-        if let Some(s) = child.try_wait().unwrap() {
-            break s;
-        }
-        assert!(
-            std::time::Instant::now() < deadline,
-            "t3d did not stop on SIGTERM"
-        );
-        std::thread::sleep(std::time::Duration::from_millis(20));
-    };
-    let mut err = String::new();
-    use std::io::Read;
-    child
-        .stderr
-        .take()
-        .unwrap()
-        .read_to_string(&mut err)
-        .unwrap();
+    let (status, err) = common::wait_exit(
+        &mut child,
+        std::time::Duration::from_secs(5),
+        "t3d did not stop on SIGTERM",
+    );
     assert!(status.success(), "exit {status:?}: {err}");
     assert!(err.contains("shutting down"), "{err}");
 }

@@ -5,6 +5,8 @@
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
+mod common;
+
 use std::time::{Duration, Instant};
 
 use mavlink::MavHeader;
@@ -63,14 +65,7 @@ async fn a_flood_of_messages_does_not_stop_commands_or_telemetry() {
 
     // The flood: over 2,000 messages/s (heartbeats and parameter reads, which need an answer) for 3 s.
     let flood = tokio::spawn(async move {
-        let hb = MavMessage::HEARTBEAT(mav::HEARTBEAT_DATA {
-            custom_mode: 0,
-            mavtype: mav::MavType::MAV_TYPE_GCS,
-            autopilot: mav::MavAutopilot::MAV_AUTOPILOT_INVALID,
-            base_mode: mav::MavModeFlag::empty(),
-            system_status: mav::MavState::MAV_STATE_ACTIVE,
-            mavlink_version: 3,
-        });
+        let hb = common::gcs_heartbeat();
         let read = MavMessage::PARAM_REQUEST_READ(mav::PARAM_REQUEST_READ_DATA {
             param_index: 0,
             target_system: 1,

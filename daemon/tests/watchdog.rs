@@ -121,7 +121,6 @@ async fn a_hung_hal_is_a_stall_and_an_armed_vehicle_is_an_emergency() {
 
 /// The binary: a failed flight thread exits with status 1 (for `Restart=on-failure`).
 #[test]
-#[allow(clippy::disallowed_methods)] // waiting on a child process is wall-clock time
 fn t3d_exits_with_status_1_when_the_flight_thread_dies() {
     use std::process::Command;
     let (_, path) = common::udp_daemon_config("t3d-watchdog");
@@ -133,25 +132,11 @@ fn t3d_exits_with_status_1_when_the_flight_thread_dies() {
             .stderr(std::process::Stdio::piped())
             .spawn()
             .unwrap();
-        let deadline = std::time::Instant::now() + Duration::from_secs(10);
-        let status = loop {
-            if let Some(s) = child.try_wait().unwrap() {
-                break s;
-            }
-            if std::time::Instant::now() > deadline {
-                let _ = child.kill();
-                panic!("{fault}: t3d did not exit");
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        };
-        let mut err = String::new();
-        use std::io::Read;
-        child
-            .stderr
-            .take()
-            .unwrap()
-            .read_to_string(&mut err)
-            .unwrap();
+        let (status, err) = common::wait_exit(
+            &mut child,
+            Duration::from_secs(10),
+            &format!("{fault}: t3d did not exit"),
+        );
         println!("{fault}: {status:?}");
         assert_eq!(status.code(), Some(1), "{fault}: {err}");
         assert!(err.contains("Flight thread"), "{fault}: {err}");

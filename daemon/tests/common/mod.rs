@@ -293,3 +293,30 @@ pub fn udp_daemon_config(tag: &str) -> (std::path::PathBuf, std::path::PathBuf) 
     .unwrap();
     (dir, path)
 }
+
+/// Waits up to `within` (wall-clock: a child process) for `child` to exit, killing it and
+/// failing with `what` if it does not: its exit status and what it wrote to its (piped) stderr.
+#[allow(clippy::disallowed_methods)] // waiting on a child process is wall-clock time
+pub fn wait_exit(
+    child: &mut std::process::Child,
+    within: std::time::Duration,
+    what: &str,
+) -> (std::process::ExitStatus, String) {
+    use std::io::Read;
+    let deadline = std::time::Instant::now() + within;
+    let status = loop {
+        if let Some(s) = child.try_wait().unwrap() {
+            break s;
+        }
+        if std::time::Instant::now() > deadline {
+            let _ = child.kill();
+            panic!("{what}");
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    };
+    let mut err = String::new();
+    if let Some(mut e) = child.stderr.take() {
+        e.read_to_string(&mut err).unwrap();
+    }
+    (status, err)
+}
