@@ -265,6 +265,11 @@ impl MissionItem {
 /// beyond it the number is an error, never a height to fly to.
 pub const ALTITUDE_LIMIT_M: f64 = 10_000.0;
 
+/// A latitude/longitude pair that is a place on the Earth: finite, within ±90° and ±180°.
+pub fn on_earth(lat: f64, lon: f64) -> bool {
+    lat.is_finite() && lon.is_finite() && lat.abs() <= 90.0 && lon.abs() <= 180.0
+}
+
 /// Why an item or a list was refused; maps onto `MAV_MISSION_RESULT`.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ItemError {
@@ -432,7 +437,7 @@ pub fn validate_item(list: MissionType, seq: u16, item: &MissionItem) -> Result<
             let (lat, lon) = (item.lat(), item.lon());
             // NAV_LAND and NAV_TAKEOFF may leave the position at 0/0 ("here").
             let here = item.x == 0 && item.y == 0 && matches!(c, NAV_LAND | NAV_TAKEOFF);
-            if !here && (lat.abs() > 90.0 || lon.abs() > 180.0) {
+            if !here && !on_earth(lat, lon) {
                 return Err(ItemError::BadPosition { seq, lat, lon });
             }
         }
@@ -493,7 +498,7 @@ pub fn validate_item(list: MissionType, seq: u16, item: &MissionItem) -> Result<
         DO_SET_HOME
             if (p[0].is_nan() || p[0] < 0.5)
                 && frame::is_global(item.frame)
-                && (item.lat().abs() > 90.0 || item.lon().abs() > 180.0) =>
+                && !on_earth(item.lat(), item.lon()) =>
         {
             return Err(ItemError::BadPosition {
                 seq,

@@ -41,8 +41,7 @@ pub fn lat_lon(lat: f64, lon: f64) -> Option<LatLon> {
     if lat.is_nan() && lon.is_nan() {
         return Some(LatLon::Keep);
     }
-    (lat.is_finite() && lon.is_finite() && lat.abs() <= 90.0 && lon.abs() <= 180.0)
-        .then_some(LatLon::At(lat, lon))
+    t3_mission::item::on_earth(lat, lon).then_some(LatLon::At(lat, lon))
 }
 
 /// An altitude as a command carries it: NaN is "keep"; otherwise finite and within
