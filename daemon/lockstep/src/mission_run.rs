@@ -585,7 +585,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         let c = fl.commander();
         armed_once |= c.armed();
         let status = c.mission_status();
-        if status.state == 5 {
+        if status.state == t3_vehicle::commander::MissionState::Complete {
             completed = true;
         }
         // Items reached since the last look.

@@ -120,8 +120,9 @@ fn command_request(
                 .into_iter()
                 .find(|m| {
                     want.is_finite()
-                        && standard_mode(*m) as u32 as f32 == want
-                        && standard_mode(*m) != mav::MavStandardMode::MAV_STANDARD_MODE_NON_STANDARD
+                        && px4::standard_mode(*m) as u32 as f32 == want
+                        && px4::standard_mode(*m)
+                            != mav::MavStandardMode::MAV_STANDARD_MODE_NON_STANDARD
                 })
                 .map(Request::SetMode)
                 .ok_or(denied)?
@@ -131,7 +132,7 @@ fn command_request(
             if !(main.is_finite() && sub.is_finite()) {
                 return Err(denied);
             }
-            FlightMode::from_px4(main as u8, sub as u8)
+            px4::mode_of(main as u8, sub as u8)
                 .map(Request::SetMode)
                 .ok_or(denied)?
         }

@@ -10,6 +10,7 @@ use num_traits::FromPrimitive;
 use t3_mission::{MissionItem, MissionType, Outgoing, Partner, TransferResult};
 
 use super::*;
+use crate::commander::MissionState;
 
 fn list_of(t: mav::MavMissionType) -> Option<MissionType> {
     MissionType::from_number(t as u8)
@@ -186,9 +187,12 @@ pub(super) fn current(shared: &Shared, s: &Snapshot) -> MavMessage {
     let st = &s.mission;
     MavMessage::MISSION_CURRENT(mav::MISSION_CURRENT_DATA {
         seq: st.current,
-        total: if st.state == 1 { u16::MAX } else { st.total },
-        mission_state: mav::MissionState::from_u8(st.state)
-            .unwrap_or(mav::MissionState::MISSION_STATE_UNKNOWN),
+        total: if st.state == MissionState::NoMission {
+            u16::MAX
+        } else {
+            st.total
+        },
+        mission_state: px4::mission_state(st.state),
         mission_mode: u8::from(s.mode == FlightMode::Mission),
         mission_id,
         fence_id,

@@ -4,7 +4,7 @@
 //! only the last one). A TCP server makes each connection a peer. MAVLink is translated here and
 //! nowhere else: `command` (the command protocol), `param`, `mission` (the transfer protocol of
 //! `t3-mission` on the wire), `gimbal` (the fuselage as a gimbal), `setpoint` (offboard and manual
-//! control), `telemetry` (streams and identity).
+//! control), `telemetry` (streams and identity), `px4` (the numbers of modes and states).
 
 mod command;
 pub mod fuzzing;
@@ -12,6 +12,7 @@ mod gimbal;
 mod logs;
 mod mission;
 mod param;
+mod px4;
 mod setpoint;
 pub mod signing;
 mod telemetry;
@@ -1452,7 +1453,7 @@ async fn handle(link: &Link, shared: &Shared, inbound: Inbound, from: SocketAddr
         MavMessage::SET_MODE(m) if m.target_system == shared.system_id => {
             let main = ((m.custom_mode >> 16) & 0xff) as u8;
             let sub = ((m.custom_mode >> 24) & 0xff) as u8;
-            let result = match FlightMode::from_px4(main, sub) {
+            let result = match px4::mode_of(main, sub) {
                 Some(mode) => run_request(&shared.requests, Request::SetMode(mode)).await,
                 None => (
                     mav::MavResult::MAV_RESULT_DENIED,

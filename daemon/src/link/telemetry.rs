@@ -61,38 +61,23 @@ pub(super) fn home_position(s: &Snapshot) -> Option<MavMessage> {
 }
 
 /// The standard mode of ours (the standard-modes protocol), where there is one.
-pub(super) fn standard_mode(m: FlightMode) -> mav::MavStandardMode {
-    use mav::MavStandardMode as S;
-    match m {
-        FlightMode::Position => S::MAV_STANDARD_MODE_POSITION_HOLD,
-        FlightMode::Altitude => S::MAV_STANDARD_MODE_ALTITUDE_HOLD,
-        FlightMode::Takeoff => S::MAV_STANDARD_MODE_TAKEOFF,
-        FlightMode::Land => S::MAV_STANDARD_MODE_LAND,
-        FlightMode::Return => S::MAV_STANDARD_MODE_SAFE_RECOVERY,
-        FlightMode::Mission => S::MAV_STANDARD_MODE_MISSION,
-        FlightMode::Manual | FlightMode::Stabilized | FlightMode::Hold | FlightMode::Offboard => {
-            S::MAV_STANDARD_MODE_NON_STANDARD
-        }
-    }
-}
-
 pub(super) fn available_mode(index: usize) -> Option<MavMessage> {
     let m = *FlightMode::ALL.get(index)?;
     Some(MavMessage::AVAILABLE_MODES(mav::AVAILABLE_MODES_DATA {
-        custom_mode: m.custom_mode(),
+        custom_mode: px4::custom_mode(m),
         properties: mav::MavModeProperty::empty(),
         number_modes: FlightMode::ALL.len() as u8,
         mode_index: index as u8 + 1,
-        standard_mode: standard_mode(m),
+        standard_mode: px4::standard_mode(m),
         mode_name: m.name().into(),
     }))
 }
 
 pub(super) fn current_mode(s: &Snapshot) -> MavMessage {
     MavMessage::CURRENT_MODE(mav::CURRENT_MODE_DATA {
-        custom_mode: s.mode.custom_mode(),
-        intended_custom_mode: s.mode.custom_mode(),
-        standard_mode: standard_mode(s.mode),
+        custom_mode: px4::custom_mode(s.mode),
+        intended_custom_mode: px4::custom_mode(s.mode),
+        standard_mode: px4::standard_mode(s.mode),
     })
 }
 
@@ -103,7 +88,7 @@ pub(super) fn heartbeat(shared: &Shared, s: &Snapshot) -> MavMessage {
         base |= mav::MavModeFlag::MAV_MODE_FLAG_SAFETY_ARMED;
     }
     MavMessage::HEARTBEAT(mav::HEARTBEAT_DATA {
-        custom_mode: s.mode.custom_mode(),
+        custom_mode: px4::custom_mode(s.mode),
         mavtype: mav::MavType::MAV_TYPE_QUADROTOR,
         autopilot: match shared.identity {
             t3_config::daemon::Identity::Px4 => mav::MavAutopilot::MAV_AUTOPILOT_PX4,

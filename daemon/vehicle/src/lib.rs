@@ -1,7 +1,7 @@
 //! `t3-vehicle`: the T³ vehicle's flight software above the flight core, sans-IO (no tokio, no
 //! mavlink; a tick in, actuator commands and a [`status::Snapshot`] out).
 //!
-//! - [`commander`]: arming, the PX4 modes and their navigation, missions, the geofence;
+//! - [`commander`]: arming, the flight modes and their navigation, missions, the geofence;
 //! - [`failsafe`]: the failsafe monitor (detectors, PX4-like escalation, its parameters);
 //! - [`preflight`]: the pre-arm checks, one per file;
 //! - [`params`]: the parameter table (PX4's names where PX4 has the parameter, `T3_*` else);

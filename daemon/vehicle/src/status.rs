@@ -176,7 +176,7 @@ pub fn initial_snapshot() -> Snapshot {
         late_ticks: 0,
         tick_work: t3_hal::TickWork::default(),
         mission: MissionStatus {
-            state: 1,
+            state: crate::commander::MissionState::NoMission,
             ..MissionStatus::default()
         },
         event: (0, ""),
