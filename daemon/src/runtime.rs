@@ -163,6 +163,80 @@ pub fn channels(
     )
 }
 
+/// The flight thread's edges of a tick: the requests of the start-up and of the links' queue
+/// (each answered; a parameter also goes to the flight log), the command to the HAL, the
+/// snapshot to the links and the sample to the flight log.
+struct ThreadEdges<'a, H> {
+    hal: &'a mut H,
+    ch: &'a mut FlightChannels,
+    log: Option<&'a crate::flight_log::LogSender>,
+    /// The HAL's and the logger's last word for the operator.
+    note: &'a mut Note,
+    /// Whether the flight log was written at the last tick (`None`: no log).
+    last_logging: &'a mut Option<bool>,
+    devices_ready: bool,
+}
+
+impl<H: Hal> crate::flight_loop::TickEdges for ThreadEdges<'_, H> {
+    type Error = t3_hal::HalError;
+
+    fn requests(&mut self, fl: &mut FlightLoop) {
+        let log = self.log;
+        let log_param = |request: &Request| {
+            if let (Some(l), Request::Param { index, value }) = (log, request) {
+                l.send(crate::flight_log::LogRecord::Param(*index, *value));
+            }
+        };
+        for request in std::mem::take(&mut self.ch.startup) {
+            log_param(&request);
+            fl.request(request);
+        }
+        while let Ok(env) = self.ch.requests.try_recv() {
+            log_param(&env.request);
+            let outcome = fl.request(env.request);
+            // The requester may have given up waiting: nothing to do then.
+            let _ = env.reply.send(outcome);
+        }
+    }
+
+    fn write(&mut self, cmd: &t3_hal::types::ActuatorCommand) -> Result<(), t3_hal::HalError> {
+        self.hal.write_actuators(cmd)
+    }
+
+    fn publish(
+        &mut self,
+        fl: &FlightLoop,
+        tick: &t3_hal::types::Tick,
+        cmd: t3_hal::types::ActuatorCommand,
+    ) {
+        let logging = self.log.map(crate::flight_log::LogSender::healthy);
+        if logging != *self.last_logging {
+            match logging {
+                Some(false) => {
+                    *self.note = self
+                        .note
+                        .next("Flight log cannot be written (disk full or read-only?)")
+                }
+                Some(true) if *self.last_logging == Some(false) => {
+                    *self.note = self.note.next("Flight log written again")
+                }
+                _ => {}
+            }
+            *self.last_logging = logging;
+        }
+        let mut snap = fl.snapshot(cmd, self.hal.late_ticks());
+        snap.tick_work = self.hal.tick_work();
+        snap.hal_note = *self.note;
+        snap.devices_ready = self.devices_ready;
+        snap.logging = logging;
+        self.ch.publish(snap);
+        if let Some(l) = self.log {
+            let sample = crate::flight_log::log_sample(fl, tick, snap, self.hal.truth());
+            l.send(crate::flight_log::LogRecord::Sample(sample));
+        }
+    }
+}
+
 /// Runs the flight loop on `hal` until `stop` is set or the HAL fails. `utc_at_zero` sets the
 /// vehicle's clock (UTC, Unix seconds, at flight time zero); `rc_sticks` flies from an RC
 /// receiver's sticks.
@@ -213,48 +287,18 @@ pub fn run_flight<H: Hal>(
             }
             devices = now;
         }
-        fl.observe(&tick);
-        let log_param = |request: &Request| {
-            if let (Some(l), Request::Param { index, value }) = (&log, request) {
-                l.send(crate::flight_log::LogRecord::Param(*index, *value));
-            }
-        };
-        for request in std::mem::take(&mut ch.startup) {
-            log_param(&request);
-            fl.request(request);
-        }
-        while let Ok(env) = ch.requests.try_recv() {
-            log_param(&env.request);
-            let outcome = fl.request(env.request);
-            // The requester may have given up waiting: nothing to do then.
-            let _ = env.reply.send(outcome);
-        }
-        let cmd = fl.control(&tick);
-        hal.write_actuators(&cmd)?;
-        last_cmd = cmd;
-        let logging = log.as_ref().map(crate::flight_log::LogSender::healthy);
-        if logging != last_logging {
-            match logging {
-                Some(false) => {
-                    note = note.next("Flight log cannot be written (disk full or read-only?)")
-                }
-                Some(true) if last_logging == Some(false) => {
-                    note = note.next("Flight log written again")
-                }
-                _ => {}
-            }
-            last_logging = logging;
-        }
-        let mut snap = fl.snapshot(cmd, hal.late_ticks());
-        snap.tick_work = hal.tick_work();
-        snap.hal_note = note;
-        snap.devices_ready = devices.iter().all(|d| d.ready);
-        snap.logging = logging;
-        ch.publish(snap);
-        if let Some(l) = &log {
-            let sample = crate::flight_log::log_sample(&fl, &tick, snap, hal.truth());
-            l.send(crate::flight_log::LogRecord::Sample(sample));
-        }
+        let devices_ready = devices.iter().all(|d| d.ready);
+        last_cmd = fl.step(
+            &tick,
+            &mut ThreadEdges {
+                hal: &mut hal,
+                ch: &mut ch,
+                log: log.as_ref(),
+                note: &mut note,
+                last_logging: &mut last_logging,
+                devices_ready,
+            },
+        )?;
     }
     Ok(())
 }

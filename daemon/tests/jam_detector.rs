@@ -97,113 +97,118 @@ fn fly(m: Manoeuvre, seed: u64, secs: f64, fault: Option<(f64, SimFault)>) -> Fl
     loop {
         let tick = hal.wait_tick().unwrap();
         let t = tick.now.as_secs_f64();
-        fl.observe(&tick);
-        let est = fl.core().estimate();
-        if !armed && est.healthy && fl.core().origin().is_some() {
-            assert_eq!(fl.request(Request::Arm { force: false }), Outcome::Accepted);
-            assert_eq!(
-                fl.request(Request::Takeoff { altitude: 5.0 }),
-                Outcome::Accepted
-            );
-            armed = true;
+        let mut end = false;
+        fl.step_with(&tick, &mut hal, |fl, hal| {
+            let est = fl.core().estimate();
+            if !armed && est.healthy && fl.core().origin().is_some() {
+                assert_eq!(fl.request(Request::Arm { force: false }), Outcome::Accepted);
+                assert_eq!(
+                    fl.request(Request::Takeoff { altitude: 5.0 }),
+                    Outcome::Accepted
+                );
+                armed = true;
+            }
+            if armed && started.is_none() && fl.commander().mode() == FlightMode::Hold && t > 10.0 {
+                started = Some(t);
+                if let Some((at, f)) = fault {
+                    hal.schedule(t + at, f);
+                }
+            }
+            if let Some(t0) = started {
+                let s = t - t0;
+                if s > secs {
+                    end = true;
+                    return;
+                }
+                let k = (s / step_of(m)) as usize;
+                let new_phase = k != phase;
+                phase = k;
+                let manual = |x: f64, y: f64| {
+                    Request::Manual(ManualInput {
+                        x,
+                        y,
+                        z: 0.5,
+                        r: 0.0,
+                    })
+                };
+                match m {
+                    Manoeuvre::StickReversals => {
+                        if s < 0.01 {
+                            fl.request(manual(0.0, 0.0));
+                            fl.request(Request::SetMode(FlightMode::Position));
+                        }
+                        fl.request(manual(if k.is_multiple_of(2) { 1.0 } else { -1.0 }, 0.0));
+                    }
+                    Manoeuvre::FullDeflection => {
+                        if s < 0.01 {
+                            fl.request(manual(0.0, 0.0));
+                            fl.request(Request::SetMode(FlightMode::Position));
+                        }
+                        let (x, y) = [(1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0)][k % 4];
+                        fl.request(manual(x, y));
+                    }
+                    Manoeuvre::OffboardDash => {
+                        let v = [10.0, 0.0, -10.0, 0.0][k % 4];
+                        fl.request(Request::Offboard(OffboardSetpoint {
+                            velocity: Some(V3::new(v, 0.0, 0.0)),
+                            ..OffboardSetpoint::default()
+                        }));
+                        if s < 0.01 {
+                            fl.request(Request::SetMode(FlightMode::Offboard));
+                        }
+                    }
+                    Manoeuvre::GotoReversals => {
+                        if new_phase {
+                            let north = if k.is_multiple_of(2) { 25.0 } else { -25.0 };
+                            fl.request(Request::Reposition {
+                                target: V3::new(north, 0.0, f64::NAN),
+                                speed: Some(5.0),
+                                yaw: None,
+                            });
+                        }
+                    }
+                    Manoeuvre::Gusts => {}
+                }
+                if let (None, Some((f, _))) = (first_failsafe, fl.failsafe().new) {
+                    first_failsafe = Some((s, f));
+                }
+                if servo_fault.is_none() && fl.failsafe().active.contains(Fault::Servo) {
+                    servo_fault = Some(s);
+                }
+                let e = fl.core().estimate();
+                let z = e.q_tgp * V3::z();
+                tilt_max = tilt_max.max(z[2].clamp(-1.0, 1.0).acos().to_degrees());
+                speed_max = speed_max.max(e.velocity.norm());
+                let jt = fl.core().status().joint_tracking;
+                let mx = fl.core().status().mixer;
+                if mx.thrust_saturated || mx.saturated[0] || mx.saturated[1] {
+                    saturated_at = s;
+                }
+                // The monitor's evidence, with the default T3_FD_JAM_ANG.
+                let limit = 5f64.to_radians();
+                let evidence = jt.error.iter().any(|e| e.abs() > limit)
+                    || (jt.tgp_error > 2.0 * limit
+                        && jt.tgp_rate < t3_daemon::failsafe::JAM_RATE
+                        && s - saturated_at > t3_daemon::failsafe::JAM_TIME);
+                if evidence && servo_fault.is_none() {
+                    let since = *evidence_since.get_or_insert(s);
+                    evidence_max = evidence_max.max(s - since);
+                } else {
+                    evidence_since = None;
+                }
+                if servo_fault.is_none() {
+                    tracking_max =
+                        tracking_max.max(jt.error[0].abs().max(jt.error[1].abs()).to_degrees());
+                    if jt.tgp_rate < t3_daemon::failsafe::JAM_RATE {
+                        stuck_max = stuck_max.max(jt.tgp_error.to_degrees());
+                    }
+                }
+            }
+        })
+        .unwrap();
+        if end {
+            break;
         }
-        if armed && started.is_none() && fl.commander().mode() == FlightMode::Hold && t > 10.0 {
-            started = Some(t);
-            if let Some((at, f)) = fault {
-                hal.schedule(t + at, f);
-            }
-        }
-        if let Some(t0) = started {
-            let s = t - t0;
-            if s > secs {
-                break;
-            }
-            let k = (s / step_of(m)) as usize;
-            let new_phase = k != phase;
-            phase = k;
-            let manual = |x: f64, y: f64| {
-                Request::Manual(ManualInput {
-                    x,
-                    y,
-                    z: 0.5,
-                    r: 0.0,
-                })
-            };
-            match m {
-                Manoeuvre::StickReversals => {
-                    if s < 0.01 {
-                        fl.request(manual(0.0, 0.0));
-                        fl.request(Request::SetMode(FlightMode::Position));
-                    }
-                    fl.request(manual(if k.is_multiple_of(2) { 1.0 } else { -1.0 }, 0.0));
-                }
-                Manoeuvre::FullDeflection => {
-                    if s < 0.01 {
-                        fl.request(manual(0.0, 0.0));
-                        fl.request(Request::SetMode(FlightMode::Position));
-                    }
-                    let (x, y) = [(1.0, 1.0), (-1.0, -1.0), (1.0, -1.0), (-1.0, 1.0)][k % 4];
-                    fl.request(manual(x, y));
-                }
-                Manoeuvre::OffboardDash => {
-                    let v = [10.0, 0.0, -10.0, 0.0][k % 4];
-                    fl.request(Request::Offboard(OffboardSetpoint {
-                        velocity: Some(V3::new(v, 0.0, 0.0)),
-                        ..OffboardSetpoint::default()
-                    }));
-                    if s < 0.01 {
-                        fl.request(Request::SetMode(FlightMode::Offboard));
-                    }
-                }
-                Manoeuvre::GotoReversals => {
-                    if new_phase {
-                        let north = if k.is_multiple_of(2) { 25.0 } else { -25.0 };
-                        fl.request(Request::Reposition {
-                            target: V3::new(north, 0.0, f64::NAN),
-                            speed: Some(5.0),
-                            yaw: None,
-                        });
-                    }
-                }
-                Manoeuvre::Gusts => {}
-            }
-            if let (None, Some((f, _))) = (first_failsafe, fl.failsafe().new) {
-                first_failsafe = Some((s, f));
-            }
-            if servo_fault.is_none() && fl.failsafe().active.contains(Fault::Servo) {
-                servo_fault = Some(s);
-            }
-            let e = fl.core().estimate();
-            let z = e.q_tgp * V3::z();
-            tilt_max = tilt_max.max(z[2].clamp(-1.0, 1.0).acos().to_degrees());
-            speed_max = speed_max.max(e.velocity.norm());
-            let jt = fl.core().status().joint_tracking;
-            let mx = fl.core().status().mixer;
-            if mx.thrust_saturated || mx.saturated[0] || mx.saturated[1] {
-                saturated_at = s;
-            }
-            // The monitor's evidence, with the default T3_FD_JAM_ANG.
-            let limit = 5f64.to_radians();
-            let evidence = jt.error.iter().any(|e| e.abs() > limit)
-                || (jt.tgp_error > 2.0 * limit
-                    && jt.tgp_rate < t3_daemon::failsafe::JAM_RATE
-                    && s - saturated_at > t3_daemon::failsafe::JAM_TIME);
-            if evidence && servo_fault.is_none() {
-                let since = *evidence_since.get_or_insert(s);
-                evidence_max = evidence_max.max(s - since);
-            } else {
-                evidence_since = None;
-            }
-            if servo_fault.is_none() {
-                tracking_max =
-                    tracking_max.max(jt.error[0].abs().max(jt.error[1].abs()).to_degrees());
-                if jt.tgp_rate < t3_daemon::failsafe::JAM_RATE {
-                    stuck_max = stuck_max.max(jt.tgp_error.to_degrees());
-                }
-            }
-        }
-        let cmd = fl.control(&tick);
-        hal.write_actuators(&cmd).unwrap();
         assert!(t < 200.0, "{m:?}: never started");
     }
     Flown {
@@ -301,9 +306,7 @@ fn tick_until(
     let n = (secs * 500.0) as usize;
     for _ in 0..n {
         let tick = hal.wait_tick().unwrap();
-        fl.observe(&tick);
-        let cmd = fl.control(&tick);
-        hal.write_actuators(&cmd).unwrap();
+        fl.step_with(&tick, hal, |_, _| {}).unwrap();
         if done(fl) {
             return true;
         }

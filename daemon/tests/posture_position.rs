@@ -67,50 +67,53 @@ fn fly(plant_gain: f64, plant_damping: f64, servo_mode: i32, seed: u64) -> Flown
     loop {
         let tick = hal.wait_tick().unwrap();
         let t = tick.now.as_secs_f64();
-        fl.observe(&tick);
-        let tr = *hal.world().truth();
-        if armed_yaw.is_none() && fl.core().estimate().healthy && fl.core().origin().is_some() {
-            assert_eq!(fl.request(Request::Arm { force: false }), Outcome::Accepted);
-            fl.request(Request::Takeoff { altitude: 5.0 });
-            armed_yaw = Some(tr.tgp.euler[2].to_degrees());
-        }
-        let Some(yaw0) = armed_yaw else {
-            let cmd = fl.control(&tick);
-            hal.write_actuators(&cmd).unwrap();
-            continue;
-        };
-        if t0.is_none() {
-            let dyaw = wrap_deg(tr.tgp.euler[2].to_degrees() - yaw0).abs();
-            f.yaw_excursion = f.yaw_excursion.max(dyaw);
-            if t > 15.0 {
-                t0 = Some(t);
+        let mut end = false;
+        fl.step_with(&tick, &mut hal, |fl, hal| {
+            let tr = *hal.world().truth();
+            if armed_yaw.is_none() && fl.core().estimate().healthy && fl.core().origin().is_some() {
+                assert_eq!(fl.request(Request::Arm { force: false }), Outcome::Accepted);
+                fl.request(Request::Takeoff { altitude: 5.0 });
+                armed_yaw = Some(tr.tgp.euler[2].to_degrees());
             }
-        }
-        if let Some(t0) = t0 {
-            let s = t - t0;
-            if s > 10.0 {
-                break;
-            }
-            let pitch = if (4.0..5.0).contains(&s) {
-                0.0
-            } else {
-                10f64.to_radians()
+            let Some(yaw0) = armed_yaw else {
+                return;
             };
-            let want = FuselageMode::Hold { roll: 0.0, pitch };
-            if fl.core().fuselage_mode() != want {
-                fl.request(Request::Fuselage(want));
+            if t0.is_none() {
+                let dyaw = wrap_deg(tr.tgp.euler[2].to_degrees() - yaw0).abs();
+                f.yaw_excursion = f.yaw_excursion.max(dyaw);
+                if t > 15.0 {
+                    t0 = Some(t);
+                }
             }
-            // Settled in each posture: 1.5 s after the first, 1.5 s after the change back.
-            if (1.5..4.0).contains(&s) || s > 6.5 {
-                let (a, b) = (tr.tgp.euler[1].to_degrees(), tr.fp.euler[1].to_degrees());
-                f.tgp = [f.tgp[0].min(a), f.tgp[1].max(a)];
-                f.fp = [f.fp[0].min(b), f.fp[1].max(b)];
+            if let Some(t0) = t0 {
+                let s = t - t0;
+                if s > 10.0 {
+                    end = true;
+                    return;
+                }
+                let pitch = if (4.0..5.0).contains(&s) {
+                    0.0
+                } else {
+                    10f64.to_radians()
+                };
+                let want = FuselageMode::Hold { roll: 0.0, pitch };
+                if fl.core().fuselage_mode() != want {
+                    fl.request(Request::Fuselage(want));
+                }
+                // Settled in each posture: 1.5 s after the first, 1.5 s after the change back.
+                if (1.5..4.0).contains(&s) || s > 6.5 {
+                    let (a, b) = (tr.tgp.euler[1].to_degrees(), tr.fp.euler[1].to_degrees());
+                    f.tgp = [f.tgp[0].min(a), f.tgp[1].max(a)];
+                    f.fp = [f.fp[0].min(b), f.fp[1].max(b)];
+                }
             }
+            f.failsafe |= fl.failsafe().action != t3_daemon::failsafe::Action::None
+                || !fl.commander().armed();
+        })
+        .unwrap();
+        if end {
+            break;
         }
-        f.failsafe |=
-            fl.failsafe().action != t3_daemon::failsafe::Action::None || !fl.commander().armed();
-        let cmd = fl.control(&tick);
-        hal.write_actuators(&cmd).unwrap();
         assert!(t < 200.0);
     }
     f

@@ -29,9 +29,7 @@ impl Bench {
         let end = self.hal.now().as_secs_f64() + secs;
         while self.hal.now().as_secs_f64() < end {
             let tick = self.hal.wait_tick().unwrap();
-            self.fl.observe(&tick);
-            let cmd = self.fl.control(&tick);
-            self.hal.write_actuators(&cmd).unwrap();
+            self.fl.step_with(&tick, &mut self.hal, |_, _| {}).unwrap();
         }
     }
 

@@ -47,27 +47,32 @@ fn position_mode_flies_from_the_rc_sticks() {
     loop {
         let tick = hal.wait_tick().unwrap();
         let t = tick.now.as_secs_f64();
-        fl.observe(&tick);
-        if armed_at.is_none() && fl.core().estimate().healthy && fl.core().origin().is_some() {
-            assert_eq!(
-                fl.request(Request::SetMode(FlightMode::Position)),
-                Outcome::Accepted
-            );
-            assert_eq!(fl.request(Request::Arm { force: false }), Outcome::Accepted);
-            armed_at = Some(t);
+        let mut end = false;
+        fl.step_with(&tick, &mut hal, |fl, hal| {
+            if armed_at.is_none() && fl.core().estimate().healthy && fl.core().origin().is_some() {
+                assert_eq!(
+                    fl.request(Request::SetMode(FlightMode::Position)),
+                    Outcome::Accepted
+                );
+                assert_eq!(fl.request(Request::Arm { force: false }), Outcome::Accepted);
+                armed_at = Some(t);
+            }
+            if let Some(t0) = armed_at {
+                let s = t - t0;
+                let Some(step) = script.iter().position(|(a, b, _)| (*a..*b).contains(&s)) else {
+                    end = true;
+                    return;
+                };
+                hal.set_rc_channels(script[step].2);
+                let truth = hal.world().truth();
+                let (v, p) = (truth.fp.velocity_ned, truth.fp.position_ned);
+                seen[step] = Some(([v[0], v[1], v[2]], -p[2]));
+            }
+        })
+        .unwrap();
+        if end {
+            break;
         }
-        if let Some(t0) = armed_at {
-            let s = t - t0;
-            let Some(step) = script.iter().position(|(a, b, _)| (*a..*b).contains(&s)) else {
-                break;
-            };
-            hal.set_rc_channels(script[step].2);
-            let truth = hal.world().truth();
-            let (v, p) = (truth.fp.velocity_ned, truth.fp.position_ned);
-            seen[step] = Some(([v[0], v[1], v[2]], -p[2]));
-        }
-        let cmd = fl.control(&tick);
-        hal.write_actuators(&cmd).unwrap();
         assert!(t < 120.0, "never ready to arm");
     }
     let seen = seen.map(|s| s.expect("every step flown"));

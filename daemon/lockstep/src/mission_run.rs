@@ -11,6 +11,7 @@ use t3_hal::geo::{GeoPoint, LocalFrame};
 use t3_hal::sim::{Pacing, SimHal, SimHalConfig};
 use t3_mission::{Fence, MissionItem, Plan, cmd, frame};
 
+use crate::edges::Lockstep;
 use crate::scenario::{GnssGrade, scenario_vehicle};
 use t3_core::FuselageMode;
 use t3_vehicle::commander::{FlightMode, Outcome, Request};
@@ -527,6 +528,8 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     let mut t = 0.0;
     let mut diverged = None;
     let mut next_sample = 0.0;
+    // Requests decided after a tick, handed over in the next one's.
+    let mut outbox: Vec<Request> = Vec::new();
     loop {
         let tick = match hal.wait_tick() {
             Ok(tick) => tick,
@@ -538,44 +541,54 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         };
         let dt = tick.now.as_secs_f64() - t;
         t = tick.now.as_secs_f64();
-        while pending_faults.first().is_some_and(|f| f.at <= t) {
-            let f = pending_faults.remove(0);
-            match f.fault {
-                InjectedFault::Sim(x) => hal.inject(x),
-                InjectedFault::Battery(x) => hal.world_mut().battery_mut().set_remaining(x),
-                InjectedFault::GcsLoss => {
-                    fl.request(Request::GroundStation { connected: false });
+        let snap_before = fl.commander().armed();
+        let mut not_flown = false;
+        let script = |fl: &mut FlightLoop, hal: &mut SimHal| {
+            while pending_faults.first().is_some_and(|f| f.at <= t) {
+                let f = pending_faults.remove(0);
+                match f.fault {
+                    InjectedFault::Sim(x) => hal.inject(x),
+                    InjectedFault::Battery(x) => hal.world_mut().battery_mut().set_remaining(x),
+                    InjectedFault::GcsLoss => {
+                        fl.request(Request::GroundStation { connected: false });
+                    }
                 }
             }
-        }
-        fl.observe(&tick);
-        let snap_before = fl.commander().armed();
-        if !loaded && fl.core().estimate().healthy && fl.core().origin().is_some() {
-            let items: Arc<[MissionItem]> = Arc::from(plan.mission.clone());
-            fl.request(Request::Mission(items));
-            fl.request(Request::Fence(Arc::from(plan.fence.clone())));
-            fl.request(Request::Rally(Arc::from(plan.rally.clone())));
-            let set = fl.request(Request::SetMode(FlightMode::Mission));
-            let armed = fl.request(Request::Arm { force: false });
-            let refused: Vec<String> = [set, armed]
-                .into_iter()
-                .filter_map(|o| match o {
-                    Outcome::Denied(why) => Some(why),
-                    Outcome::Accepted => None,
-                })
-                .collect();
-            if !refused.is_empty() {
-                reasons.push(format!("not flown: {}", refused.join("; ")));
-                break;
+            for r in outbox.drain(..) {
+                fl.request(r);
             }
-            loaded = true;
-        }
-        let cmd = fl.control(&tick);
-        hal.write_actuators(&cmd)?;
-        if let Some((l, _)) = &logger {
-            let sample =
-                t3_log::flight_log::log_sample(&fl, &tick, fl.snapshot(cmd, 0), hal.truth());
-            l.send_blocking(t3_log::flight_log::LogRecord::Sample(sample));
+            if !loaded && fl.core().estimate().healthy && fl.core().origin().is_some() {
+                let items: Arc<[MissionItem]> = Arc::from(plan.mission.clone());
+                fl.request(Request::Mission(items));
+                fl.request(Request::Fence(Arc::from(plan.fence.clone())));
+                fl.request(Request::Rally(Arc::from(plan.rally.clone())));
+                let set = fl.request(Request::SetMode(FlightMode::Mission));
+                let armed = fl.request(Request::Arm { force: false });
+                let refused: Vec<String> = [set, armed]
+                    .into_iter()
+                    .filter_map(|o| match o {
+                        Outcome::Denied(why) => Some(why),
+                        Outcome::Accepted => None,
+                    })
+                    .collect();
+                if refused.is_empty() {
+                    loaded = true;
+                } else {
+                    reasons.push(format!("not flown: {}", refused.join("; ")));
+                    not_flown = true;
+                }
+            }
+        };
+        let cmd = fl.step(
+            &tick,
+            &mut Lockstep {
+                hal: &mut hal,
+                script,
+                log: logger.as_ref().map(|(l, _)| l),
+            },
+        )?;
+        if not_flown {
+            break;
         }
         let d = fl.failsafe();
         faults_seen.0 |= d.active.0;
@@ -613,7 +626,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
                 .last()
                 .is_some_and(|i| matches!(i.command, cmd::NAV_LAND | cmd::NAV_RETURN_TO_LAUNCH));
             if !items_end_on_ground {
-                fl.request(Request::Land);
+                outbox.push(Request::Land);
                 land_sent = true;
             }
         }

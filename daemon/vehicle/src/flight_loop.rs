@@ -1,8 +1,12 @@
 //! [`FlightLoop`]: one vehicle's flight software, tick by tick — the flight core, the
 //! commander, the failsafe monitor and the pre-arm checks — and [`apply_param`]. Sans-IO: the
-//! flight thread (`t3_daemon::runtime`) and the lockstep runners drive the same code.
+//! flight thread (`t3_daemon::runtime`), the lockstep runners (`t3d mission run`, the
+//! scenarios) and the tests drive the same code through [`FlightLoop::step`], the one place that
+//! says in which order a tick does what; each gives its I/O edges as a [`TickEdges`].
 
 use t3_hal::geo::LocalFrame;
+use t3_hal::types::{ActuatorCommand, Tick};
+use t3_hal::{Hal, HalError};
 
 use crate::commander::{Commander, Outcome, Request};
 use crate::status::{Note, SensorHealth, Snapshot};
@@ -38,6 +42,45 @@ pub fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usiz
         }),
         _ => {}
     }
+}
+
+/// The I/O edges of a tick, as a driver of a [`FlightLoop`] has them: where the tick's requests
+/// come from, where the actuator command goes, where the result is published. The daemon's
+/// flight thread (channels to the links, the HAL, the flight log), `t3d mission run` and the
+/// scenarios (a simulator in lockstep, a plan or a script) each give one; [`WithHal`] is the
+/// simplest (a HAL and a script, nothing published).
+pub trait TickEdges {
+    /// What writing the command may fail with.
+    type Error;
+    /// Hands the tick's requests to [`FlightLoop::request`] in the order they came — and does
+    /// whatever else a driver does between observing and controlling (a script's wind, a
+    /// fault injection). It sees the state the last tick left.
+    fn requests(&mut self, fl: &mut FlightLoop);
+    /// Writes the actuator command.
+    fn write(&mut self, cmd: &ActuatorCommand) -> Result<(), Self::Error>;
+    /// Publishes what the tick did (the snapshot, the flight log): `fl` as the tick left it.
+    fn publish(&mut self, fl: &FlightLoop, tick: &Tick, cmd: ActuatorCommand);
+}
+
+/// The edges of a driver that holds a HAL: `script(fl, hal)` is the tick's requests (and
+/// anything else it does to the HAL, e.g. a simulator's wind), the command goes to the HAL,
+/// nothing is published. The tests' and small drivers' edges.
+pub struct WithHal<'a, H, F> {
+    /// The HAL the command is written to.
+    pub hal: &'a mut H,
+    /// The tick's script.
+    pub script: F,
+}
+
+impl<H: Hal, F: FnMut(&mut FlightLoop, &mut H)> TickEdges for WithHal<'_, H, F> {
+    type Error = HalError;
+    fn requests(&mut self, fl: &mut FlightLoop) {
+        (self.script)(fl, self.hal);
+    }
+    fn write(&mut self, cmd: &ActuatorCommand) -> Result<(), HalError> {
+        self.hal.write_actuators(cmd)
+    }
+    fn publish(&mut self, _: &FlightLoop, _: &Tick, _: ActuatorCommand) {}
 }
 
 /// One vehicle's flight software, tick by tick: the flight core, the commander and the
@@ -196,8 +239,49 @@ impl FlightLoop {
         self.commander.handle(request, &est)
     }
 
+    /// One tick, in the one order every driver uses:
+    ///
+    /// 1. **observe** the tick's samples (sensor times and health, the local frame, an RC
+    ///    receiver's sticks as stick input);
+    /// 2. the driver's **requests** ([`TickEdges::requests`]), each through [`Self::request`]
+    ///    (an arming runs the pre-arm checks there);
+    /// 3. the **failsafe monitor** on this tick's samples, the flight core degraded around what
+    ///    it declares failed, a new action handed to the commander; every 25 ticks while
+    ///    disarmed, the **pre-arm checks** for the SYS_STATUS bit;
+    /// 4. the **commander**'s guidance (setpoint, collective limit, a mission's posture);
+    /// 5. the **flight core**: estimator, then control, then allocation, giving the command;
+    /// 6. the command **written** ([`TickEdges::write`]); an error ends the tick there;
+    /// 7. the result **published** ([`TickEdges::publish`]: snapshot, flight log).
+    ///
+    /// Which estimate the requests, the monitor and the commander see: the one the core made
+    /// at the end of the last tick (`core.update` runs after them, in step 5), so they are one
+    /// tick (2 ms) behind the samples of this tick; the core's own controllers use this tick's.
+    pub fn step<E: TickEdges>(
+        &mut self,
+        tick: &Tick,
+        edges: &mut E,
+    ) -> Result<ActuatorCommand, E::Error> {
+        self.observe(tick);
+        edges.requests(self);
+        let cmd = self.control(tick);
+        edges.write(&cmd)?;
+        edges.publish(self, tick, cmd);
+        Ok(cmd)
+    }
+
+    /// [`Self::step`] with [`WithHal`]'s edges: `script(fl, hal)` between observing and
+    /// controlling, the command to `hal`.
+    pub fn step_with<H: Hal>(
+        &mut self,
+        tick: &Tick,
+        hal: &mut H,
+        script: impl FnMut(&mut FlightLoop, &mut H),
+    ) -> Result<ActuatorCommand, HalError> {
+        self.step(tick, &mut WithHal { hal, script })
+    }
+
     /// Records a tick's samples (before the requests of the tick are handled).
-    pub fn observe(&mut self, tick: &t3_hal::types::Tick) {
+    fn observe(&mut self, tick: &t3_hal::types::Tick) {
         let now = tick.now.as_secs_f64();
         self.now = now;
         if let Some(b) = tick.battery {
@@ -240,9 +324,9 @@ impl FlightLoop {
         self.rc_sticks = sticks;
     }
 
-    /// The control part of a tick: the commander's guidance, the core's update; the actuator
-    /// command to write.
-    pub fn control(&mut self, tick: &t3_hal::types::Tick) -> t3_hal::types::ActuatorCommand {
+    /// The control part of a tick: the failsafe monitor, the commander's guidance, the core's
+    /// update; the actuator command to write.
+    fn control(&mut self, tick: &t3_hal::types::Tick) -> t3_hal::types::ActuatorCommand {
         let est = self.core.estimate();
         self.check_failsafes(tick, &est);
         let guidance = self
