@@ -195,6 +195,55 @@ pub struct Sensors {
     pub battery: BatterySensor,
 }
 
+/// Which GNSS a simulated vehicle flies with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GnssGrade {
+    /// RTK: σ 0.02 m horizontal, 0.05 m vertical, 0.05 m/s, 10 Hz, 50 ms latency.
+    Rtk,
+    /// Plain: σ 0.5 m horizontal, 1 m vertical, 5 Hz, 100 ms latency.
+    Standard,
+}
+
+impl Sensors {
+    /// The simulator's sensor set (the scenarios', `t3d mission run`'s and the daemon's
+    /// simulator preset): IMUs as PX4's SITL model at 1 kHz, RTK or plain GNSS, a barometer
+    /// with drift, a magnetometer; each noise at least the preset's.
+    pub fn simulated(&self, gnss: GnssGrade) -> Self {
+        let mut s = self.clone();
+        for imu in [&mut s.imu_tgp, &mut s.imu_fp] {
+            imu.rate_hz = 1000.0;
+            imu.gyro_noise_density = imu.gyro_noise_density.max(3.4e-4);
+            imu.accel_noise_density = imu.accel_noise_density.max(4.0e-3);
+            imu.gyro_bias_walk = imu.gyro_bias_walk.max(3e-5);
+            imu.accel_bias_walk = imu.accel_bias_walk.max(3e-4);
+            // A calibrated accelerometer: 0.02 m/s² (1σ) of turn-on bias remains. In a steady
+            // hover with a level fuselage no filter can tell this bias from a tilt
+            // (0.02 m/s² ≈ 0.12°).
+            imu.accel_bias_initial = 0.02;
+        }
+        let g = &mut s.gps;
+        match gnss {
+            GnssGrade::Rtk => {
+                g.horizontal_noise = 0.02;
+                g.vertical_noise = 0.05;
+                g.velocity_noise = 0.05;
+                g.rate_hz = 10.0;
+                g.latency = 0.05;
+            }
+            GnssGrade::Standard => {
+                g.horizontal_noise = 0.5;
+                g.vertical_noise = 1.0;
+                g.velocity_noise = 0.1;
+                g.rate_hz = 5.0;
+                g.latency = 0.1;
+            }
+        }
+        s.baro.noise = s.baro.noise.max(0.1);
+        s.mag.noise = s.mag.noise.max(0.005);
+        s
+    }
+}
+
 /// An IMU (gyroscope and accelerometer).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -304,6 +353,14 @@ fn default_table() -> toml::Table {
 }
 
 impl Vehicle {
+    /// This vehicle with the simulator's sensor set ([`Sensors::simulated`]).
+    pub fn simulated(&self, gnss: GnssGrade) -> Self {
+        Self {
+            sensors: self.sensors.simulated(gnss),
+            ..self.clone()
+        }
+    }
+
     /// Loads a vehicle file, overlaid on the default.
     pub fn from_file(path: impl AsRef<Path>) -> Result<Self, ConfigError> {
         let path = path.as_ref();

@@ -15,7 +15,6 @@ use tokio_util::sync::CancellationToken;
 use crate::link::{LinkKind, LinkSetup, SerialLinkConfig, UdpLinkConfig, serve};
 use crate::params::{ParamStore, ParamValue};
 use crate::runtime::{channels, initial_snapshot, run_flight};
-use crate::scenario::{GnssGrade, scenario_vehicle};
 
 /// What `t3d` runs.
 #[derive(Debug, Clone)]
@@ -354,7 +353,7 @@ pub async fn start(cfg: DaemonConfig, cancel: CancellationToken) -> anyhow::Resu
     let vehicle = if serial_hal.is_some() {
         cfg.vehicle.clone()
     } else {
-        scenario_vehicle(&cfg.vehicle, GnssGrade::Rtk)
+        cfg.vehicle.simulated(t3_config::GnssGrade::Rtk)
     };
     let (requests, snapshot, mut flight_side) = channels(initial_snapshot());
     // Parameters at start: the stored ones, then the configuration's (the deployer's explicit

@@ -1,6 +1,7 @@
-//! Scenarios: closed-loop flights of the flight core on the simulator HAL, in lockstep at full
-//! speed, with sensor noise and the estimator in the loop; the metrics come from simulator
-//! truth. `t3d scenario NAME` runs one.
+//! Scenarios: the paper's manoeuvres flown by the whole flight software (the commander's take-off
+//! and landing, the script as offboard setpoints, the failsafe monitor and the pre-arm checks:
+//! [`FlightLoop::step`]) on the simulator HAL, in lockstep at full speed, with sensor noise and
+//! the estimator in the loop; the metrics come from simulator truth. `t3d scenario NAME` runs one.
 
 use nalgebra::Vector3;
 use t3_hal::Hal;
@@ -8,20 +9,17 @@ use t3_hal::sim::{SimHal, SimHalConfig};
 use t3_sim::environment::WindParams;
 use t3_sim::world::WorldParams;
 
-use t3_core::land_detector::{LandDetector, LandDetectorParams};
 use t3_core::position_control::PositionSetpoint;
-use t3_core::{Estimate, FlightCore, FuselageMode, ServoMode};
+use t3_core::{Estimate, FuselageMode, ServoMode};
+use t3_vehicle::commander::{FlightMode, OffboardSetpoint, Outcome, Request};
+use t3_vehicle::flight_loop::FlightLoop;
+
+use crate::edges::Lockstep;
 
 type V3 = Vector3<f64>;
 
-/// Which GNSS the scenario flies with.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum GnssGrade {
-    /// RTK: σ 0.02 m horizontal, 0.05 m vertical, 0.05 m/s, 10 Hz, 50 ms latency.
-    Rtk,
-    /// Plain: σ 0.5 m horizontal, 1 m vertical, 5 Hz, 100 ms latency.
-    Standard,
-}
+/// Which GNSS the scenario flies with (the simulator preset's, in `t3-config`).
+pub use t3_config::GnssGrade;
 
 /// Options shared by every scenario.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -47,40 +45,10 @@ impl Default for ScenarioOptions {
     }
 }
 
-/// The scenario sensor set (issue 3): IMUs as PX4's SITL model, RTK or plain GNSS, baro with
-/// drift, magnetometer.
+/// The scenario sensor set: `base` with the simulator's sensors ([`t3_config::Sensors::simulated`],
+/// where the preset lives, next to the sensors it configures).
 pub fn scenario_vehicle(base: &t3_config::Vehicle, gnss: GnssGrade) -> t3_config::Vehicle {
-    let mut v = base.clone();
-    for imu in [&mut v.sensors.imu_tgp, &mut v.sensors.imu_fp] {
-        imu.rate_hz = 1000.0;
-        imu.gyro_noise_density = imu.gyro_noise_density.max(3.4e-4);
-        imu.accel_noise_density = imu.accel_noise_density.max(4.0e-3);
-        imu.gyro_bias_walk = imu.gyro_bias_walk.max(3e-5);
-        imu.accel_bias_walk = imu.accel_bias_walk.max(3e-4);
-        // A calibrated accelerometer: 0.02 m/s² (1σ) of turn-on bias remains. In a steady hover
-        // with a level fuselage no filter can tell this bias from a tilt (0.02 m/s² ≈ 0.12°).
-        imu.accel_bias_initial = 0.02;
-    }
-    let g = &mut v.sensors.gps;
-    match gnss {
-        GnssGrade::Rtk => {
-            g.horizontal_noise = 0.02;
-            g.vertical_noise = 0.05;
-            g.velocity_noise = 0.05;
-            g.rate_hz = 10.0;
-            g.latency = 0.05;
-        }
-        GnssGrade::Standard => {
-            g.horizontal_noise = 0.5;
-            g.vertical_noise = 1.0;
-            g.velocity_noise = 0.1;
-            g.rate_hz = 5.0;
-            g.latency = 0.1;
-        }
-    }
-    v.sensors.baro.noise = v.sensors.baro.noise.max(0.1);
-    v.sensors.mag.noise = v.sensors.mag.noise.max(0.005);
-    v
+    base.simulated(gnss)
 }
 
 /// One recorded instant (truth and the reference).
@@ -144,6 +112,9 @@ pub enum ScenarioError {
     /// The HAL failed.
     #[error(transparent)]
     Hal(#[from] t3_hal::HalError),
+    /// The vehicle would not arm or take off (a pre-arm check, for 10 s).
+    #[error("not flown: {0}")]
+    Refused(String),
     /// An unknown scenario name.
     #[error("unknown scenario `{0}` (known: hover, circle, dash, posture, gust, slope)")]
     Unknown(String),
@@ -167,8 +138,6 @@ struct Command {
 
 /// Seconds of spool-up after arming: the collective is held low while the TGP levels.
 const SPOOL_UP: f64 = 1.0;
-/// Landing speed, m/s.
-const LAND_SPEED: f64 = 0.7;
 /// The longest a landing may take, s.
 const LAND_MAX: f64 = 20.0;
 
@@ -179,6 +148,8 @@ struct Ending {
     landed_at: Option<f64>,
     /// The simulation left the model's domain (the vehicle flipped over), with the reason.
     diverged: Option<String>,
+    /// The failsafes the monitor raised (fault, action, when).
+    failsafes: Vec<String>,
 }
 
 /// The check every scenario ends with.
@@ -205,14 +176,26 @@ impl From<Option<PositionSetpoint>> for Command {
     }
 }
 
-/// Flies a script: `script(t, start, estimate)` gives the command; `start` is the estimated
-/// position at arming.
+/// The take-off every scenario starts with: armed at `at` s, up `height` m by the commander's
+/// take-off (spool-up, then 1 m/s), as a ground station asks for it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Climb {
+    at: f64,
+    height: f64,
+}
+
+/// Flies a script through the flight software, as a ground station and a companion computer
+/// would: armed and taken off by the commander at `climb`, then the script's setpoints
+/// (`script(t, start, estimate)`, `start` the estimated position at arming) as offboard
+/// setpoints from the end of the take-off, then the commander's landing at `duration`, down to
+/// the auto-disarm and 1 s on the ground. Each tick is [`FlightLoop::step`]: the failsafe
+/// monitor and the pre-arm checks fly too; a failsafe is a failed scenario.
 fn fly<F, C>(
-    name: &str,
     opts: &ScenarioOptions,
     world: WorldParams,
     duration: f64,
     land_fuselage: FuselageMode,
+    climb: Climb,
     mut script: F,
 ) -> Result<(Vec<Sample>, f64, Ending), ScenarioError>
 where
@@ -230,22 +213,28 @@ where
             ..SimHalConfig::default()
         },
     )?;
-    let mut core = FlightCore::new(&vehicle, opts.fuselage, opts.servo_mode);
+    let mut fl = FlightLoop::new(&vehicle);
+    fl.request(Request::Fuselage(opts.fuselage));
+    if let Some(index) = t3_vehicle::params::index_of("T3_SERVO_MODE") {
+        let value = match opts.servo_mode {
+            ServoMode::Torque => 0.0,
+            ServoMode::Position => 1.0,
+        };
+        fl.request(Request::Param { index, value });
+    }
     let mut samples = Vec::with_capacity((duration * 50.0) as usize + 2);
     let mut start: Option<V3> = None;
-    let mut arm_time: Option<f64> = None;
-    let weight = vehicle.total_mass() * vehicle.gravity;
-    // After the scenario: land (0.7 m/s down), detect the touchdown, disarm, 1 s on the ground.
-    let ticks = ((duration + LAND_MAX) * 500.0).round() as u64;
-    let mut detector = LandDetector::new(LandDetectorParams::default());
-    let mut landing: Option<(f64, V3)> = None;
+    let mut armed_at: Option<f64> = None;
+    let mut offboard = false;
+    let mut landing = false;
     let mut landed_at: Option<f64> = None;
-    let mut last_sp: Option<PositionSetpoint> = None;
-    let mut ground_contact = false;
+    let mut failsafes = Vec::new();
+    let mut refused: Option<String> = None;
     let mut diverged: Option<String> = None;
-    let _ = name;
     let trace = std::env::var_os("T3_TRACE").is_some();
     let ground = world.ground;
+    // The scenario, then at most LAND_MAX s of landing.
+    let ticks = ((duration + LAND_MAX) * 500.0).round() as u64;
     for k in 0..ticks {
         let tick = match hal.wait_tick() {
             Ok(t) => t,
@@ -257,70 +246,98 @@ where
             Err(e) => return Err(e.into()),
         };
         let t = tick.now.as_secs_f64();
-        let est = core.estimate();
-        let cmd: Command = if t >= duration && start.is_some() {
-            if landed_at.is_some_and(|tl| t > tl + 1.0) {
-                break;
+        if landed_at.is_some_and(|tl| t > tl + 1.0) {
+            break;
+        }
+        let tick_script = |fl: &mut FlightLoop, hal: &mut SimHal| {
+            let est = fl.core().estimate();
+            if t >= duration && armed_at.is_some() {
+                if !landing {
+                    fl.request(Request::Land);
+                    landing = true;
+                }
+                if opts.fuselage != FuselageMode::Follow
+                    && fl.core().fuselage_mode() != land_fuselage
+                {
+                    fl.request(Request::Fuselage(land_fuselage));
+                }
+                if landed_at.is_none() && !fl.commander().armed() {
+                    landed_at = Some(t);
+                }
+                return;
             }
-            let (t0, from) =
-                *landing.get_or_insert((t, last_sp.map_or(est.position, |sp| sp.position)));
-            let descent = PositionSetpoint {
-                position: from + V3::new(0.0, 0.0, LAND_SPEED * (t - t0)),
-                velocity: V3::new(0.0, 0.0, LAND_SPEED),
-                acceleration: V3::zeros(),
-                yaw: 0.0,
-            };
-            if landed_at.is_none()
-                && detector.update(t, &est.velocity, core.status().thrust, weight)
-            {
-                landed_at = Some(t);
+            if !est.healthy && start.is_none() {
+                return;
             }
-            let fuselage = (opts.fuselage != FuselageMode::Follow).then_some(land_fuselage);
-            Command {
-                setpoint: landed_at.is_none().then_some(descent),
-                fuselage,
-                wind: None,
+            let here = *start.get_or_insert(est.position);
+            let cmd: Command = script(t, here, &est).into();
+            if let Some(mode) = cmd.fuselage {
+                fl.request(Request::Fuselage(mode));
             }
-        } else if est.healthy || start.is_some() {
-            let s = *start.get_or_insert(est.position);
-            script(t, s, &est).into()
-        } else {
-            Command::default()
+            if let Some(w) = cmd.wind {
+                hal.world_mut().wind_mut().set_params(w);
+            }
+            let Some(sp) = cmd.setpoint else { return };
+            if armed_at.is_none() {
+                if t < climb.at {
+                    return;
+                }
+                // The script's take-off starts here: from where the vehicle stands now.
+                start = Some(est.position);
+                let armed = fl.request(Request::Arm { force: false });
+                let took_off = fl.request(Request::Takeoff {
+                    altitude: climb.height,
+                });
+                match (armed, took_off) {
+                    (Outcome::Accepted, Outcome::Accepted) => armed_at = Some(t),
+                    (Outcome::Denied(why), _) | (_, Outcome::Denied(why)) => {
+                        refused = Some(why);
+                    }
+                }
+                return;
+            }
+            // Once the commander's take-off is done, the script flies.
+            if !offboard && fl.commander().mode() != FlightMode::Hold {
+                return;
+            }
+            fl.request(Request::Offboard(OffboardSetpoint {
+                position: Some(sp.position),
+                velocity: Some(sp.velocity),
+                acceleration: Some(sp.acceleration),
+                yaw: Some(sp.yaw),
+                ..OffboardSetpoint::default()
+            }));
+            if !offboard {
+                fl.request(Request::SetMode(FlightMode::Offboard));
+                offboard = true;
+            }
         };
-        if cmd.setpoint.is_some() && t < duration {
-            last_sp = cmd.setpoint;
+        fl.step(
+            &tick,
+            &mut Lockstep {
+                hal: &mut hal,
+                script: tick_script,
+                log: None,
+            },
+        )?;
+        if let Some(why) = refused.take() {
+            // Retried each tick for a while: the pre-arm checks may want a moment more.
+            if t > climb.at + 10.0 {
+                return Err(ScenarioError::Refused(why));
+            }
         }
-        if let Some(mode) = cmd.fuselage {
-            core.set_fuselage_mode(mode);
+        if let Some((fault, action)) = fl.failsafe().new {
+            failsafes.push(format!("{} ({}) at {t:.1} s", fault.name(), action.name()));
         }
-        if let Some(w) = cmd.wind {
-            hal.world_mut().wind_mut().set_params(w);
-        }
-        // The built-in take-off: spool up with a third of the weight, then climb.
-        if cmd.setpoint.is_some() && arm_time.is_none() {
-            arm_time = Some(t);
-        }
-        let spooling = arm_time.is_some_and(|t0| t < t0 + SPOOL_UP);
-        // Ground contact while landing (asked down, no longer descending): cut the collective
-        // as in the spool-up, so the landed detector can conclude and the TGP is not pushed over.
-        if landing.is_some()
-            && let Some(sp) = cmd.setpoint
-            && sp.position[2] - est.position[2] > 0.3
-            && est.velocity[2] < 0.15
-        {
-            ground_contact = true;
-        }
-        core.set_thrust_limit((spooling || ground_contact).then_some(0.3 * weight));
-        let sp = cmd.setpoint;
-        let out = core.update(&tick, sp.as_ref());
-        hal.write_actuators(&out)?;
         if k % 10 == 0 {
+            let core = fl.core();
             let tr = hal.world().truth();
             let origin = core
                 .origin()
                 .map(|o| hal.frame().to_ned(&o))
                 .unwrap_or([0.0; 3]);
-            let r = sp
+            let r = fl
+                .core_setpoint()
                 .map(|s| s.position + V3::new(origin[0], origin[1], origin[2]))
                 .unwrap_or(V3::new(f64::NAN, f64::NAN, f64::NAN));
             let p = tr.fp.position_ned;
@@ -397,6 +414,7 @@ where
         Ending {
             landed_at,
             diverged,
+            failsafes,
         },
     ))
 }
@@ -431,11 +449,14 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let t_arm = 3.5;
     let (eval_start, duration) = (t_arm + 5.0 + 6.0, t_arm + 5.0 + 6.0 + 20.0);
     let (samples, sim_time, landed) = fly(
-        "hover",
         opts,
         world,
         duration,
         FuselageMode::Level,
+        Climb {
+            at: t_arm,
+            height: 5.0,
+        },
         |t, start, _| (t >= t_arm).then(|| takeoff(t, t_arm, start, 5.0)),
     )?;
     let window = || {
@@ -516,11 +537,14 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
     let t_circle = t_arm + 5.0 + 3.0;
     let duration = t_circle + c.duration;
     let (samples, sim_time, landed) = fly(
-        "circle",
         opts,
         WorldParams::default(),
         duration,
         FuselageMode::Level,
+        Climb {
+            at: t_arm,
+            height: 5.0,
+        },
         |t, start, _| {
             (t >= t_arm).then(|| {
                 let hold = takeoff(t, t_arm, start, 5.0);
@@ -644,6 +668,11 @@ fn result(
         not_judged,
     } = judged;
     checks.push(landing_check(&landed, duration));
+    checks.push(if landed.failsafes.is_empty() {
+        ("no failsafe".to_string(), true)
+    } else {
+        (format!("failsafe: {}", landed.failsafes.join(", ")), false)
+    });
     ScenarioResult {
         name: name.into(),
         passed: checks.iter().all(|c| c.1),
@@ -686,11 +715,14 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let t_dash = t_arm + 5.0 + 4.0;
     let duration = t_dash + 10.0;
     let (samples, sim_time, landed) = fly(
-        "dash",
         opts,
         WorldParams::default(),
         duration,
         FuselageMode::Level,
+        Climb {
+            at: t_arm,
+            height: 5.0,
+        },
         |t, start, _| {
             (t >= t_arm).then(|| {
                 let mut sp = takeoff(t, t_arm, start, 5.0);
@@ -776,11 +808,14 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
         pitch: 0.0,
     };
     let (samples, sim_time, landed) = fly(
-        "posture",
         opts,
         WorldParams::default(),
         duration,
         FuselageMode::Level,
+        Climb {
+            at: t_arm,
+            height: 5.0,
+        },
         |t, start, _| {
             if t < t_arm {
                 return Command::default();
@@ -858,11 +893,14 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
     let duration = t_gust + gust_len + 6.0;
     let gust = WindParams::from_direction(5.0, 90f64.to_radians(), 0.0);
     let (samples, sim_time, landed) = fly(
-        "gust",
         opts,
         WorldParams::default(),
         duration,
         FuselageMode::Level,
+        Climb {
+            at: t_arm,
+            height: 5.0,
+        },
         |t, start, _| {
             if t < t_arm {
                 return Command::default();
@@ -960,13 +998,16 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
     let mut ground_posture: Option<FuselageMode> = None;
     let mut released: Option<f64> = None;
     let (samples, sim_time, landed) = fly(
-        "slope",
         opts,
         world,
         duration,
         FuselageMode::Hold {
             roll: 0.0,
             pitch: -slope_deg.to_radians(),
+        },
+        Climb {
+            at: t_arm,
+            height: 2.0,
         },
         |t, start, est| {
             if t < t_arm {

@@ -566,10 +566,7 @@ fn run_replay(
         },
         None => match t3_daemon::replay::recorded_vehicle(&parsed) {
             Ok(Some(v)) => v,
-            Ok(None) => t3_daemon::scenario::scenario_vehicle(
-                &t3_config::Vehicle::default(),
-                t3_daemon::scenario::GnssGrade::Rtk,
-            ),
+            Ok(None) => t3_config::Vehicle::default().simulated(t3_config::GnssGrade::Rtk),
             Err(e) => {
                 eprintln!("t3d: {e}");
                 return ExitCode::from(2);
