@@ -4,10 +4,12 @@
 //! - [`scenario`]: the paper's manoeuvres (`t3d scenario NAME`) and the scenario vehicle preset;
 //! - [`mission_run`]: `t3d mission run`, plans flown through
 //!   [`t3_vehicle::flight_loop::FlightLoop`] and judged on the simulator's truth, with faults;
+//! - [`batch`]: `t3d mission run` over many plans (rayon), their text, JSON and JUnit;
 //! - [`report`]: their CSV, plots and reports;
 //! - [`edges`]: the lockstep edges of a tick (simulator, script, flight log) for
 //!   [`t3_vehicle::flight_loop::FlightLoop::step`].
 
+pub mod batch;
 pub mod edges;
 pub mod mission_run;
 pub mod report;

@@ -127,3 +127,72 @@ pub fn replay(
     }
     Ok(out)
 }
+
+/// Why `t3d replay` failed: its input (exit code 2) or writing its output (exit code 1).
+#[derive(Debug, thiserror::Error)]
+pub enum FileError {
+    /// The log, the configuration or the replay.
+    #[error("{0}")]
+    Input(String),
+    /// The output file.
+    #[error("{}: {source}", path.display())]
+    Output {
+        /// The file.
+        path: std::path::PathBuf,
+        /// What went wrong.
+        source: std::io::Error,
+    },
+}
+
+/// `t3d replay LOG.ulg`: reads the log, takes the vehicle from `config` (its parameters too)
+/// or the one recorded (or the simulator's default), applies `params` over them, replays, and
+/// writes the replayed `t3_core_output` to `out` when given. The summary line(s) to print.
+pub fn replay_file(
+    log: &std::path::Path,
+    config: Option<&std::path::Path>,
+    params: &[(String, f64)],
+    out: Option<&std::path::Path>,
+) -> Result<Vec<String>, FileError> {
+    let input = |e: &dyn std::fmt::Display| FileError::Input(format!("{}: {e}", log.display()));
+    let bytes = std::fs::read(log).map_err(|e| input(&e))?;
+    let parsed = crate::ulog::read(&bytes).map_err(|e| input(&e))?;
+    let mut overrides: Vec<(String, f64)> = Vec::new();
+    let vehicle = match config {
+        Some(path) => {
+            let s = t3_config::DaemonSettings::from_file(path)
+                .map_err(|e| FileError::Input(e.to_string()))?;
+            overrides.extend(s.params.iter().map(|(k, v)| (k.clone(), *v)));
+            s.vehicle
+        }
+        None => recorded_vehicle(&parsed)
+            .map_err(|e| FileError::Input(e.to_string()))?
+            .unwrap_or_else(|| t3_config::Vehicle::default().simulated(t3_config::GnssGrade::Rtk)),
+    };
+    overrides.extend_from_slice(params);
+    let r = replay(&parsed, &vehicle, &overrides).map_err(|e| input(&e))?;
+    let mut lines = vec![format!(
+        "{}: {} ticks replayed, {} with outputs that differ from the recorded ones (motors by up to {:.6}, servos by up to {:.6})",
+        log.display(),
+        r.ticks,
+        r.differing,
+        r.max_motor_diff,
+        r.max_servo_diff
+    )];
+    if let Some(path) = out {
+        let mut w = crate::ulog::Writer::new(r.outputs.first().map_or(0, |o| o.0));
+        w.info("sys_name", "t3d replay");
+        w.format(crate::ulog::Format {
+            name: "t3_core_output",
+            fields: vec![(crate::ulog::FieldType::F64, CORE_OUTPUT_LEN, "v")],
+        });
+        for (t, row) in &r.outputs {
+            w.data("t3_core_output", *t, row);
+        }
+        std::fs::write(path, w.take()).map_err(|source| FileError::Output {
+            path: path.to_owned(),
+            source,
+        })?;
+        lines.push(format!("wrote {}", path.display()));
+    }
+    Ok(lines)
+}

@@ -439,22 +439,12 @@ fn main() -> ExitCode {
         },
     };
     let start = std::time::Instant::now();
-    let result = match name.as_str() {
-        "hover" => scenario::hover(&opts),
-        "circle" => scenario::circle(
-            &opts,
-            &CircleParams {
-                radius,
-                speed,
-                duration,
-            },
-        ),
-        "dash" => scenario::dash(&opts),
-        "posture" => scenario::posture(&opts),
-        "gust" => scenario::gust(&opts),
-        "slope" => scenario::slope(&opts, slope_deg),
-        other => Err(scenario::ScenarioError::Unknown(other.to_owned())),
+    let circle = CircleParams {
+        radius,
+        speed,
+        duration,
     };
+    let result = scenario::by_name(&name, &opts, &circle, slope_deg);
     let wall = start.elapsed().as_secs_f64();
     match result {
         Ok(r) => {
@@ -472,37 +462,9 @@ fn main() -> ExitCode {
                 }
             }
             if json {
-                let metrics: serde_json::Map<String, serde_json::Value> = r
-                    .metrics
-                    .iter()
-                    .map(|(k, v)| (k.clone(), serde_json::json!(v)))
-                    .collect();
-                println!(
-                    "{}",
-                    serde_json::json!({"scenario": r.name, "passed": r.passed, "seed": r.seed, "sim_time_s": r.sim_time_s, "wall_time_s": wall, "metrics": metrics})
-                );
+                println!("{}", scenario::result_json(&r, wall));
             } else {
-                println!(
-                    "scenario {} (seed {}): {}",
-                    r.name,
-                    r.seed,
-                    if r.passed { "PASSED" } else { "FAILED" }
-                );
-                for (k, v) in &r.metrics {
-                    println!("  {k} = {v:.4}");
-                }
-                for (c, ok) in &r.checks {
-                    println!("  [{}] {c}", if *ok { "ok" } else { "FAIL" });
-                }
-                for c in &r.not_judged {
-                    println!("  [--] {c} (not judged)");
-                }
-                println!(
-                    "  {:.1} s simulated in {:.3} s wall ({:.0}× real time)",
-                    r.sim_time_s,
-                    wall,
-                    r.sim_time_s / wall
-                );
+                print!("{}", scenario::result_text(&r, wall));
             }
             if r.passed {
                 ExitCode::SUCCESS
@@ -538,86 +500,32 @@ fn run_replay(
     params: &[String],
     out: Option<&std::path::Path>,
 ) -> ExitCode {
-    let bytes = match std::fs::read(log) {
-        Ok(b) => b,
+    let params = match params
+        .iter()
+        .map(|p| parse_param(p))
+        .collect::<Result<Vec<_>, _>>()
+    {
+        Ok(p) => p,
         Err(e) => {
-            eprintln!("t3d: {}: {e}", log.display());
+            eprintln!("t3d: {e}");
             return ExitCode::from(2);
         }
     };
-    let parsed = match t3_daemon::ulog::read(&bytes) {
-        Ok(l) => l,
-        Err(e) => {
-            eprintln!("t3d: {}: {e}", log.display());
-            return ExitCode::from(2);
+    match t3_daemon::replay::replay_file(log, config, &params, out) {
+        Ok(lines) => {
+            for l in lines {
+                println!("{l}");
+            }
+            ExitCode::SUCCESS
         }
-    };
-    let mut overrides: Vec<(String, f64)> = Vec::new();
-    let vehicle = match config {
-        Some(path) => match t3_config::DaemonSettings::from_file(path) {
-            Ok(s) => {
-                overrides.extend(s.params.iter().map(|(k, v)| (k.clone(), *v)));
-                s.vehicle
-            }
-            Err(e) => {
-                eprintln!("t3d: {e}");
-                return ExitCode::from(2);
-            }
-        },
-        None => match t3_daemon::replay::recorded_vehicle(&parsed) {
-            Ok(Some(v)) => v,
-            Ok(None) => t3_config::Vehicle::default().simulated(t3_config::GnssGrade::Rtk),
-            Err(e) => {
-                eprintln!("t3d: {e}");
-                return ExitCode::from(2);
-            }
-        },
-    };
-    for p in params {
-        match parse_param(p) {
-            Ok(kv) => overrides.push(kv),
-            Err(e) => {
-                eprintln!("t3d: {e}");
-                return ExitCode::from(2);
-            }
+        Err(e) => {
+            eprintln!("t3d: {e}");
+            ExitCode::from(match e {
+                t3_daemon::replay::FileError::Input(_) => 2,
+                t3_daemon::replay::FileError::Output { .. } => 1,
+            })
         }
     }
-    let r = match t3_daemon::replay::replay(&parsed, &vehicle, &overrides) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("t3d: {}: {e}", log.display());
-            return ExitCode::from(2);
-        }
-    };
-    println!(
-        "{}: {} ticks replayed, {} with outputs that differ from the recorded ones (motors by up to {:.6}, servos by up to {:.6})",
-        log.display(),
-        r.ticks,
-        r.differing,
-        r.max_motor_diff,
-        r.max_servo_diff
-    );
-    if let Some(path) = out {
-        let mut w = t3_daemon::ulog::Writer::new(r.outputs.first().map_or(0, |o| o.0));
-        w.info("sys_name", "t3d replay");
-        w.format(t3_daemon::ulog::Format {
-            name: "t3_core_output",
-            fields: vec![(
-                t3_daemon::ulog::FieldType::F64,
-                t3_daemon::flight_log::CORE_OUTPUT_LEN,
-                "v",
-            )],
-        });
-        for (t, row) in &r.outputs {
-            w.data("t3_core_output", *t, row);
-        }
-        if let Err(e) = std::fs::write(path, w.take()) {
-            eprintln!("t3d: {}: {e}", path.display());
-            return ExitCode::from(1);
-        }
-        println!("wrote {}", path.display());
-    }
-    ExitCode::SUCCESS
 }
 
 /// Prints a bench command's lines, or its error with the exit code it calls for.
@@ -638,204 +546,6 @@ fn bench(r: Result<Vec<String>, t3_daemon::hardware::BenchError>) -> ExitCode {
             })
         }
     }
-}
-
-fn parse_wind(text: &str) -> Result<(f64, f64), String> {
-    let (speed, dir) = match text.split_once('@') {
-        Some((s, d)) => (s, Some(d)),
-        None => (text, None),
-    };
-    let speed: f64 = speed
-        .parse()
-        .map_err(|_| format!("--wind: `{speed}` is not a speed in m/s"))?;
-    let dir: f64 = match dir {
-        Some(d) => d
-            .parse()
-            .map_err(|_| format!("--wind: `{d}` is not a direction in degrees"))?,
-        None => 0.0,
-    };
-    if !(speed.is_finite() && (0.0..=30.0).contains(&speed) && dir.is_finite()) {
-        return Err(format!(
-            "--wind: {speed} m/s @ {dir}° is out of range (0–30 m/s)"
-        ));
-    }
-    Ok((speed, dir))
-}
-
-/// The plan files an argument names: a file, every plan in a folder, or a glob's matches.
-fn expand(arg: &str) -> Result<Vec<std::path::PathBuf>, String> {
-    let is_plan = |p: &std::path::Path| {
-        matches!(
-            p.extension().and_then(|e| e.to_str()),
-            Some("plan" | "waypoints")
-        )
-    };
-    let path = std::path::Path::new(arg);
-    if path.is_dir() {
-        let mut v: Vec<_> = std::fs::read_dir(path)
-            .map_err(|e| format!("{arg}: {e}"))?
-            .filter_map(|e| e.ok().map(|e| e.path()))
-            .filter(|p| is_plan(p))
-            .collect();
-        v.sort();
-        if v.is_empty() {
-            return Err(format!("{arg}: no .plan or .waypoints files"));
-        }
-        return Ok(v);
-    }
-    if arg.contains(['*', '?', '[']) {
-        let mut v: Vec<_> = glob::glob(arg)
-            .map_err(|e| format!("{arg}: {e}"))?
-            .filter_map(Result::ok)
-            .filter(|p| p.is_file())
-            .collect();
-        v.sort();
-        if v.is_empty() {
-            return Err(format!("{arg}: matches no file"));
-        }
-        return Ok(v);
-    }
-    Ok(vec![path.to_owned()])
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
-}
-
-/// One mission's outcome in a batch.
-struct Outcome {
-    file: std::path::PathBuf,
-    result: Result<(t3_daemon::mission_run::RunResult, f64), String>,
-}
-
-fn junit(outcomes: &[Outcome], wall: f64) -> String {
-    let failures = outcomes
-        .iter()
-        .filter(|o| matches!(&o.result, Ok((r, _)) if !r.passed))
-        .count();
-    let errors = outcomes.iter().filter(|o| o.result.is_err()).count();
-    let mut x = format!(
-        "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites name=\"t3d missions\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" time=\"{wall:.3}\">\n  <testsuite name=\"missions\" tests=\"{}\" failures=\"{failures}\" errors=\"{errors}\" time=\"{wall:.3}\">\n",
-        outcomes.len(),
-        outcomes.len()
-    );
-    for o in outcomes {
-        let name = xml_escape(&o.file.display().to_string());
-        match &o.result {
-            Ok((r, w)) => {
-                x.push_str(&format!(
-                    "    <testcase name=\"{name}\" classname=\"missions\" time=\"{w:.3}\">\n"
-                ));
-                if !r.passed {
-                    x.push_str(&format!(
-                        "      <failure message=\"{}\">{}</failure>\n",
-                        xml_escape(r.reasons.first().map_or("failed", |s| s.as_str())),
-                        xml_escape(&r.reasons.join("\n"))
-                    ));
-                }
-                x.push_str(&format!(
-                    "      <system-out>{:.1} s simulated; track error max {:.2} m; energy {:.2} Wh</system-out>\n    </testcase>\n",
-                    r.sim_time_s, r.max_track_error_m, r.energy_wh
-                ));
-            }
-            Err(e) => x.push_str(&format!(
-                "    <testcase name=\"{name}\" classname=\"missions\" time=\"0\">\n      <error message=\"{}\"/>\n    </testcase>\n",
-                xml_escape(e)
-            )),
-        }
-    }
-    x.push_str("  </testsuite>\n</testsuites>\n");
-    x
-}
-
-fn print_result(
-    file: &std::path::Path,
-    seed: u64,
-    r: &t3_daemon::mission_run::RunResult,
-    wall: f64,
-    json: bool,
-) {
-    if json {
-        let wps: Vec<serde_json::Value> = r
-            .waypoints
-            .iter()
-            .map(|w| {
-                serde_json::json!({
-                    "seq": w.seq,
-                    "reached_at_s": w.reached_at,
-                    "error_m": w.error_m,
-                    "acceptance_m": w.acceptance_m,
-                })
-            })
-            .collect();
-        println!(
-            "{}",
-            serde_json::json!({
-                "mission": file.display().to_string(),
-                "passed": r.passed,
-                "reasons": r.reasons,
-                "seed": seed,
-                "sim_time_s": r.sim_time_s,
-                "wall_time_s": wall,
-                "waypoints": wps,
-                "max_fuselage_tilt_deg": r.max_fuselage_tilt_deg,
-                "max_level_tilt_deg": r.max_level_tilt_deg,
-                "max_tgp_tilt_deg": r.max_tgp_tilt_deg,
-                "max_track_error_m": r.max_track_error_m,
-                "energy_wh": r.energy_wh,
-                "failsafes": r.failsafes.iter().map(|(t, f, a)| serde_json::json!({
-                    "t_s": t, "fault": f.name(), "action": a.name(),
-                })).collect::<Vec<_>>(),
-                "faults_seen": r.faults_seen.iter().map(|f| f.name()).collect::<Vec<_>>(),
-                "events": r.events.iter().map(|(t, e)| serde_json::json!({
-                    "t_s": t, "text": e,
-                })).collect::<Vec<_>>(),
-                "final_position_m": [r.final_position[0], r.final_position[1], r.final_position[2]],
-                "impact_speed_m_s": r.impact_speed,
-                "crashed": r.crashed,
-            })
-        );
-        return;
-    }
-    println!(
-        "mission {} (seed {seed}): {}",
-        file.display(),
-        if r.passed { "PASSED" } else { "FAILED" }
-    );
-    for w in &r.waypoints {
-        println!(
-            "  waypoint {:>3}: {} closest {:.2} m (acceptance {:.1} m)",
-            w.seq,
-            w.reached_at.map_or("not reached".to_owned(), |t| format!(
-                "reached at {t:7.2} s,"
-            )),
-            w.error_m,
-            w.acceptance_m
-        );
-    }
-    println!(
-        "  track error max {:.2} m; fuselage tilt max {:.2}° ({:.2}° while level), TGP tilt max {:.2}°; energy {:.2} Wh",
-        r.max_track_error_m,
-        r.max_fuselage_tilt_deg,
-        r.max_level_tilt_deg,
-        r.max_tgp_tilt_deg,
-        r.energy_wh
-    );
-    for (t, f, a) in &r.failsafes {
-        println!("  failsafe at {t:7.2} s: {} -> {}", f.name(), a.name());
-    }
-    for why in &r.reasons {
-        println!("  FAIL: {why}");
-    }
-    println!(
-        "  {:.1} s simulated in {:.3} s wall ({:.0}× real time)",
-        r.sim_time_s,
-        wall,
-        r.sim_time_s / wall.max(1e-9)
-    );
 }
 
 /// `t3d mission run FILE...`.
@@ -885,7 +595,7 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
     }
     let mut paths = Vec::new();
     for f in &files {
-        match expand(f) {
+        match t3_daemon::batch::expand(f) {
             Ok(v) => paths.extend(v),
             Err(e) => {
                 eprintln!("t3d: {e}");
@@ -893,7 +603,11 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
             }
         }
     }
-    let wind = match wind.as_deref().map(parse_wind).transpose() {
+    let wind = match wind
+        .as_deref()
+        .map(t3_daemon::batch::parse_wind)
+        .transpose()
+    {
         Ok(w) => w,
         Err(e) => {
             eprintln!("t3d: {e}");
@@ -924,77 +638,23 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         ..Default::default()
     };
 
-    let fly = |file: &std::path::Path| -> Result<(t3_daemon::mission_run::RunResult, f64), String> {
-        let plan = t3_mission::Plan::load(file).map_err(|e| e.to_string())?;
-        // Criteria: the flags, else the plan's companion file, else the defaults.
-        let mut opts = opts.clone();
-        // One folder per mission: a batch's logs never collide.
-        opts.log_dir = log_dir
-            .as_ref()
-            .map(|d| d.join(file.file_stem().unwrap_or_default()));
-        if let Some(c) = t3_mission::Criteria::beside(file).map_err(|e| e.to_string())? {
-            opts.corridor_m = c.corridor_m.unwrap_or(opts.corridor_m);
-            opts.level_tilt_deg = c.level_tilt_deg.unwrap_or(opts.level_tilt_deg);
-            opts.timeout_s = c.timeout_s.or(opts.timeout_s);
-        }
-        if let Some(c) = corridor {
-            opts.corridor_m = c;
-        }
-        let start = std::time::Instant::now();
-        let r = t3_daemon::mission_run::run(&plan, &opts)
-            .map_err(|e| format!("{}: {e}", file.display()))?;
-        Ok((r, start.elapsed().as_secs_f64()))
+    let batch = t3_daemon::batch::Batch {
+        opts,
+        log_dir,
+        corridor,
     };
     let started = std::time::Instant::now();
-    let outcomes: Vec<Outcome> = if paths.len() == 1 {
-        vec![Outcome {
-            result: fly(&paths[0]),
-            file: paths[0].clone(),
-        }]
-    } else {
-        // A work queue over all cores; results in the order of the files.
-        let workers = std::thread::available_parallelism()
-            .map_or(1, |n| n.get())
-            .min(paths.len());
-        let next = std::sync::atomic::AtomicUsize::new(0);
-        let slots: Vec<std::sync::Mutex<Option<Outcome>>> =
-            paths.iter().map(|_| std::sync::Mutex::new(None)).collect();
-        let bar = indicatif::ProgressBar::new(paths.len() as u64);
-        bar.set_style(
-            indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} missions {msg}")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        std::thread::scope(|scope| {
-            for _ in 0..workers {
-                scope.spawn(|| {
-                    loop {
-                        let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-                        let Some(p) = paths.get(i) else { return };
-                        let o = Outcome {
-                            result: fly(p),
-                            file: p.clone(),
-                        };
-                        bar.set_message(p.display().to_string());
-                        bar.inc(1);
-                        if let Ok(mut slot) = slots[i].lock() {
-                            *slot = Some(o);
-                        }
-                    }
-                });
-            }
-        });
-        bar.finish_and_clear();
-        slots
-            .into_iter()
-            .filter_map(|m| m.into_inner().ok().flatten())
-            .collect()
-    };
+    let outcomes = batch.run(&paths, true);
     let wall = started.elapsed().as_secs_f64();
     let (mut failed, mut bad) = (0, 0);
     for o in &outcomes {
         match &o.result {
             Ok((r, w)) => {
-                print_result(&o.file, seed, r, *w, json);
+                if json {
+                    println!("{}", t3_daemon::batch::result_json(&o.file, seed, r, *w));
+                } else {
+                    print!("{}", t3_daemon::batch::result_text(&o.file, seed, r, *w));
+                }
                 if !r.passed {
                     failed += 1;
                 }
@@ -1031,7 +691,7 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         );
     }
     if let Some(path) = &junit_path
-        && let Err(e) = std::fs::write(path, junit(&outcomes, wall))
+        && let Err(e) = std::fs::write(path, t3_daemon::batch::junit(&outcomes, wall))
     {
         eprintln!("t3d: {}: {e}", path.display());
         return ExitCode::from(2);

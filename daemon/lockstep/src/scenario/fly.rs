@@ -14,8 +14,8 @@ pub(super) const LAND_MAX: f64 = 20.0;
 /// take-off (spool-up, then 1 m/s), as a ground station asks for it.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(super) struct Climb {
-    at: f64,
-    height: f64,
+    pub(super) at: f64,
+    pub(super) height: f64,
 }
 
 /// Flies a script through the flight software, as a ground station and a companion computer

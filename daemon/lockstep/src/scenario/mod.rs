@@ -14,7 +14,6 @@ use t3_core::{Estimate, FuselageMode, ServoMode};
 use t3_vehicle::commander::{FlightMode, OffboardSetpoint, Outcome, Request};
 use t3_vehicle::flight_loop::FlightLoop;
 
-
 mod circle;
 mod dash;
 mod fly;
