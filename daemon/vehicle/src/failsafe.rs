@@ -380,24 +380,17 @@ impl ImuCheck {
 
 /// Sets a failsafe parameter by name (`false`: not one of the monitor's).
 pub fn apply_param(p: &mut FailsafeParams, name: &str, value: f64) -> bool {
-    match name {
-        "NAV_DLL_ACT" => p.link_action = Action::from_px4_link(value as i32),
-        "NAV_RCL_ACT" => p.rc_action = Action::from_px4_link(value as i32),
-        "COM_RC_LOSS_T" => p.rc_loss_timeout = value,
-        "COM_LOW_BAT_ACT" => p.battery_action = value as i32,
-        "BAT_LOW_THR" => p.battery_thresholds[0] = value,
-        "BAT_CRIT_THR" => p.battery_thresholds[1] = value,
-        "BAT_EMERGEN_THR" => p.battery_thresholds[2] = value,
-        "COM_POS_FS_EPH" => p.gnss_eph = value,
-        "COM_POS_FS_DELAY" => p.gnss_delay = value,
-        "FD_FAIL_R" => p.attitude_limit_deg[0] = value,
-        "FD_FAIL_P" => p.attitude_limit_deg[1] = value,
-        "T3_FD_SAT_T" => p.saturation_time = value,
-        "T3_FD_JAM_ANG" => p.jam_angle_deg = value,
-        "T3_FD_IMU_T" => p.imu_stale = value,
-        _ => return false,
+    match crate::params::PARAMS
+        .iter()
+        .find(|d| d.name == name)
+        .map(|d| d.apply)
+    {
+        Some(crate::params::Apply::Failsafe(f)) => {
+            f(p, value);
+            true
+        }
+        _ => false,
     }
-    true
 }
 
 /// How long the evidence of a jam must hold to be one, s (aggressive flying: at most 0.5 s).

@@ -12,34 +12,13 @@ use crate::commander::{Commander, Outcome, Request};
 use crate::status::{Note, SensorHealth, Snapshot};
 use t3_core::{Estimate, FlightCore, FuselageMode, ServoMode};
 
-/// Applies a validated parameter to the core or the commander.
+/// Applies a validated parameter to the core or the commander, as the table says
+/// ([`crate::params::Apply`]); the failsafe monitor's are [`crate::failsafe::apply_param`]'s.
 pub fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usize, value: f64) {
-    let Some(def) = crate::params::PARAMS.get(index) else {
-        return;
-    };
-    let p = core.position_params_mut();
-    match def.name {
-        "MPC_XY_P" => p.k_pos[0] = value,
-        "MPC_Z_P" => p.k_pos[1] = value,
-        "MPC_XY_VEL_P_ACC" => p.k_vel[0] = value,
-        "MPC_Z_VEL_P_ACC" => p.k_vel[1] = value,
-        "MPC_TILTMAX_AIR" => p.tilt_max = value.to_radians(),
-        "MIS_TAKEOFF_ALT" => commander.params_mut().takeoff_altitude = value,
-        "RTL_RETURN_ALT" => commander.params_mut().return_altitude = value,
-        "MPC_XY_CRUISE" => commander.params_mut().cruise_speed = value,
-        "COM_OF_LOSS_T" => commander.params_mut().offboard_loss = value,
-        "GF_ACTION" => commander.params_mut().fence_action = value as i32,
-        "GF_MAX_VER_DIST" => commander.params_mut().fence_max_height = value,
-        "T3_FUSE_MODE" => core.set_fuselage_mode(if value >= 0.5 {
-            FuselageMode::Follow
-        } else {
-            FuselageMode::Level
-        }),
-        "T3_SERVO_MODE" => core.set_servo_mode(if value >= 0.5 {
-            ServoMode::Position
-        } else {
-            ServoMode::Torque
-        }),
+    use crate::params::Apply;
+    match crate::params::PARAMS.get(index).map(|d| d.apply) {
+        Some(Apply::Core(f)) => f(core, value),
+        Some(Apply::Commander(f)) => f(commander.params_mut(), value),
         _ => {}
     }
 }

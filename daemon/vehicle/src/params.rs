@@ -3,6 +3,11 @@
 //! The values are the flight core's gains, limits and modes; a change reaches the flight thread
 //! between ticks.
 
+use t3_core::{FlightCore, FuselageMode, ServoMode};
+
+use crate::commander::CommanderParams;
+use crate::failsafe::{Action, FailsafeParams};
+
 /// A parameter value.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum ParamValue {
@@ -34,7 +39,7 @@ impl ParamValue {
 }
 
 /// One declared parameter.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy)]
 pub struct ParamDef {
     /// Name (≤ 16 characters).
     pub name: &'static str,
@@ -51,6 +56,22 @@ pub struct ParamDef {
     /// A change takes effect only after a restart (none of ours yet: every value reaches the
     /// flight thread between ticks).
     pub reboot_required: bool,
+    /// Where a change goes.
+    pub apply: Apply,
+}
+
+/// Where a parameter's value goes when it changes (between ticks, on the flight thread): the
+/// table says it once, so no name is matched anywhere else.
+#[derive(Debug, Clone, Copy)]
+pub enum Apply {
+    /// The flight core's gains, limits and modes.
+    Core(fn(&mut FlightCore, f64)),
+    /// The commander's navigation tunables.
+    Commander(fn(&mut CommanderParams, f64)),
+    /// The failsafe monitor's thresholds and actions.
+    Failsafe(fn(&mut FailsafeParams, f64)),
+    /// Nowhere: a read-only value reported as PX4 reports it (identity, calibration ids).
+    Nothing,
 }
 
 /// The table.
@@ -63,6 +84,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "1/s",
         description: "Horizontal position error to velocity gain",
         reboot_required: false,
+        apply: Apply::Core(|c, v| c.position_params_mut().k_pos[0] = v),
     },
     ParamDef {
         name: "MPC_Z_P",
@@ -72,6 +94,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "1/s",
         description: "Vertical position error to velocity gain",
         reboot_required: false,
+        apply: Apply::Core(|c, v| c.position_params_mut().k_pos[1] = v),
     },
     ParamDef {
         name: "MPC_XY_VEL_P_ACC",
@@ -81,6 +104,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "1/s",
         description: "Horizontal velocity error to acceleration gain",
         reboot_required: false,
+        apply: Apply::Core(|c, v| c.position_params_mut().k_vel[0] = v),
     },
     ParamDef {
         name: "MPC_Z_VEL_P_ACC",
@@ -90,6 +114,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "1/s",
         description: "Vertical velocity error to acceleration gain",
         reboot_required: false,
+        apply: Apply::Core(|c, v| c.position_params_mut().k_vel[1] = v),
     },
     ParamDef {
         name: "MPC_TILTMAX_AIR",
@@ -99,6 +124,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "deg",
         description: "Largest tilt of the thrust (TGP) from vertical",
         reboot_required: false,
+        apply: Apply::Core(|c, v| c.position_params_mut().tilt_max = v.to_radians()),
     },
     ParamDef {
         name: "MIS_TAKEOFF_ALT",
@@ -108,6 +134,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "m",
         description: "Take-off altitude when the command gives none",
         reboot_required: false,
+        apply: Apply::Commander(|p, v| p.takeoff_altitude = v),
     },
     ParamDef {
         name: "RTL_RETURN_ALT",
@@ -117,6 +144,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "m",
         description: "Return: climb to at least this height above home before flying back",
         reboot_required: false,
+        apply: Apply::Commander(|p, v| p.return_altitude = v),
     },
     ParamDef {
         name: "MPC_XY_CRUISE",
@@ -126,6 +154,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "m/s",
         description: "Horizontal speed of missions, go-to and return",
         reboot_required: false,
+        apply: Apply::Commander(|p, v| p.cruise_speed = v),
     },
     ParamDef {
         name: "COM_OF_LOSS_T",
@@ -135,6 +164,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "s",
         description: "Offboard setpoints older than this: leave Offboard and hold",
         reboot_required: false,
+        apply: Apply::Commander(|p, v| p.offboard_loss = v),
     },
     ParamDef {
         name: "GF_ACTION",
@@ -144,6 +174,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Geofence breach: 0 nothing, 1 warn, 2 hold, 3 return, 5 land (4 is PX4's termination: treated as land)",
         reboot_required: false,
+        apply: Apply::Commander(|p, v| p.fence_action = v as i32),
     },
     ParamDef {
         name: "GF_MAX_VER_DIST",
@@ -153,6 +184,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "m",
         description: "Largest height above home (0: no limit)",
         reboot_required: false,
+        apply: Apply::Commander(|p, v| p.fence_max_height = v),
     },
     ParamDef {
         name: "T3_FUSE_MODE",
@@ -162,6 +194,13 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Fuselage mode: 0 level, 1 follow (joint locked, a conventional quadrotor)",
         reboot_required: false,
+        apply: Apply::Core(|c, v| {
+            c.set_fuselage_mode(if v >= 0.5 {
+                FuselageMode::Follow
+            } else {
+                FuselageMode::Level
+            })
+        }),
     },
     ParamDef {
         name: "T3_SERVO_MODE",
@@ -171,6 +210,13 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Servo mode: 0 torque (the paper's law), 1 position (inverse linkage)",
         reboot_required: false,
+        apply: Apply::Core(|c, v| {
+            c.set_servo_mode(if v >= 0.5 {
+                ServoMode::Position
+            } else {
+                ServoMode::Torque
+            })
+        }),
     },
     // Failsafes (crate::failsafe): PX4's names and numbering where PX4 has the parameter.
     ParamDef {
@@ -181,6 +227,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Ground-station link loss action: 0 none, 1 hold, 2 return, 3 land, 5 or 6 disarm (the loss is declared 10 s after the last heartbeat)",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.link_action = Action::from_px4_link(v as i32)),
     },
     ParamDef {
         name: "COM_LOW_BAT_ACT",
@@ -190,6 +237,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Battery failsafe: 0 warn only, 2 land at critical, 3 return at critical and land at emergency",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.battery_action = v as i32),
     },
     ParamDef {
         name: "BAT_LOW_THR",
@@ -199,6 +247,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Remaining charge that is low (a warning)",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.battery_thresholds[0] = v),
     },
     ParamDef {
         name: "BAT_CRIT_THR",
@@ -208,6 +257,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Remaining charge that is critical",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.battery_thresholds[1] = v),
     },
     ParamDef {
         name: "BAT_EMERGEN_THR",
@@ -217,6 +267,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Remaining charge that is an emergency",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.battery_thresholds[2] = v),
     },
     ParamDef {
         name: "COM_POS_FS_EPH",
@@ -226,6 +277,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "m",
         description: "GNSS horizontal accuracy beyond which the position is degraded (land)",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.gnss_eph = v),
     },
     ParamDef {
         name: "COM_POS_FS_DELAY",
@@ -235,6 +287,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "s",
         description: "How long the GNSS must be lost or degraded before the failsafe acts",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.gnss_delay = v),
     },
     ParamDef {
         name: "FD_FAIL_R",
@@ -244,6 +297,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "deg",
         description: "Thrust-part roll beyond which the attitude has failed (disarm)",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.attitude_limit_deg[0] = v),
     },
     ParamDef {
         name: "FD_FAIL_P",
@@ -253,6 +307,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "deg",
         description: "Thrust-part pitch beyond which the attitude has failed (disarm)",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.attitude_limit_deg[1] = v),
     },
     ParamDef {
         name: "T3_FD_SAT_T",
@@ -262,6 +317,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "s",
         description: "How long the motors may stay saturated before the vehicle lands",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.saturation_time = v),
     },
     ParamDef {
         name: "NAV_RCL_ACT",
@@ -271,6 +327,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "RC loss action (a receiver that delivered frames, silent for COM_RC_LOSS_T or in its own failsafe): 0 warn, 1 hold, 2 return, 3 land, 5 or 6 disarm",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.rc_action = Action::from_px4_link(v as i32)),
     },
     ParamDef {
         name: "COM_RC_LOSS_T",
@@ -280,6 +337,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "s",
         description: "RC receiver silent for this long is lost",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.rc_loss_timeout = v),
     },
     ParamDef {
         name: "T3_FD_IMU_T",
@@ -289,6 +347,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "s",
         description: "An IMU silent for this long has failed (the other stands in, land)",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.imu_stale = v),
     },
     ParamDef {
         name: "T3_FD_JAM_ANG",
@@ -298,6 +357,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "deg",
         description: "Joint this far from its command for 0.5 s while its servo pushes: jammed (follow, land)",
         reboot_required: false,
+        apply: Apply::Failsafe(|p, v| p.jam_angle_deg = v),
     },
     // The parameters QGroundControl's PX4 plugin reads on connection (it reports any that are
     // missing); they describe this vehicle and cannot be changed.
@@ -309,6 +369,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Airframe (PX4 numbering, read-only): 4001, a quadrotor; the T3 airframe is the vehicle file",
         reboot_required: false,
+        apply: Apply::Nothing,
     },
     ParamDef {
         name: "SYS_HITL",
@@ -318,6 +379,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Hardware in the loop (read-only): 0, off; the simulator runs in-process",
         reboot_required: false,
+        apply: Apply::Nothing,
     },
     ParamDef {
         name: "SYS_HAS_MAG",
@@ -327,6 +389,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Magnetometers present (read-only): 1",
         reboot_required: false,
+        apply: Apply::Nothing,
     },
     ParamDef {
         name: "CAL_GYRO0_ID",
@@ -336,6 +399,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Gyro id (read-only): non-zero, the first IMU is calibrated",
         reboot_required: false,
+        apply: Apply::Nothing,
     },
     ParamDef {
         name: "CAL_ACC0_ID",
@@ -345,6 +409,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Accelerometer id (read-only): non-zero, calibrated",
         reboot_required: false,
+        apply: Apply::Nothing,
     },
     ParamDef {
         name: "CAL_MAG0_ID",
@@ -354,6 +419,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Magnetometer id (read-only): non-zero, calibrated",
         reboot_required: false,
+        apply: Apply::Nothing,
     },
     ParamDef {
         name: "COM_RC_IN_MODE",
@@ -363,6 +429,7 @@ pub const PARAMS: &[ParamDef] = &[
         unit: "",
         description: "Manual input (read-only): 1, MAVLink MANUAL_CONTROL only (no RC receiver)",
         reboot_required: false,
+        apply: Apply::Nothing,
     },
 ];
 
@@ -481,6 +548,47 @@ pub fn markdown() -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_parameter_goes_somewhere_or_says_it_is_read_only() {
+        for d in PARAMS {
+            let read_only = d.description.contains("read-only");
+            assert_eq!(matches!(d.apply, Apply::Nothing), read_only, "{}", d.name);
+        }
+    }
+
+    /// A change to the end of its range away from the default moves its target.
+    #[test]
+    fn a_change_reaches_what_the_table_says() {
+        let vehicle = t3_config::Vehicle::default();
+        for d in PARAMS {
+            let v = if d.max > d.default.as_f64() {
+                d.max
+            } else {
+                d.min
+            };
+            let moved = match d.apply {
+                Apply::Commander(f) => {
+                    let mut p = CommanderParams::default();
+                    f(&mut p, v);
+                    p != CommanderParams::default()
+                }
+                Apply::Failsafe(f) => {
+                    let mut p = FailsafeParams::default();
+                    f(&mut p, v);
+                    p != FailsafeParams::default()
+                }
+                Apply::Core(f) => {
+                    let mut c = FlightCore::new(&vehicle, FuselageMode::Level, ServoMode::Torque);
+                    let before = (*c.position_params_mut(), c.fuselage_mode(), c.servo_mode());
+                    f(&mut c, v);
+                    before != (*c.position_params_mut(), c.fuselage_mode(), c.servo_mode())
+                }
+                Apply::Nothing => true,
+            };
+            assert!(moved, "{} = {v} changed nothing", d.name);
+        }
+    }
 
     #[test]
     fn docs_parameters_md_is_the_table() {
