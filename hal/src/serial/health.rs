@@ -68,9 +68,9 @@ impl Health {
     pub(crate) fn drop_sample(&self) {
         self.dropped.fetch_add(1, Ordering::Relaxed);
     }
-    pub(crate) fn error(&self, e: impl Into<String>) {
+    pub(crate) fn error(&self, e: impl ToString) {
         if let Ok(mut g) = self.last_error.lock() {
-            *g = Some(e.into());
+            *g = Some(e.to_string());
         }
     }
     /// Whether the device answered its probe and is configured.

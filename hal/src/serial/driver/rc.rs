@@ -1,0 +1,76 @@
+//! RC receivers: SBUS and CRSF (ExpressLRS).
+
+use super::*;
+
+/// A receiver talks only while its transmitter is on: silence is not an error (the flight
+/// core's RC-loss timer acts on the missing frames).
+const SILENT_OK: Silence = Silence {
+    wait: Duration::from_millis(500),
+    limit: None,
+    what: "RC frame",
+    count_each: false,
+};
+
+pub(super) async fn sbus_session(
+    mut port: SerialStream,
+    out: &Latest<RcInput>,
+    health: &Health,
+    clock: Clock,
+) -> Result<(), DeviceError> {
+    health.set_ready();
+    let mut decoder = sbus::Decoder::default();
+    let mut buf = BytesMut::with_capacity(256);
+    receive(&mut port, &mut buf, &mut decoder, health, SILENT_OK, |f| {
+        health.frame();
+        put(
+            out,
+            RcInput {
+                t: clock.now(),
+                channels: f.channels,
+                count: 16,
+                link_quality: if f.frame_lost { 0 } else { 100 },
+                failsafe: f.failsafe,
+            },
+        );
+        Flow::Go
+    })
+    .await
+}
+
+pub(super) async fn crsf_session(
+    mut port: SerialStream,
+    out: &Latest<RcInput>,
+    health: &Health,
+    clock: Clock,
+) -> Result<(), DeviceError> {
+    health.set_ready(); // a receiver only talks while the transmitter is on
+    let mut decoder = crsf::Decoder::default();
+    let mut buf = BytesMut::with_capacity(512);
+    let mut lq = 0u8;
+    let mut lq_seen = false;
+    receive(&mut port, &mut buf, &mut decoder, health, SILENT_OK, |f| {
+        match f {
+            crsf::Frame::Link(l) => {
+                lq = l.uplink_link_quality;
+                lq_seen = true;
+            }
+            crsf::Frame::Channels(ch) => {
+                health.frame();
+                put(
+                    out,
+                    RcInput {
+                        t: clock.now(),
+                        channels: ch,
+                        count: 16,
+                        link_quality: lq,
+                        // ExpressLRS reports a link quality of 0 while the link is lost.
+                        failsafe: lq_seen && lq == 0,
+                    },
+                );
+            }
+            crsf::Frame::Other(_) => {}
+        }
+        Flow::Go
+    })
+    .await
+}
