@@ -233,20 +233,27 @@ pub struct FailsafeParams {
 }
 
 impl Default for FailsafeParams {
+    /// The parameter table's defaults (the table is their one source).
     fn default() -> Self {
-        Self {
+        let mut p = Self {
             link_action: Action::None,
-            rc_action: Action::Return,
-            rc_loss_timeout: 0.5,
-            battery_action: 3,
-            battery_thresholds: [0.15, 0.07, 0.05],
-            gnss_eph: 5.0,
-            gnss_delay: 1.0,
-            saturation_time: 2.0,
-            attitude_limit_deg: [60.0, 60.0],
-            jam_angle_deg: 5.0,
-            imu_stale: IMU_STALE,
+            rc_action: Action::None,
+            rc_loss_timeout: 0.0,
+            battery_action: 0,
+            battery_thresholds: [0.0; 3],
+            gnss_eph: 0.0,
+            gnss_delay: 0.0,
+            saturation_time: 0.0,
+            attitude_limit_deg: [0.0; 2],
+            jam_angle_deg: 0.0,
+            imu_stale: 0.0,
+        };
+        for d in crate::params::PARAMS {
+            if let crate::params::Apply::Failsafe(f) = d.apply {
+                f(&mut p, d.default.nominal());
+            }
         }
+        p
     }
 }
 
@@ -348,9 +355,6 @@ struct ImuCheck {
 
 /// Samples in a row that make a fault (stuck, implausible): 50 ms at 500 Hz.
 const IMU_BAD_SAMPLES: u32 = 25;
-/// An IMU silent for this long is stale, s (15 ticks: longer than a loaded serial path's jitter,
-/// short enough that the estimators do not coast far).
-const IMU_STALE: f64 = 0.03;
 
 impl ImuCheck {
     /// Is the IMU failed after this tick's sample (`None`: none came)?

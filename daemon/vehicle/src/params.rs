@@ -25,6 +25,14 @@ impl ParamValue {
             ParamValue::Int(i) => f64::from(i),
         }
     }
+    /// As f64, the decimal the table writes: the shortest decimal that reads back as this f32
+    /// (0.15, not 0.15000000596). The defaults the commander and the monitor start from.
+    pub fn nominal(self) -> f64 {
+        match self {
+            ParamValue::Real(x) => x.to_string().parse().unwrap_or(f64::from(x)),
+            ParamValue::Int(i) => f64::from(i),
+        }
+    }
     /// The PARAM_VALUE field with bytewise encoding (an INT32's bits in the float).
     pub fn encode(self) -> f32 {
         match self {
@@ -554,6 +562,56 @@ mod tests {
         for d in PARAMS {
             let read_only = d.description.contains("read-only");
             assert_eq!(matches!(d.apply, Apply::Nothing), read_only, "{}", d.name);
+        }
+    }
+
+    /// The commander's and the monitor's defaults come from the table; these are the values
+    /// they had when each kept its own copy (behaviour unchanged).
+    #[test]
+    fn the_commander_and_the_monitor_start_from_the_table() {
+        let c = CommanderParams::default();
+        assert_eq!(
+            (
+                c.takeoff_altitude,
+                c.return_altitude,
+                c.cruise_speed,
+                c.offboard_loss,
+                c.fence_action,
+                c.fence_max_height
+            ),
+            (2.5, 10.0, 5.0, 1.0, 2, 0.0)
+        );
+        assert_eq!(
+            FailsafeParams::default(),
+            FailsafeParams {
+                link_action: Action::None,
+                rc_action: Action::Return,
+                rc_loss_timeout: 0.5,
+                battery_action: 3,
+                battery_thresholds: [0.15, 0.07, 0.05],
+                gnss_eph: 5.0,
+                gnss_delay: 1.0,
+                saturation_time: 2.0,
+                attitude_limit_deg: [60.0, 60.0],
+                jam_angle_deg: 5.0,
+                imu_stale: 0.03,
+            }
+        );
+    }
+
+    /// The flight core (below this crate, it cannot read the table) starts where the table
+    /// says: its defaults applied to a fresh core change nothing.
+    #[test]
+    fn the_core_starts_at_the_tables_defaults() {
+        let vehicle = t3_config::Vehicle::default();
+        for d in PARAMS {
+            if let Apply::Core(f) = d.apply {
+                let mut c = FlightCore::new(&vehicle, FuselageMode::Level, ServoMode::Torque);
+                let before = (*c.position_params_mut(), c.fuselage_mode(), c.servo_mode());
+                f(&mut c, d.default.as_f64());
+                let after = (*c.position_params_mut(), c.fuselage_mode(), c.servo_mode());
+                assert_eq!(before, after, "{} default differs from the core's", d.name);
+            }
         }
     }
 

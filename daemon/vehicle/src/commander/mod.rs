@@ -111,18 +111,26 @@ pub struct CommanderParams {
 }
 
 impl Default for CommanderParams {
+    /// The parameter table's defaults (the table is their one source); the stick limits, which
+    /// are not parameters, are the commander's.
     fn default() -> Self {
-        Self {
-            takeoff_altitude: 2.5,
-            return_altitude: 10.0,
-            cruise_speed: 5.0,
-            offboard_loss: 1.0,
+        let mut p = Self {
+            takeoff_altitude: 0.0,
+            return_altitude: 0.0,
+            cruise_speed: 0.0,
+            offboard_loss: 0.0,
             manual_loss: 1.0,
             manual_tilt: 30f64.to_radians(),
             manual_speed: 5.0,
-            fence_action: 2,
+            fence_action: 0,
             fence_max_height: 0.0,
+        };
+        for d in crate::params::PARAMS {
+            if let crate::params::Apply::Commander(f) = d.apply {
+                f(&mut p, d.default.nominal());
+            }
         }
+        p
     }
 }
 
