@@ -68,14 +68,20 @@ fn bad_config_files_are_refused_with_file_and_key() {
 
 #[test]
 fn sigterm_stops_the_daemon_cleanly() {
-    let (_, path) = common::udp_daemon_config("t3d-cli-term");
+    // A ground station: the daemon's first datagram says it is up (its SIGTERM handler is
+    // installed before its links), however long this machine takes to start it.
+    let gcs = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+    let (_, path) = common::udp_daemon_config("t3d-cli-term", Some(gcs.local_addr().unwrap()));
     let mut child = Command::new(env!("CARGO_BIN_EXE_t3d"))
         .arg("--config")
         .arg(&path)
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    std::thread::sleep(std::time::Duration::from_millis(1500));
+    gcs.set_read_timeout(Some(std::time::Duration::from_secs(60)))
+        .unwrap();
+    let mut buf = [0u8; 512];
+    gcs.recv_from(&mut buf).expect("t3d up within a minute");
     assert!(child.try_wait().unwrap().is_none(), "t3d exited by itself");
     let killed = Command::new("kill")
         .args(["-TERM", &child.id().to_string()])

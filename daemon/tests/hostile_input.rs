@@ -20,8 +20,9 @@ use tokio_util::sync::CancellationToken;
 const SPEED: f64 = 4.0;
 const NAN: f32 = f32::NAN;
 
-async fn fly(secs: f64) {
-    tokio::time::sleep(Duration::from_secs_f64(secs / SPEED)).await;
+/// Flies for `secs` of simulated time.
+async fn fly(running: &Running, secs: f64) {
+    common::sim_sleep(running, secs).await;
 }
 
 async fn wait_until(
@@ -29,7 +30,7 @@ async fn wait_until(
     secs_sim: f64,
     f: impl Fn(&t3_daemon::runtime::Snapshot) -> bool,
 ) -> bool {
-    common::wait_until(running, secs_sim / SPEED + 1.0, f).await
+    common::sim_wait_until(running, secs_sim, f).await
 }
 
 /// Height above home, m.
@@ -234,19 +235,19 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         wait_until(&running, 20.0, |s| s.mode == FlightMode::Hold && !s.landed).await,
         "take-off did not end in Hold"
     );
-    fly(2.0).await;
+    fly(&running, 2.0).await;
     println!("after take-off to 4 m: {:.2} m", height(&running));
 
     // NAV_TAKEOFF in the air climbs to the altitude asked; asked again, it stays there.
     takeoff[6] = home_alt + 7.0;
     for _ in 0..2 {
         assert_eq!(gcs.command(C::MAV_CMD_NAV_TAKEOFF, takeoff).await, ok);
-        fly(1.0).await;
+        fly(&running, 1.0).await;
         assert!(
             wait_until(&running, 20.0, |s| s.mode == FlightMode::Hold).await,
             "take-off in the air did not end"
         );
-        fly(2.0).await;
+        fly(&running, 2.0).await;
         let h = height(&running);
         println!("take-off to 7 m in the air: {h:.2} m");
         assert!(
@@ -311,7 +312,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         })
         .await;
     assert_eq!(r, denied, "COMMAND_INT reposition to 95°N");
-    fly(2.0).await;
+    fly(&running, 2.0).await;
     let moved = (running.snapshot().estimate.position - p0).norm();
     println!("after the impossible targets: moved {moved:.2} m");
     assert!(
@@ -353,7 +354,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         },
     ))
     .await;
-    fly(1.0).await;
+    fly(&running, 1.0).await;
     assert_eq!(
         running.snapshot().fuselage,
         fuselage,
@@ -387,7 +388,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         };
         gcs.send(&global).await;
         gcs.send(&absurd_local(i)).await;
-        fly(0.02).await;
+        fly(&running, 0.02).await;
         worst_tilt = worst_tilt.max(tilt_deg(&running));
     }
     let s = running.snapshot();
@@ -404,7 +405,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         "moved {moved:.2} m towards an impossible target"
     );
     assert_eq!(gcs.mode(4.0, 3.0).await, ok, "back to Hold");
-    fly(2.0).await;
+    fly(&running, 2.0).await;
 
     // MISSION_CLEAR_ALL while the mission is flown: stop and hold, not the deleted leg on.
     let here = running.snapshot().position().unwrap();
@@ -454,7 +455,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         .await;
     assert_eq!(acked, Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED));
     let at_clear = running.snapshot().estimate.position;
-    fly(6.0).await;
+    fly(&running, 6.0).await;
     let s = running.snapshot();
     let on = (s.estimate.position - at_clear).norm();
     println!(

@@ -159,7 +159,7 @@ async fn mission_state_through_pause_resume_reupload_and_the_end() {
     );
     let (paused_at, state) = gcs.current().await.unwrap();
     assert_eq!(state, mav::MissionState::MISSION_STATE_PAUSED);
-    tokio::time::sleep(Duration::from_secs_f64(2.0 / SPEED)).await;
+    common::sim_sleep(&running, 2.0).await;
     assert_eq!(
         gcs.mode(4.0, 4.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)

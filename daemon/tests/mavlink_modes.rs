@@ -87,24 +87,18 @@ fn sender(
     });
 }
 
+/// Waits up to `secs_sim` of simulated time for `f`.
 async fn wait_until(
     running: &Running,
     secs_sim: f64,
     f: impl Fn(&t3_daemon::runtime::Snapshot) -> bool,
 ) -> bool {
-    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs_sim / SPEED + 1.0);
-    while tokio::time::Instant::now() < deadline {
-        if f(&running.snapshot()) {
-            return true;
-        }
-        tokio::time::sleep(Duration::from_millis(20)).await;
-    }
-    false
+    common::sim_wait_until(running, secs_sim, f).await
 }
 
-/// Runs for `secs` of simulated time.
-async fn fly(secs: f64) {
-    tokio::time::sleep(Duration::from_secs_f64(secs / SPEED)).await;
+/// Flies for `secs` of simulated time.
+async fn fly(running: &Running, secs: f64) {
+    common::sim_sleep(running, secs).await;
 }
 
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
@@ -126,7 +120,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         Some(mav::MavResult::MAV_RESULT_DENIED)
     );
     stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
-    fly(0.5).await;
+    fly(&running, 0.5).await;
 
     // Position: arm, full throttle takes off and climbs, centred holds.
     assert_eq!(
@@ -148,16 +142,16 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         "position mode: full throttle did not climb 4 m"
     );
     stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
-    fly(3.0).await;
+    fly(&running, 3.0).await;
     let a = running.snapshot().estimate;
-    fly(3.0).await;
+    fly(&running, 3.0).await;
     let b = running.snapshot().estimate;
     let drift = (b.position - a.position).norm();
     println!("position mode, sticks centred: {drift:.3} m in 3 s");
     assert!(drift < 0.3, "position mode drifted {drift:.2} m");
     // Full forward stick: 5 m/s north (MPC's manual speed here).
     stream.send_replace(Stream::Sticks([1000, 0, 500, 0]));
-    fly(4.0).await;
+    fly(&running, 4.0).await;
     let v = running.snapshot().estimate.velocity;
     println!(
         "position mode, full forward: velocity {:.2} {:.2} {:.2}",
@@ -165,7 +159,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     );
     assert!((v[0] - 5.0).abs() < 0.5 && v[1].abs() < 0.5, "{v}");
     stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
-    fly(4.0).await;
+    fly(&running, 4.0).await;
     let v = running.snapshot().estimate.velocity;
     assert!(v.norm() < 0.3, "stopped: {v}");
 
@@ -175,7 +169,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     stream.send_replace(Stream::Sticks([0, 500, 750, 0]));
-    fly(2.0).await;
+    fly(&running, 2.0).await;
     let e = running.snapshot().estimate;
     println!(
         "altitude mode, throttle 0.75 and half right stick: climb {:.2} m/s, east {:.2} m/s",
@@ -184,7 +178,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     assert!(-e.velocity[2] > 0.5, "climb rate {}", -e.velocity[2]);
     assert!(e.velocity[1] > 1.0, "east speed {}", e.velocity[1]);
     stream.send_replace(Stream::Sticks([0, -500, 500, 0]));
-    fly(2.0).await;
+    fly(&running, 2.0).await;
     stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
 
     // Stabilized: mid throttle is about the weight (the height changes slowly).
@@ -192,7 +186,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         gcs.mode(7.0, 0.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
-    fly(2.0).await;
+    fly(&running, 2.0).await;
     let vz = running.snapshot().estimate.velocity[2];
     println!("stabilized, mid throttle: vertical speed {vz:.2} m/s");
     assert!(vz.abs() < 1.0, "{vz}");
@@ -210,13 +204,13 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         pitch_deg: -8.0,
         thrust: hover / 8f32.to_radians().cos(),
     });
-    fly(0.5).await;
+    fly(&running, 0.5).await;
     assert_eq!(
         gcs.mode(6.0, 0.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     let v0 = running.snapshot().estimate.velocity;
-    fly(2.0).await;
+    fly(&running, 2.0).await;
     let v1 = running.snapshot().estimate.velocity;
     let accel = (v1[0] - v0[0]) / 2.0;
     println!(
@@ -229,7 +223,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     let told = gcs.status_text(2.0, "Offboard setpoints lost").await;
     assert!(told.is_some(), "no STATUSTEXT on setpoint loss");
     assert!(wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
-    fly(6.0).await;
+    fly(&running, 6.0).await;
 
     // DO_CHANGE_SPEED, then a go-to (DO_REPOSITION, local target from lat/lon): the cruise is
     // the speed asked.
@@ -262,7 +256,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         .await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
-    fly(6.0).await;
+    fly(&running, 6.0).await;
     let vn = running.snapshot().estimate.velocity[0];
     println!("go-to after DO_CHANGE_SPEED 2 m/s: cruising at {vn:.2} m/s");
     assert!((vn - 2.0).abs() < 0.3, "{vn}");

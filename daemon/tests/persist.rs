@@ -192,22 +192,26 @@ fn a_sigkill_in_the_middle_of_writes_leaves_a_whole_file() {
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
     let gcs = UdpSocket::bind("127.0.0.1:0").unwrap();
-    let port = {
-        let s = UdpSocket::bind("127.0.0.1:0").unwrap();
-        s.local_addr().unwrap().port()
-    };
+    // The daemon binds a free port itself and sends to the ground station: its first datagram
+    // says where it is and that it is up (no port picked in advance that another process may
+    // take, no fixed wait for the start-up).
     let config = dir.join("t3d.toml");
     std::fs::write(
         &config,
         format!(
-            "[[links]]\ntype = \"udp\"\nbind = \"127.0.0.1:{port}\"\npeer = \"{}\"\nmode = \"gcs\"\n",
+            "[[links]]\ntype = \"udp\"\nbind = \"127.0.0.1:0\"\npeer = \"{}\"\nmode = \"gcs\"\n",
             gcs.local_addr().unwrap()
         ),
     )
     .unwrap();
-    let to = format!("127.0.0.1:{port}");
     let mut writes_seen = 0;
+    let mut buf = [0u8; 2048];
     for round in 0..6u32 {
+        // What the last round's daemon sent before it was killed is not this one's.
+        gcs.set_nonblocking(true).unwrap();
+        while gcs.recv_from(&mut buf).is_ok() {}
+        gcs.set_nonblocking(false).unwrap();
+        gcs.set_read_timeout(Some(Duration::from_secs(60))).unwrap();
         let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_t3d"))
             .args([
                 "--config",
@@ -218,12 +222,12 @@ fn a_sigkill_in_the_middle_of_writes_leaves_a_whole_file() {
             .args(["--log-level", "error"])
             .spawn()
             .unwrap();
-        std::thread::sleep(Duration::from_millis(700));
+        let (_, to) = gcs.recv_from(&mut buf).expect("t3d up within a minute");
         // A stream of changes, each one a save, and a SIGKILL somewhere in it.
         let kill_after = 5 + 7 * round;
         for k in 0..kill_after {
             let v = 1.0 + (k % 50) as f32 * 0.1;
-            let _ = gcs.send_to(&common::frame(&set("MPC_XY_P", v)), &to);
+            let _ = gcs.send_to(&common::frame(&set("MPC_XY_P", v)), to);
             std::thread::sleep(Duration::from_millis(2));
         }
         child.kill().unwrap(); // SIGKILL

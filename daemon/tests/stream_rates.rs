@@ -1,6 +1,7 @@
-//! Every stream's rate, measured: the default rates of a ground-station link (PX4 "normal") and of
-//! an onboard link (PX4 "onboard"), and rates asked for with SET_MESSAGE_INTERVAL. Prints one line
-//! per stream (the figures of the daemon issue); the assertion allows ±20 % for a loaded machine.
+//! Every stream's rate, measured on a paused tokio clock (so the figures are the scheduler's, not
+//! the machine's): the default rates of a ground-station link (PX4 "normal") and of an onboard
+//! link (PX4 "onboard"), and rates asked for with SET_MESSAGE_INTERVAL. Prints one line per
+//! stream; and what two of the streams say of a real daemon's vehicle at rest.
 
 #![allow(clippy::unwrap_used, clippy::expect_used)] // test code: a failed unwrap is a failed test
 
@@ -12,7 +13,9 @@ use std::time::Duration;
 use mavlink::Message;
 use mavlink::dialects::common::{self as mav, MavMessage};
 use t3_daemon::daemon::{DaemonConfig, start};
-use t3_daemon::link::{GCS_INTERVALS, LinkKind, ONBOARD_INTERVALS, UdpLinkConfig};
+use t3_daemon::link::{
+    GCS_INTERVALS, LinkKind, LinkSetup, ONBOARD_INTERVALS, UdpLinkConfig, serve,
+};
 use tokio::net::UdpSocket;
 use tokio_util::sync::CancellationToken;
 
@@ -46,20 +49,141 @@ fn set_interval(id: u32, us: f32) -> Vec<u8> {
     ))
 }
 
+/// Prints each stream's rate; the worst difference from its expected count over the window, in
+/// messages.
 fn check(what: &str, expected: &[(u32, f64)], counts: &BTreeMap<u32, usize>, secs: f64) -> f64 {
     let mut worst: f64 = 0.0;
     for &(id, hz) in expected {
-        let got = *counts.get(&id).unwrap_or(&0) as f64 / secs;
+        let n = *counts.get(&id).unwrap_or(&0) as f64;
+        let got = n / secs;
         let err = (got - hz) / hz * 100.0;
         let name = MavMessage::default_message_from_id(id).map_or("?", |m| m.message_name());
         println!("{what}: {name:<30} {hz:6.1} Hz asked, {got:6.1} Hz measured ({err:+5.1} %)");
-        worst = worst.max(err.abs());
+        worst = worst.max((n - hz * secs).abs());
     }
     worst
 }
 
-#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+/// A snapshot of the simulated vehicle on the ground with a good estimate and home (flown in
+/// lockstep until it has them), so every stream has something to say.
+fn ready_snapshot() -> t3_daemon::runtime::Snapshot {
+    use t3_daemon::flight_loop::FlightLoop;
+    use t3_hal::Hal as _;
+    use t3_hal::sim::{SimHal, SimHalConfig};
+    let v = t3_config::Vehicle::default().simulated(t3_config::GnssGrade::Rtk);
+    let mut hal = SimHal::new(&v, SimHalConfig::default()).unwrap();
+    let mut fl = FlightLoop::new(&v);
+    for _ in 0..30 * 500 {
+        let tick = hal.wait_tick().unwrap();
+        let cmd = fl.step_with(&tick, &mut hal, |_, _| {}).unwrap();
+        let s = fl.snapshot(cmd, 0);
+        if s.home.is_some() && s.gnss.is_some() && s.estimate.healthy {
+            return s;
+        }
+    }
+    panic!("never ready in 30 s of simulated time");
+}
+
+/// The link's streams on a paused tokio clock: the link served in-process over a fixed
+/// snapshot, time advancing only when every task waits, so the counts are the scheduler's and
+/// not the machine's (a loaded machine once made this a wall-clock flake).
+#[tokio::test(start_paused = true)]
 async fn every_stream_runs_at_its_rate() {
+    let gcs = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let onboard = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let cancel = CancellationToken::new();
+    // The watch starts at the ready snapshot (no flight thread: the channels' end is kept so
+    // the requests have somewhere to go).
+    let (requests, snapshot, _flight_end) = t3_daemon::runtime::channels(ready_snapshot());
+    let setup = LinkSetup {
+        watchdog: None,
+        joint_travel: [0.5, 0.5],
+        identity: t3_config::daemon::Identity::Px4,
+        system_id: 1,
+        params: t3_daemon::params::defaults(),
+        state_dir: None,
+        lists: Vec::new(),
+        log_dir: None,
+        tlog: None,
+        signing: None,
+    };
+    let bound = serve(
+        vec![
+            UdpLinkConfig {
+                bind: "127.0.0.1:0".parse().unwrap(),
+                peer: Some(gcs.local_addr().unwrap()),
+                kind: LinkKind::Gcs,
+            },
+            UdpLinkConfig {
+                bind: "127.0.0.1:0".parse().unwrap(),
+                peer: Some(onboard.local_addr().unwrap()),
+                kind: LinkKind::Onboard,
+            },
+        ],
+        vec![],
+        vec![],
+        setup,
+        requests,
+        snapshot,
+        cancel.clone(),
+    )
+    .await
+    .unwrap();
+    let secs = 5.0;
+    let expected = |table: &[(u32, u64)]| -> Vec<(u32, f64)> {
+        table
+            .iter()
+            .filter(|e| e.1 > 0)
+            .map(|&(id, ms)| (id, 1000.0 / ms as f64))
+            .collect()
+    };
+    // The first second: the streams start.
+    count(&gcs, 1.0).await;
+    let (c_gcs, c_onboard) = tokio::join!(count(&gcs, secs), count(&onboard, secs));
+    // NAMED_VALUE_FLOAT carries four values per period.
+    let fix = |mut c: BTreeMap<u32, usize>| {
+        if let Some(n) = c.get_mut(&251) {
+            *n /= 4;
+        }
+        c
+    };
+    let w1 = check("gcs default", &expected(&GCS_INTERVALS), &fix(c_gcs), secs);
+    let w2 = check(
+        "onboard default",
+        &expected(&ONBOARD_INTERVALS),
+        &fix(c_onboard),
+        secs,
+    );
+
+    // Rates asked for on the ground-station link: ATTITUDE 25 Hz, HIGHRES_IMU (off by default)
+    // 10 Hz, GLOBAL_POSITION_INT 2 Hz.
+    let daemon = bound[0];
+    for (id, us) in [(30u32, 40_000.0f32), (105, 100_000.0), (33, 500_000.0)] {
+        gcs.send_to(&set_interval(id, us), daemon).await.unwrap();
+    }
+    count(&gcs, 0.3).await;
+    let c = count(&gcs, secs).await;
+    let w3 = check(
+        "gcs requested",
+        &[(30, 25.0), (105, 10.0), (33, 2.0)],
+        &c,
+        secs,
+    );
+    println!(
+        "worst count off by {w1:.1} (default gcs), {w2:.1} (default onboard), {w3:.1} (requested) messages in {secs} s"
+    );
+    // On the paused clock the counts are exact but for where the window's edges fall.
+    assert!(
+        w1.max(w2).max(w3) <= 1.0 + 1e-9,
+        "a stream is off its rate by more than one message in {secs} s"
+    );
+    cancel.cancel();
+}
+
+/// What two streams say of the simulated vehicle at rest (content, not rates: a real daemon,
+/// waits with generous deadlines).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_streams_say_what_the_vehicle_does_at_rest() {
     let gcs = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let onboard = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let cancel = CancellationToken::new();
@@ -84,7 +208,7 @@ async fn every_stream_runs_at_its_rate() {
     let running = start(cfg, cancel.clone()).await.unwrap();
     // Until the estimate is good (home, GNSS and the IMU streams all run).
     let mut ready = false;
-    for _ in 0..60 {
+    for _ in 0..240 {
         let s = running.snapshot();
         if s.home.is_some() && s.gnss.is_some() {
             ready = true;
@@ -93,14 +217,6 @@ async fn every_stream_runs_at_its_rate() {
         tokio::time::sleep(Duration::from_millis(250)).await;
     }
     assert!(ready, "home never set");
-    let secs = 5.0;
-    let expected = |table: &[(u32, u64)]| -> Vec<(u32, f64)> {
-        table
-            .iter()
-            .filter(|e| e.1 > 0)
-            .map(|&(id, ms)| (id, 1000.0 / ms as f64))
-            .collect()
-    };
     // What two of the streams say, on the ground and disarmed: the fuselage IMU reads −g along z
     // and the pressure of 488 m; the motors are at their minimum and the servos centred.
     let mut buf = vec![0u8; 4096];
@@ -160,44 +276,6 @@ async fn every_stream_runs_at_its_rate() {
     );
     assert_eq!([outputs.servo5_raw, outputs.servo6_raw], [1500; 2]);
 
-    let (c_gcs, c_onboard) = tokio::join!(count(&gcs, secs), count(&onboard, secs));
-    // NAMED_VALUE_FLOAT carries four values per period.
-    let fix = |mut c: BTreeMap<u32, usize>| {
-        if let Some(n) = c.get_mut(&251) {
-            *n /= 4;
-        }
-        c
-    };
-    let w1 = check("gcs default", &expected(&GCS_INTERVALS), &fix(c_gcs), secs);
-    let w2 = check(
-        "onboard default",
-        &expected(&ONBOARD_INTERVALS),
-        &fix(c_onboard),
-        secs,
-    );
-
-    // Rates asked for on the ground-station link: ATTITUDE 25 Hz, HIGHRES_IMU (off by default)
-    // 10 Hz, GLOBAL_POSITION_INT 2 Hz.
-    let daemon = running.links[0];
-    for (id, us) in [(30u32, 40_000.0f32), (105, 100_000.0), (33, 500_000.0)] {
-        gcs.send_to(&set_interval(id, us), daemon).await.unwrap();
-    }
-    tokio::time::sleep(Duration::from_millis(300)).await;
-    let c = count(&gcs, secs).await;
-    let w3 = check(
-        "gcs requested",
-        &[(30, 25.0), (105, 10.0), (33, 2.0)],
-        &c,
-        secs,
-    );
-    println!(
-        "worst rate error: {:.1} % (default gcs), {:.1} % (default onboard), {:.1} % (requested)",
-        w1, w2, w3
-    );
-    assert!(
-        w1.max(w2).max(w3) <= 20.0,
-        "a stream is off its rate by more than 20 %"
-    );
     cancel.cancel();
     running.stop().unwrap();
 }

@@ -123,7 +123,7 @@ async fn a_hung_hal_is_a_stall_and_an_armed_vehicle_is_an_emergency() {
 #[test]
 fn t3d_exits_with_status_1_when_the_flight_thread_dies() {
     use std::process::Command;
-    let (_, path) = common::udp_daemon_config("t3d-watchdog");
+    let (_, path) = common::udp_daemon_config("t3d-watchdog", None);
     for fault in ["hal-failure@2", "hal-hang@2"] {
         let mut child = Command::new(env!("CARGO_BIN_EXE_t3d"))
             .arg("--config")

@@ -313,6 +313,9 @@ fn run_daemon(
     };
     rt.block_on(async move {
         let cancel = tokio_util::sync::CancellationToken::new();
+        // Before the links are up: a SIGTERM from the moment a ground station can see us stops
+        // the daemon cleanly, never by the default action.
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
         let running = match t3_daemon::daemon::start(cfg, cancel.clone()).await {
             Ok(r) => r,
             Err(e) => {
@@ -321,7 +324,6 @@ fn run_daemon(
             }
         };
         tracing::info!("t3d: simulator at {speed}× real time; MAVLink on {:?}", running.links);
-        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate()).ok();
         tokio::select! {
             _ = tokio::signal::ctrl_c() => {}
             _ = async { match term.as_mut() { Some(t) => { t.recv().await; } None => std::future::pending::<()>().await } } => {}

@@ -76,6 +76,42 @@ pub async fn wait_until(
     false
 }
 
+/// Waits until `secs` of simulated time have passed on the daemon's clock (its snapshot), however
+/// fast this machine runs the simulator today; a daemon whose clock stops for a wall-clock minute
+/// fails the test.
+pub async fn sim_sleep(running: &Running, secs: f64) {
+    let t0 = running.snapshot().t;
+    sim_wait_until(running, secs, |s| s.t >= t0 + secs).await;
+}
+
+/// Waits up to `secs` of simulated time for the daemon's snapshot to satisfy `f` (see
+/// [`sim_sleep`]).
+pub async fn sim_wait_until(
+    running: &Running,
+    secs: f64,
+    f: impl Fn(&t3_daemon::runtime::Snapshot) -> bool,
+) -> bool {
+    let t0 = running.snapshot().t;
+    let (mut last_t, mut last_moved) = (t0, tokio::time::Instant::now());
+    loop {
+        let s = running.snapshot();
+        if f(&s) {
+            return true;
+        }
+        if s.t > t0 + secs {
+            return false;
+        }
+        if s.t > last_t {
+            (last_t, last_moved) = (s.t, tokio::time::Instant::now());
+        }
+        assert!(
+            last_moved.elapsed() < Duration::from_secs(60),
+            "simulated time stopped at {last_t:.3} s"
+        );
+        tokio::time::sleep(Duration::from_millis(5)).await;
+    }
+}
+
 /// The ground station.
 pub struct Gcs {
     /// Its socket (shared with the reader task).
@@ -280,15 +316,22 @@ impl MissionClient for Gcs {
     }
 }
 
-/// A `t3d.toml` in a fresh folder named after `tag`: the simulator at 4× real time and one UDP
-/// ground-station link on a free port, for tests that start the binary. The folder and the file.
-pub fn udp_daemon_config(tag: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+/// A config file for a `t3d` child at 4× real time with one ground-station UDP link on a free
+/// port, sending to `peer` when given (the test learns from its first datagram that it is up);
+/// its folder and path.
+pub fn udp_daemon_config(
+    tag: &str,
+    peer: Option<std::net::SocketAddr>,
+) -> (std::path::PathBuf, std::path::PathBuf) {
     let dir = std::env::temp_dir().join(format!("{tag}-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let path = dir.join("t3d.toml");
+    let peer = peer.map_or(String::new(), |p| format!("peer = \"{p}\"\n"));
     std::fs::write(
         &path,
-        "speed = 4.0\n[[links]]\ntype = \"udp\"\nbind = \"127.0.0.1:0\"\nmode = \"gcs\"\n",
+        format!(
+            "speed = 4.0\n[[links]]\ntype = \"udp\"\nbind = \"127.0.0.1:0\"\n{peer}mode = \"gcs\"\n"
+        ),
     )
     .unwrap();
     (dir, path)
