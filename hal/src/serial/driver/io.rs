@@ -1,12 +1,12 @@
 //! The port handling every driver shares: opening (8N1, or SBUS's 8E2), reading with a wait,
 //! writing with a deadline, and the supervisor that reopens a failed port with back-off.
 
-use super::*;
+use super::prelude::*;
 
 /// Why a driver's session with its device ended: the supervisor reopens the port, and the text
 /// is the device's last error in its health report.
 #[derive(Debug, thiserror::Error)]
-pub(super) enum DeviceError {
+pub(crate) enum DeviceError {
     /// The port did not open.
     #[error("cannot open {path} at {baud} baud: {source}")]
     Open {
@@ -54,12 +54,12 @@ impl From<&str> for DeviceError {
     }
 }
 
-pub(super) async fn open_port(path: &str, baud: u32) -> Result<SerialStream, DeviceError> {
+pub(crate) async fn open_port(path: &str, baud: u32) -> Result<SerialStream, DeviceError> {
     open_framed(path, baud, false).await
 }
 
 /// Opens a port 8N1, or 8E2 (`even_two_stop`, SBUS's framing).
-pub(super) async fn open_framed(
+pub(crate) async fn open_framed(
     path: &str,
     baud: u32,
     even_two_stop: bool,
@@ -80,7 +80,7 @@ pub(super) async fn open_framed(
 }
 
 /// Reads more bytes into `buf`, waiting at most `wait`; `Ok(false)` on timeout.
-pub(super) async fn fill(
+pub(crate) async fn fill(
     port: &mut SerialStream,
     buf: &mut BytesMut,
     wait: Duration,
@@ -93,7 +93,7 @@ pub(super) async fn fill(
     }
 }
 
-pub(super) async fn send(port: &mut SerialStream, bytes: &[u8]) -> Result<(), DeviceError> {
+pub(crate) async fn send(port: &mut SerialStream, bytes: &[u8]) -> Result<(), DeviceError> {
     match tokio::time::timeout(Duration::from_millis(100), port.write_all(bytes)).await {
         Err(_) => Err(DeviceError::WriteStalled),
         Ok(Err(e)) => Err(DeviceError::Write(e)),
@@ -102,7 +102,7 @@ pub(super) async fn send(port: &mut SerialStream, bytes: &[u8]) -> Result<(), De
 }
 
 /// A streaming codec's count of the frames it threw away (bad checksums, unsupported ones).
-pub(super) trait Corrupt {
+pub(crate) trait Corrupt {
     fn corrupt(&self) -> u64;
 }
 
@@ -134,20 +134,29 @@ impl Corrupt for sbus::Decoder {
 
 /// What a receive loop does when no byte comes.
 #[derive(Debug, Clone, Copy)]
-pub(super) struct Silence {
+pub(crate) struct Silence {
     /// How long one read waits.
-    pub(super) wait: Duration,
+    pub(crate) wait: Duration,
     /// After this long without a byte the session ends (`None`: silence is normal, e.g. a
     /// receiver whose transmitter is off: the RC-loss timer acts on the missing frames).
-    pub(super) limit: Option<Duration>,
+    pub(crate) limit: Option<Duration>,
     /// What is missing, for the error.
-    pub(super) what: &'static str,
+    pub(crate) what: &'static str,
     /// Each silent wait counts as a timeout in the health report (else only the last).
-    pub(super) count_each: bool,
+    pub(crate) count_each: bool,
 }
 
+/// A receiver talks only while its transmitter is on: silence is not an error (the flight
+/// core's RC-loss timer acts on the missing frames).
+pub(crate) const SILENT_OK: Silence = Silence {
+    wait: Duration::from_millis(500),
+    limit: None,
+    what: "RC frame",
+    count_each: false,
+};
+
 /// Whether a session goes on after a frame.
-pub(super) enum Flow {
+pub(crate) enum Flow {
     /// Next frame.
     Go,
     /// The flight side is gone: end the session.
@@ -157,7 +166,7 @@ pub(super) enum Flow {
 /// The receive loop of every streaming device (the IMUs, GNSS, RC): read with a wait, count the
 /// silence and end the session after its limit, decode every complete frame and hand it to
 /// `frame`, and report the frames the codec threw away.
-pub(super) async fn receive<D, F>(
+pub(crate) async fn receive<D, F>(
     port: &mut SerialStream,
     buf: &mut BytesMut,
     decoder: &mut D,
@@ -205,7 +214,7 @@ where
 
 /// A device's probe: `tries` times, send `request` and read for `window` until `answer` holds
 /// for a decoded frame; whether it did.
-pub(super) async fn probe<D, A>(
+pub(crate) async fn probe<D, A>(
     port: &mut SerialStream,
     buf: &mut BytesMut,
     decoder: &mut D,
@@ -235,7 +244,7 @@ where
 }
 
 /// Runs `session` on the port again and again: reopening after a failure with back-off.
-pub(super) async fn supervise<F, Fut>(health: Arc<Health>, path: String, baud: u32, session: F)
+pub(crate) async fn supervise<F, Fut>(health: Arc<Health>, path: String, baud: u32, session: F)
 where
     F: FnMut(SerialStream) -> Fut,
     Fut: std::future::Future<Output = Result<(), DeviceError>>,
@@ -243,7 +252,7 @@ where
     supervise_framed(health, path, baud, false, session).await;
 }
 
-pub(super) async fn supervise_framed<F, Fut>(
+pub(crate) async fn supervise_framed<F, Fut>(
     health: Arc<Health>,
     path: String,
     baud: u32,

@@ -9,73 +9,88 @@
 //! One skeleton for every driver (`io`): opening, reading with a wait, writing with a deadline,
 //! the supervisor, a typed error (`DeviceError`) for why a session ended, the probe every
 //! configured device answers, and the receive loop of the streaming ones (silence limits, the
-//! codec's frames, its corrupt count). The devices, one file per kind: `imu` (VectorNav), `gnss`
-//! (u-blox, NMEA), `servo` (DYNAMIXEL, Feetech STS), `motor` (Maestro, VESC), `rc` (SBUS,
-//! CRSF). This file: the device trait objects and [`SerialHal`].
+//! codec's frames, its corrupt count). Each device's session lives next to its codec
+//! (`serial::vn::session`, `ubx`, `nmea`, `dxl`, `sts`, `maestro`, `vesc`, `sbus`, `crsf`), on
+//! the `prelude` of this module. This file: the device trait objects and [`SerialHal`].
 
-use std::sync::mpsc::{Receiver, RecvTimeoutError, SyncSender, TrySendError};
+use std::sync::mpsc::{Receiver, RecvTimeoutError};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use bytes::BytesMut;
-use nalgebra::{Rotation3, Vector3};
-use t3_config::daemon::{
-    CrsfSettings, DxlMode, DxlSettings, MaestroSettings, RcProtocol, SerialSettings, ServoProtocol,
-    UbxSettings, VescSettings, VnSettings,
-};
-use tokio::io::{AsyncReadExt, AsyncWriteExt};
+use t3_config::daemon::{CrsfSettings, RcProtocol, SerialSettings, ServoProtocol, VnSettings};
 use tokio::sync::watch;
-use tokio_serial::SerialStream;
-use tokio_util::codec::Decoder as _;
 
 use super::health::{Health, HealthSnapshot};
-use super::{crsf, dxl, maestro, nmea, sbus, sts, ubx, vesc, vn};
 use crate::device::{
     Barometer, BatteryMonitor, DeviceHal, Devices, Gnss, Imu, Magnetometer, MotorOutput,
     RcReceiver, ServoBus,
 };
-use crate::geo::GeoPoint;
 use crate::types::{
-    ActuatorCommand, BaroSample, BatterySample, FixType, GnssSample, ImuSample, MagSample, RcInput,
+    ActuatorCommand, BaroSample, BatterySample, GnssSample, ImuSample, MagSample, RcInput,
     ServoFeedback, ServoOutput, Tick, Timestamp,
 };
 use crate::{Hal, HalError};
 
-mod gnss;
-mod imu;
 mod io;
-mod motor;
-mod rc;
-mod servo;
 
-use gnss::*;
-use imu::*;
 use io::*;
-use motor::*;
-use rc::*;
-use servo::*;
 
-pub use imu::pressure_altitude;
-pub use motor::vesc_values;
+use super::crsf::session::*;
+use super::dxl::session::*;
+use super::maestro::session::*;
+use super::sbus::session::*;
+use super::sts::session::*;
+use super::ubx::session::*;
+use super::vesc::session::*;
+use super::vn::session::*;
+
+pub use super::vesc::session::vesc_values;
+pub use super::vn::session::pressure_altitude;
+
+/// What the device sessions (next to their codecs, `serial::<device>::session`) share with the
+/// drivers: the port handling, the skeleton, the clock and the slots.
+pub(crate) mod prelude {
+    pub(crate) use super::io::*;
+    pub(crate) use super::{Clock, Latest, put};
+    pub(crate) use crate::geo::GeoPoint;
+    pub(crate) use crate::serial::health::Health;
+    pub(crate) use crate::serial::{crsf, dxl, maestro, nmea, sbus, sts, ubx, vesc, vn};
+    pub(crate) use crate::types::{
+        BaroSample, BatterySample, FixType, GnssSample, ImuSample, MagSample, RcInput,
+        ServoFeedback, ServoOutput, Timestamp,
+    };
+    pub(crate) use bytes::BytesMut;
+    pub(crate) use nalgebra::{Rotation3, Vector3};
+    pub(crate) use std::sync::Arc;
+    pub(crate) use std::sync::mpsc::{SyncSender, TrySendError};
+    pub(crate) use std::time::Duration;
+    pub(crate) use t3_config::daemon::{
+        DxlMode, DxlSettings, MaestroSettings, UbxSettings, VescSettings, VnSettings,
+    };
+    pub(crate) use tokio::io::{AsyncReadExt, AsyncWriteExt};
+    pub(crate) use tokio::sync::watch;
+    pub(crate) use tokio_serial::SerialStream;
+    pub(crate) use tokio_util::codec::Decoder as _;
+}
 
 /// The HAL's clock: microseconds since the backend opened.
 #[derive(Debug, Clone, Copy)]
-struct Clock(Instant);
+pub(crate) struct Clock(Instant);
 
 impl Clock {
     #[allow(clippy::disallowed_methods)] // the HAL owns the clock
     fn start() -> Self {
         Self(Instant::now())
     }
-    fn now(&self) -> Timestamp {
+    pub(crate) fn now(&self) -> Timestamp {
         Timestamp::from_micros(self.0.elapsed().as_micros() as u64)
     }
 }
 
 /// The newest value of something, taken by the flight thread.
-type Latest<T> = Arc<Mutex<Option<T>>>;
+pub(crate) type Latest<T> = Arc<Mutex<Option<T>>>;
 
-fn put<T>(slot: &Latest<T>, v: T) {
+pub(crate) fn put<T>(slot: &Latest<T>, v: T) {
     if let Ok(mut g) = slot.lock() {
         *g = Some(v);
     }

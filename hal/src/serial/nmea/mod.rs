@@ -1,6 +1,8 @@
 //! NMEA 0183, the GNSS fallback: GGA (fix, position, altitude) and RMC (speed and course),
 //! sentences checked by their XOR checksum, sans-IO.
 
+pub(crate) mod session;
+
 use bytes::{Buf, BytesMut};
 
 /// The XOR of the bytes between `$` and `*`.

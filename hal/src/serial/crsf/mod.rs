@@ -1,6 +1,8 @@
 //! CRSF (Crossfire / ExpressLRS) receiver frames: RC channels (0x16) and link statistics (0x14),
 //! sans-IO. `sync | len (type + payload + CRC) | type | payload | CRC-8/DVB-S2 over type+payload`.
 
+pub(crate) mod session;
+
 use bytes::{Buf, BytesMut};
 
 /// The sync byte towards the flight controller.

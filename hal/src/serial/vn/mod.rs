@@ -5,6 +5,8 @@
 //! attitude, rates, acceleration, magnetometer and pressure: all a flight stack needs); a packet
 //! with other groups is skipped as unsupported.
 
+pub(crate) mod session;
+
 use bytes::{Buf, BytesMut};
 
 /// The sync byte.

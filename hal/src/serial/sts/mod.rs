@@ -2,6 +2,8 @@
 //! `FF FF | ID | LEN (#params + 2) | INST or ERR | PARAM… | CHK = !(ID + LEN + INST + params)`,
 //! little-endian words with the sign in bit 15 (sign-magnitude, not two's complement). Sans-IO.
 
+pub(crate) mod session;
+
 use bytes::{Buf, BytesMut};
 
 /// Broadcast id.

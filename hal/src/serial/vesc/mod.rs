@@ -2,6 +2,8 @@
 //! payload | 03` (or `03 | len u16` for long payloads), the payload's first byte the command,
 //! fields big-endian. Sans-IO.
 
+pub(crate) mod session;
+
 use bytes::{Buf, BytesMut};
 
 /// Commands.

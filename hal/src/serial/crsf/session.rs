@@ -1,43 +1,8 @@
-//! RC receivers: SBUS and CRSF (ExpressLRS).
+//! The CRSF session: channels and link quality to the sticks.
 
-use super::*;
+use crate::serial::driver::prelude::*;
 
-/// A receiver talks only while its transmitter is on: silence is not an error (the flight
-/// core's RC-loss timer acts on the missing frames).
-const SILENT_OK: Silence = Silence {
-    wait: Duration::from_millis(500),
-    limit: None,
-    what: "RC frame",
-    count_each: false,
-};
-
-pub(super) async fn sbus_session(
-    mut port: SerialStream,
-    out: &Latest<RcInput>,
-    health: &Health,
-    clock: Clock,
-) -> Result<(), DeviceError> {
-    health.set_ready();
-    let mut decoder = sbus::Decoder::default();
-    let mut buf = BytesMut::with_capacity(256);
-    receive(&mut port, &mut buf, &mut decoder, health, SILENT_OK, |f| {
-        health.frame();
-        put(
-            out,
-            RcInput {
-                t: clock.now(),
-                channels: f.channels,
-                count: 16,
-                link_quality: if f.frame_lost { 0 } else { 100 },
-                failsafe: f.failsafe,
-            },
-        );
-        Flow::Go
-    })
-    .await
-}
-
-pub(super) async fn crsf_session(
+pub(crate) async fn crsf_session(
     mut port: SerialStream,
     out: &Latest<RcInput>,
     health: &Health,

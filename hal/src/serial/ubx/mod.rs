@@ -3,6 +3,8 @@
 //!
 //! `B5 62 | class | id | len u16le | payload | CK_A CK_B`, the checksum over class…payload.
 
+pub(crate) mod session;
+
 use bytes::{Buf, BytesMut};
 
 /// NAV-PVT (class 0x01, id 0x07).

@@ -2,6 +2,8 @@
 //! 00` at 100000 baud 8E2, inverted (a hardware inverter on a Raspberry Pi). No CRC: only the start
 //! and end bytes frame it. Sans-IO.
 
+pub(crate) mod session;
+
 use bytes::{Buf, BytesMut};
 
 use super::crsf::{pack_channels, unpack_channels};

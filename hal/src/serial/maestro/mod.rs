@@ -4,6 +4,8 @@
 //! Command bytes have their top bit set; data bytes are 7-bit. Targets are in quarter
 //! microseconds, sent as (low 7 bits, high 7 bits).
 
+pub(crate) mod session;
+
 /// Commands.
 pub mod cmd {
     /// Set Target (ch, lo7, hi7).

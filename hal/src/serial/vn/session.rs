@@ -1,15 +1,15 @@
-//! The VectorNav IMUs (VN-100/VN-200 binary output): configured, then streamed; the FP's also
-//! gives the magnetometer and the barometer.
+//! The VectorNav session: the binary output configured, then the IMU (and the FP's
+//! magnetometer and barometer) streamed.
 
-use super::*;
+use crate::serial::driver::prelude::*;
 
-pub(super) struct VnOut {
-    pub(super) imu: SyncSender<ImuSample>,
-    pub(super) baro: Latest<BaroSample>,
-    pub(super) mag: Latest<MagSample>,
+pub(crate) struct VnOut {
+    pub(crate) imu: SyncSender<ImuSample>,
+    pub(crate) baro: Latest<BaroSample>,
+    pub(crate) mag: Latest<MagSample>,
 }
 
-pub(super) fn mounting(deg: &[f64; 3]) -> Rotation3<f64> {
+pub(crate) fn mounting(deg: &[f64; 3]) -> Rotation3<f64> {
     Rotation3::from_euler_angles(
         deg[0].to_radians(),
         deg[1].to_radians(),
@@ -22,7 +22,7 @@ pub fn pressure_altitude(pa: f64) -> f64 {
     44_330.77 * (1.0 - (pa / 101_325.0).powf(0.190_263))
 }
 
-pub(super) async fn vn_session(
+pub(crate) async fn vn_session(
     mut port: SerialStream,
     cfg: &VnSettings,
     out: &VnOut,

@@ -5,6 +5,8 @@
 //! the (stuffed) parameters and the CRC. Every `FF FF FD` inside the instruction and parameters
 //! gets an extra `FD`; length and CRC are of the stuffed bytes.
 
+pub(crate) mod session;
+
 use bytes::{Buf, BytesMut};
 
 /// The broadcast id: every servo acts, none answers (except to Sync Read, in id order).
