@@ -1,0 +1,176 @@
+//! How a mission is run and judged ([`RunOptions`]) and the faults that can be injected into it
+//! ([`FaultSpec`], `--fault KIND@T`).
+
+use super::*;
+
+/// How to run and judge a mission.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunOptions {
+    /// Noise seed.
+    pub seed: u64,
+    /// Simulated seconds per wall-clock second (`None`: as fast as possible).
+    pub speed: Option<f64>,
+    /// Steady wind: speed, m/s, and the direction it blows from, degrees.
+    pub wind: Option<(f64, f64)>,
+    /// What the fuselage does.
+    pub fuselage: FuselageMode,
+    /// Largest distance of the flown track from the planned one, m.
+    pub corridor_m: f64,
+    /// Largest fuselage tilt in `level` mode, degrees.
+    pub level_tilt_deg: f64,
+    /// Give up after this much simulated time, s (`None`: from the plan's length).
+    pub timeout_s: Option<f64>,
+    /// The simulator's physics rate, Hz: a multiple of the flight core's 500 Hz (1000 by
+    /// default, the rate the simulator is validated at; 500 runs about 1.5× faster).
+    pub physics_hz: f64,
+    /// UTC at the start of the run, Unix seconds: the vehicle's clock, which NAV_DELAY's
+    /// time-of-day form waits for. 0 (midnight) by default, so a run is the same every day.
+    pub utc_start: f64,
+    /// Write the flight's ULog (from the first tick, so that it can be replayed) into this
+    /// directory.
+    pub log_dir: Option<std::path::PathBuf>,
+    /// Faults to inject, each at its time: the run then passes when the failsafe the fault
+    /// calls for fired and the vehicle ended on the ground, disarmed (and at home when it
+    /// returned), instead of flying the mission.
+    pub faults: Vec<FaultSpec>,
+    /// Parameters set before the flight (name, value), as over MAVLink.
+    pub params: Vec<(String, f64)>,
+}
+
+/// A fault `t3d mission run --fault KIND@T` injects.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum InjectedFault {
+    /// A simulator fault.
+    Sim(t3_hal::sim::SimFault),
+    /// The battery's charge drops to this fraction.
+    Battery(f64),
+    /// The ground station falls silent.
+    GcsLoss,
+}
+
+/// A fault and when it strikes.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FaultSpec {
+    /// Simulated time, s.
+    pub at: f64,
+    /// What.
+    pub fault: InjectedFault,
+}
+
+/// The kinds `--fault` takes, for the help and the errors.
+pub const FAULT_KINDS: &str = "gcs-loss, battery:FRACTION, gnss-loss, gnss-degraded, \
+imu-tgp-stale, imu-fp-stale, imu-tgp-stuck, imu-fp-stuck, imu-tgp-implausible, \
+imu-fp-implausible, accel-bias:M_S2, servo-stuck, servo-feedback, motor:INDEX, motor-weak:FRACTION, rc-loss";
+
+impl std::str::FromStr for FaultSpec {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        use t3_hal::sim::SimFault as F;
+        use t3_hal::types::Part;
+        let (kind, at) = s
+            .rsplit_once('@')
+            .ok_or_else(|| format!("{s:?}: expected KIND@SECONDS (kinds: {FAULT_KINDS})"))?;
+        let at: f64 = at
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite() && *t >= 0.0)
+            .ok_or_else(|| format!("{s:?}: {at:?} is not a time in seconds"))?;
+        let (name, arg) = match kind.split_once(':') {
+            Some((n, a)) => (n, Some(a)),
+            None => (kind, None),
+        };
+        let num = |lo: f64, hi: f64| -> Result<f64, String> {
+            arg.and_then(|a| a.parse::<f64>().ok())
+                .filter(|x| (lo..=hi).contains(x))
+                .ok_or_else(|| format!("{s:?}: {name} takes a number in {lo}..={hi}"))
+        };
+        let fault = match name {
+            "gcs-loss" => InjectedFault::GcsLoss,
+            "battery" => InjectedFault::Battery(num(0.0, 1.0)?),
+            "gnss-loss" => InjectedFault::Sim(F::GnssLoss),
+            "gnss-degraded" => InjectedFault::Sim(F::GnssDegraded),
+            "imu-tgp-stale" => InjectedFault::Sim(F::ImuStale(Part::Tgp)),
+            "imu-fp-stale" => InjectedFault::Sim(F::ImuStale(Part::Fp)),
+            "imu-tgp-stuck" => InjectedFault::Sim(F::ImuStuck(Part::Tgp)),
+            "imu-fp-stuck" => InjectedFault::Sim(F::ImuStuck(Part::Fp)),
+            "imu-tgp-implausible" => InjectedFault::Sim(F::ImuImplausible(Part::Tgp)),
+            "imu-fp-implausible" => InjectedFault::Sim(F::ImuImplausible(Part::Fp)),
+            "accel-bias" => {
+                InjectedFault::Sim(F::AccelBias(Part::Fp, [num(-50.0, 50.0)?, 0.0, 0.0]))
+            }
+            "servo-stuck" => InjectedFault::Sim(F::ServoStuck),
+            "servo-feedback" => InjectedFault::Sim(F::ServoFeedbackLoss),
+            "motor" => InjectedFault::Sim(F::MotorFailure(num(0.0, 3.0)? as usize)),
+            "motor-weak" => InjectedFault::Sim(F::MotorWeak(num(0.0, 1.0)?)),
+            "rc-loss" => InjectedFault::Sim(F::RcLoss),
+            _ => {
+                return Err(format!(
+                    "{s:?}: unknown fault {name:?} (kinds: {FAULT_KINDS})"
+                ));
+            }
+        };
+        Ok(FaultSpec { at, fault })
+    }
+}
+
+impl FaultSpec {
+    /// The failsafe this fault must raise.
+    pub fn expected(&self) -> t3_vehicle::failsafe::Fault {
+        use t3_hal::sim::SimFault as F;
+        use t3_hal::types::Part;
+        use t3_vehicle::failsafe::Fault;
+        match self.fault {
+            InjectedFault::GcsLoss => Fault::GcsLink,
+            InjectedFault::Battery(_) => Fault::BatteryLow,
+            InjectedFault::Sim(f) => match f {
+                F::GnssLoss => Fault::GnssLost,
+                F::GnssDegraded => Fault::GnssDegraded,
+                F::ImuStale(Part::Tgp) | F::ImuStuck(Part::Tgp) | F::ImuImplausible(Part::Tgp) => {
+                    Fault::ImuTgp
+                }
+                F::ImuStale(Part::Fp) | F::ImuStuck(Part::Fp) | F::ImuImplausible(Part::Fp) => {
+                    Fault::ImuFp
+                }
+                F::AccelBias(..) => Fault::Estimator,
+                F::ServoStuck | F::ServoFeedbackLoss => Fault::Servo,
+                F::MotorFailure(_) => Fault::MotorFailure,
+                F::MotorWeak(_) => Fault::MotorSaturation,
+                F::RcLoss => Fault::Rc,
+                // Not offered by `--fault` (a lockstep run has no watchdog): the HAL is the
+                // tick source, as the primary IMU is.
+                F::HalHang | F::HalFailure | F::HalStall(_) => Fault::ImuTgp,
+            },
+        }
+    }
+
+    /// Whether the vehicle may absorb this fault and fly on: a small accelerometer-bias step is
+    /// learnt by the estimator without a divergence; motors that still lift the vehicle with a
+    /// margin keep out of saturation. Such a flight is then judged as a mission without a fault
+    /// (completed, on track, no failsafe) instead of on the failsafe.
+    pub fn absorbable(&self) -> bool {
+        use t3_hal::sim::SimFault as F;
+        matches!(
+            self.fault,
+            InjectedFault::Sim(F::AccelBias(..) | F::MotorWeak(_))
+        )
+    }
+}
+
+impl Default for RunOptions {
+    fn default() -> Self {
+        Self {
+            seed: 1,
+            speed: None,
+            wind: None,
+            fuselage: FuselageMode::Level,
+            corridor_m: 5.0,
+            level_tilt_deg: 5.0,
+            timeout_s: None,
+            physics_hz: 1000.0,
+            utc_start: 0.0,
+            log_dir: None,
+            faults: Vec::new(),
+            params: Vec::new(),
+        }
+    }
+}
