@@ -1,5 +1,10 @@
 //! The daemon's configuration (`t3d --config FILE`): links, HAL backend, identity, home, the
 //! vehicle and the parameters at start, over the embedded default `default_daemon.toml`.
+//!
+//! Longer than the ~600 lines a file should be, for a reason: it is the one schema of the
+//! configuration file (every section and key, with its doc and its validation next to it), so a
+//! key's type, default and check are read in one place; splitting it by section would scatter
+//! the cross-section checks.
 
 use std::collections::BTreeMap;
 use std::net::SocketAddr;

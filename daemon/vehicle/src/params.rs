@@ -2,6 +2,9 @@
 //! description), as PX4's `module.yaml`. Only INT32 and REAL32 types, as the clients expect.
 //! The values are the flight core's gains, limits and modes; a change reaches the flight thread
 //! between ticks.
+//!
+//! Over ~600 lines for a reason: the table is declarative (34 entries of eight fields each), and
+//! `docs/parameters.md` is generated from it; one file keeps it the one source.
 
 use t3_core::{FlightCore, FuselageMode, ServoMode};
 
