@@ -9,14 +9,16 @@
 //!   them once per HAL tick;
 //! - from `t3-vehicle` (`daemon/vehicle`): [`commander`] (arming, the PX4 modes and their
 //!   navigation, missions, the geofence), [`failsafe`] (the monitor), [`preflight`] (the pre-arm
-//!   checks), [`params`] (the parameter table), [`flight_loop`] ([`flight_loop::FlightLoop`], one
-//!   tick of the flight software) and [`status`] (the state it publishes, [`status::Snapshot`]);
+//!   checks), [`params`] (the parameter table), [`flight_loop`] ([`flight_loop::FlightLoop::step`],
+//!   the one tick order of the flight software) and [`status`] (the state it publishes,
+//!   [`status::Snapshot`]);
 //! - from `t3-log` (`daemon/log`): [`flight_log`], [`ulog`] and [`replay`], the flight logs;
-//! - from `t3-lockstep` (`daemon/lockstep`): [`mission_run`] (`t3d mission run`), [`scenario`]
-//!   (the paper's manoeuvres) and [`report`] (their CSV, plots and reports).
+//! - from `t3-lockstep` (`daemon/lockstep`): [`mission_run`] (`t3d mission run`), [`batch`] (many
+//!   plans, JUnit), [`scenario`] (the paper's manoeuvres) and [`report`] (their CSV, plots and
+//!   reports).
 //!
 //! This crate's own, the I/O edge:
-//! - [`runtime`]: the flight thread behind a bounded request queue;
+//! - [`runtime`]: the flight thread behind a bounded request queue (its `TickEdges`);
 //! - [`link`]: MAVLink over UDP, TCP and serial — commands, parameters, missions, offboard, the
 //!   fuselage as a gimbal, routing, telemetry streams;
 //! - [`daemon`]: starting it all from a [`daemon::DaemonConfig`] (`t3d --config`);

@@ -5,8 +5,9 @@
 //! - [`failsafe`]: the failsafe monitor (detectors, PX4-like escalation, its parameters);
 //! - [`preflight`]: the pre-arm checks, one per file;
 //! - [`params`]: the parameter table (PX4's names where PX4 has the parameter, `T3_*` else);
-//! - [`flight_loop`]: [`flight_loop::FlightLoop`], one tick of it all around a
-//!   [`t3_core::FlightCore`], driven by the daemon's flight thread and the lockstep runners alike;
+//! - [`flight_loop`]: [`flight_loop::FlightLoop`] and its `step`, the one tick order around a
+//!   [`t3_core::FlightCore`], driven by the daemon's flight thread, the lockstep runners and the
+//!   tests alike, each with its I/O as [`flight_loop::TickEdges`];
 //! - [`status`]: the state the flight loop publishes.
 
 pub mod commander;

@@ -124,6 +124,6 @@ pub struct JointTracking {
     /// Angle between the thrust part's thrust axis as set and as estimated, rad.
     pub tgp_error: f64,
     /// The thrust part's tilt rate (roll and pitch, not yaw), low-passed over
-    /// [`TILT_RATE_TAU`], rad/s.
+    /// [`TILT_RATE_TAU`](super::TILT_RATE_TAU), rad/s.
     pub tgp_rate: f64,
 }
