@@ -64,6 +64,18 @@ fn check(what: &str, expected: &[(u32, f64)], counts: &BTreeMap<u32, usize>, sec
     worst
 }
 
+/// A ground-station link to `gcs` and an onboard link to `onboard`, each on a free port.
+fn two_links(gcs: &UdpSocket, onboard: &UdpSocket) -> Vec<UdpLinkConfig> {
+    [(gcs, LinkKind::Gcs), (onboard, LinkKind::Onboard)]
+        .into_iter()
+        .map(|(s, kind)| UdpLinkConfig {
+            bind: "127.0.0.1:0".parse().unwrap(),
+            peer: Some(s.local_addr().unwrap()),
+            kind,
+        })
+        .collect()
+}
+
 /// A snapshot of the simulated vehicle on the ground with a good estimate and home (flown in
 /// lockstep until it has them), so every stream has something to say.
 fn ready_snapshot() -> t3_daemon::runtime::Snapshot {
@@ -108,18 +120,7 @@ async fn every_stream_runs_at_its_rate() {
         signing: None,
     };
     let bound = serve(
-        vec![
-            UdpLinkConfig {
-                bind: "127.0.0.1:0".parse().unwrap(),
-                peer: Some(gcs.local_addr().unwrap()),
-                kind: LinkKind::Gcs,
-            },
-            UdpLinkConfig {
-                bind: "127.0.0.1:0".parse().unwrap(),
-                peer: Some(onboard.local_addr().unwrap()),
-                kind: LinkKind::Onboard,
-            },
-        ],
+        two_links(&gcs, &onboard),
         vec![],
         vec![],
         setup,
@@ -190,18 +191,7 @@ async fn the_streams_say_what_the_vehicle_does_at_rest() {
     let cfg = DaemonConfig {
         speed: 1.0,
         seed: 9,
-        links: vec![
-            UdpLinkConfig {
-                bind: "127.0.0.1:0".parse().unwrap(),
-                peer: Some(gcs.local_addr().unwrap()),
-                kind: LinkKind::Gcs,
-            },
-            UdpLinkConfig {
-                bind: "127.0.0.1:0".parse().unwrap(),
-                peer: Some(onboard.local_addr().unwrap()),
-                kind: LinkKind::Onboard,
-            },
-        ],
+        links: two_links(&gcs, &onboard),
         tcp_servers: vec![],
         ..DaemonConfig::default()
     };

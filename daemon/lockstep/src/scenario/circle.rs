@@ -40,7 +40,7 @@ pub(super) fn on_circle(start: &PositionSetpoint, t: f64, c: &CircleParams) -> P
 
 /// `circle`: the paper's Fig. 7–8 — a circle at 5 m, the TGP tilts, the FP stays level.
 pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult, ScenarioError> {
-    let t_arm = 3.5;
+    let t_arm = T_ARM;
     let t_circle = t_arm + 5.0 + 3.0;
     let duration = t_circle + c.duration;
     let (samples, sim_time, landed) = fly(
@@ -48,10 +48,7 @@ pub fn circle(opts: &ScenarioOptions, c: &CircleParams) -> Result<ScenarioResult
         WorldParams::default(),
         duration,
         FuselageMode::Level,
-        Climb {
-            at: t_arm,
-            height: 5.0,
-        },
+        TO_5_M,
         |t, start, _| {
             (t >= t_arm).then(|| {
                 let hold = takeoff(t, t_arm, start, 5.0);
@@ -136,7 +133,7 @@ pub(super) fn posture_error(s: &Sample) -> Option<f64> {
 
 /// `posture`: in hover and then along a circle the fuselage holds pitch +10°, then roll −8°.
 pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
-    let t_arm = 3.5;
+    let t_arm = T_ARM;
     let t0 = t_arm + 5.0 + 3.0;
     let phase = 6.0;
     let c = CircleParams::default();
@@ -155,10 +152,7 @@ pub fn posture(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> 
         WorldParams::default(),
         duration,
         FuselageMode::Level,
-        Climb {
-            at: t_arm,
-            height: 5.0,
-        },
+        TO_5_M,
         |t, start, _| {
             if t < t_arm {
                 return Command::default();

@@ -25,7 +25,7 @@ pub(super) fn trapezoid(t: f64, distance: f64, a: f64, v_max: f64) -> (f64, f64,
 
 /// `dash`: 10 m north from a hover at 5 m, accelerating at 3 m/s² to 4 m/s and stopping.
 pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
-    let t_arm = 3.5;
+    let t_arm = T_ARM;
     let t_dash = t_arm + 5.0 + 4.0;
     let duration = t_dash + 10.0;
     let (samples, sim_time, landed) = fly(
@@ -33,10 +33,7 @@ pub fn dash(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         WorldParams::default(),
         duration,
         FuselageMode::Level,
-        Climb {
-            at: t_arm,
-            height: 5.0,
-        },
+        TO_5_M,
         |t, start, _| {
             (t >= t_arm).then(|| {
                 let mut sp = takeoff(t, t_arm, start, 5.0);

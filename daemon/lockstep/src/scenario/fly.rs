@@ -18,6 +18,15 @@ pub(super) struct Climb {
     pub(super) height: f64,
 }
 
+/// Every scenario arms 3.5 s in (the estimate has converged by then).
+pub(super) const T_ARM: f64 = 3.5;
+
+/// The take-off of most scenarios: armed at [`T_ARM`], up 5 m.
+pub(super) const TO_5_M: Climb = Climb {
+    at: T_ARM,
+    height: 5.0,
+};
+
 /// Flies a script through the flight software, as a ground station and a companion computer
 /// would: armed and taken off by the commander at `climb`, then the script's setpoints
 /// (`script(t, start, estimate)`, `start` the estimated position at arming) as offboard

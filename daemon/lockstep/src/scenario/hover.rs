@@ -8,17 +8,14 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         wind: WindParams::from_direction(2.0, 1.0, 0.5),
         ..WorldParams::default()
     };
-    let t_arm = 3.5;
+    let t_arm = T_ARM;
     let (eval_start, duration) = (t_arm + 5.0 + 6.0, t_arm + 5.0 + 6.0 + 20.0);
     let (samples, sim_time, landed) = fly(
         opts,
         world,
         duration,
         FuselageMode::Level,
-        Climb {
-            at: t_arm,
-            height: 5.0,
-        },
+        TO_5_M,
         |t, start, _| (t >= t_arm).then(|| takeoff(t, t_arm, start, 5.0)),
     )?;
     let window = || {
@@ -60,7 +57,7 @@ pub fn hover(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
 
 /// `gust`: a 5 m/s gust from the side (east) for 4 s in hover.
 pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
-    let t_arm = 3.5;
+    let t_arm = T_ARM;
     let t_gust = t_arm + 5.0 + 5.0;
     let gust_len = 4.0;
     let duration = t_gust + gust_len + 6.0;
@@ -70,10 +67,7 @@ pub fn gust(opts: &ScenarioOptions) -> Result<ScenarioResult, ScenarioError> {
         WorldParams::default(),
         duration,
         FuselageMode::Level,
-        Climb {
-            at: t_arm,
-            height: 5.0,
-        },
+        TO_5_M,
         |t, start, _| {
             if t < t_arm {
                 return Command::default();

@@ -22,7 +22,7 @@ mod slope;
 
 pub use circle::{CircleParams, circle, posture};
 pub use dash::dash;
-use fly::{Climb, SPOOL_UP, fly};
+use fly::{Climb, SPOOL_UP, T_ARM, TO_5_M, fly};
 pub use hover::{gust, hover};
 pub use slope::slope;
 

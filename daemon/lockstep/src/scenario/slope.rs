@@ -20,7 +20,7 @@ pub fn slope(opts: &ScenarioOptions, slope_deg: f64) -> Result<ScenarioResult, S
         },
         ..WorldParams::default()
     };
-    let t_arm = 3.5;
+    let t_arm = T_ARM;
     let duration = t_arm + 10.0;
     let follow = opts.fuselage == FuselageMode::Follow;
     let mut ground_posture: Option<FuselageMode> = None;
