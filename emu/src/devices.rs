@@ -1,5 +1,8 @@
 //! The emulated devices: each speaks its protocol as the real one does (with the codecs of
 //! `t3_hal::serial`), holds what the rig needs (commands, readings), and answers the driver.
+//!
+//! A little over ~600 lines: a test-support crate's one rig (or its five devices), kept whole so a
+//! bench setup reads it top to bottom.
 
 use bytes::BytesMut;
 use t3_hal::serial::{dxl, maestro, sts, ubx, vesc, vn};

@@ -7,6 +7,9 @@
 //! The rig also measures the serial path: for every motor command the Maestro receives, the time
 //! since the newest TGP IMU packet written before it. With one IMU sample per tick that is the
 //! sample the command answers, as long as the path is shorter than the sample period.
+//!
+//! A little over ~600 lines: a test-support crate's one rig (or its five devices), kept whole so a
+//! bench setup reads it top to bottom.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};

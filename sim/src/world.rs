@@ -1,4 +1,5 @@
 //! [`World`]: the whole simulated vehicle and its surroundings, stepped in lockstep.
+//! (A little over ~600 lines: one step's order — plant, contacts, sensors, truth — in one place.)
 //!
 //! The raw pipeline ([`Model`] + [`rk4_step`]) knows only rigid bodies
 //! and applied wrenches; `World` adds everything a flight stack meets: motor lag and thrust

@@ -1,6 +1,10 @@
 //! The navigation filter of the fuselage: an error-state extended Kalman filter (16 states) on
 //! the FP IMU, as PX4's EKF2 in miniature.
 //!
+//! A little over ~600 lines for a reason: one filter — its state, the propagation, the four
+//! fusions and the resets share the covariance and the delayed-state history; 578 lines of code
+//! and its tests.
+//!
 //! Nominal state: attitude `q` (FP body → NED), velocity `v` and position `p` of the FP (local
 //! NED), gyro bias `b_g`, accelerometer bias `b_a` (body), barometer offset `o`. Error state
 //! `δx = [δθ (world-frame attitude error), δv, δp, δb_g, δb_a, δo]`. The IMU propagates the
