@@ -392,7 +392,7 @@ pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: Cancell
         .collect();
     let first = shared.snap();
     // Events and reached items are told once each, from the state when the link started.
-    let mut told_event = first.event.0;
+    let mut told_event = first.events.count();
     let mut told_note = first.hal_note.seq;
     let mut told_reached = first.mission.reached_count;
     loop {
@@ -432,12 +432,11 @@ pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: Cancell
                 s.hal_note.text(),
             ));
         }
-        if s.event.0 != told_event {
-            told_event = s.event.0;
-            out.extend(statustext(
-                mav::MavSeverity::MAV_SEVERITY_WARNING,
-                s.event.1,
-            ));
+        if s.events.count() != told_event {
+            for text in s.events.since(told_event) {
+                out.extend(statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, text));
+            }
+            told_event = s.events.count();
         }
         let m = &s.mission;
         if m.reached_count != told_reached {

@@ -425,7 +425,7 @@ impl FlightLoop {
             late_ticks,
             tick_work: t3_hal::TickWork::default(),
             mission: commander.mission_status(),
-            event: commander.event(),
+            events: commander.events(),
             fuselage: core.fuselage_mode(),
             actuators: cmd,
             imu_fp: self.imu_fp,

@@ -44,8 +44,8 @@ pub struct Snapshot {
     pub tick_work: t3_hal::TickWork,
     /// The mission's progress.
     pub mission: MissionStatus,
-    /// The commander's last event (a counter and the text), for STATUSTEXT.
-    pub event: (u32, &'static str),
+    /// The commander's recent events (a counter and the last texts), for STATUSTEXT.
+    pub events: crate::commander::Events,
     /// What the fuselage does.
     pub fuselage: FuselageMode,
     /// The actuator command of the tick.
@@ -179,7 +179,7 @@ pub fn initial_snapshot() -> Snapshot {
             state: crate::commander::MissionState::NoMission,
             ..MissionStatus::default()
         },
-        event: (0, ""),
+        events: crate::commander::Events::default(),
         fuselage: FuselageMode::Level,
         actuators: t3_hal::types::ActuatorCommand::Disarmed,
         imu_fp: None,

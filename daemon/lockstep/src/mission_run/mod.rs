@@ -265,11 +265,13 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             }
             seen_reached = status.reached_count;
         }
-        let (ev_count, ev) = c.event();
-        if ev_count != last_event {
-            last_event = ev_count;
-            failsafe = Some(ev);
-            events.push((t, ev));
+        let recent = c.events();
+        if recent.count() != last_event {
+            for ev in recent.since(last_event) {
+                failsafe = Some(ev);
+                events.push((t, ev));
+            }
+            last_event = recent.count();
         }
         // A mission that ends in the air: land (what a script does next).
         if completed && c.armed() && !land_sent && c.mode() != FlightMode::Land && !c.landed() {

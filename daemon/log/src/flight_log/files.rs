@@ -93,7 +93,7 @@ pub(super) fn open(
         writer,
         path,
         last_state: None,
-        last_event: s.snapshot.event.0,
+        last_event: s.snapshot.events.count(),
         last_note: s.snapshot.hal_note.seq,
     })
 }

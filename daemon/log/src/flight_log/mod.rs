@@ -227,9 +227,11 @@ fn run(
             write_state(&mut o.writer, t, &s);
             o.last_state = Some(state);
         }
-        if s.snapshot.event.0 != o.last_event {
-            o.last_event = s.snapshot.event.0;
-            o.writer.log(Level::Warning, t, s.snapshot.event.1);
+        if s.snapshot.events.count() != o.last_event {
+            for text in s.snapshot.events.since(o.last_event) {
+                o.writer.log(Level::Warning, t, text);
+            }
+            o.last_event = s.snapshot.events.count();
         }
         if s.snapshot.hal_note.seq != o.last_note {
             o.last_note = s.snapshot.hal_note.seq;

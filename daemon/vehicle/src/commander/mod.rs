@@ -134,6 +134,49 @@ impl Default for CommanderParams {
     }
 }
 
+/// The commander's recent events (losses, breaches, failsafe reactions, announcements) for the
+/// ground stations' STATUSTEXT and the flight log: a counter and the last [`Events::KEPT`]
+/// texts, so a reader that looks less often than events come (a link task on a loaded machine
+/// sees one snapshot in twenty ticks) still tells each — a single slot lost the first of two.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct Events {
+    count: u32,
+    texts: [&'static str; Events::KEPT],
+}
+
+impl Events {
+    /// How many of the latest are kept.
+    pub const KEPT: usize = 8;
+
+    /// Events so far (wrapping).
+    pub fn count(&self) -> u32 {
+        self.count
+    }
+
+    /// The latest text ("" before the first).
+    pub fn last(&self) -> &'static str {
+        if self.count == 0 {
+            ""
+        } else {
+            self.texts[(self.count.wrapping_sub(1) as usize) % Self::KEPT]
+        }
+    }
+
+    fn push(&mut self, text: &'static str) {
+        self.texts[self.count as usize % Self::KEPT] = text;
+        self.count = self.count.wrapping_add(1);
+    }
+
+    /// The events after the first `told`, oldest first; at most [`Self::KEPT`] (older ones
+    /// are gone).
+    pub fn since(&self, told: u32) -> impl Iterator<Item = &'static str> + '_ {
+        let n = self.count.wrapping_sub(told).min(Self::KEPT as u32);
+        (0..n)
+            .rev()
+            .map(move |k| self.texts[(self.count.wrapping_sub(1 + k) as usize) % Self::KEPT])
+    }
+}
+
 /// How long the rotors spool up after arming, with the collective capped, s.
 const SPOOL_UP: f64 = 1.0;
 /// Largest heading rate of a setpoint, rad/s.
@@ -175,7 +218,7 @@ pub struct Commander {
     breached: bool,
     now: f64,
     last_update: f64,
-    event: (u32, &'static str),
+    events: Events,
     utc_at_zero: Option<f64>,
     /// Offboard was left for lack of setpoints (until a setpoint comes again).
     lost_offboard: bool,
@@ -227,7 +270,7 @@ impl Commander {
             breached: false,
             now: 0.0,
             last_update: 0.0,
-            event: (0, ""),
+            events: Events::default(),
             utc_at_zero: None,
             lost_offboard: false,
             lost_manual: false,
@@ -332,11 +375,16 @@ impl Commander {
     }
     /// The last event worth telling the ground station (a counter and the text).
     pub fn event(&self) -> (u32, &'static str) {
-        self.event
+        (self.events.count(), self.events.last())
+    }
+
+    /// The recent events.
+    pub fn events(&self) -> Events {
+        self.events
     }
 
     fn tell(&mut self, text: &'static str) {
-        self.event = (self.event.0.wrapping_add(1), text);
+        self.events.push(text);
     }
 
     /// Handles a request at the present estimate.
@@ -452,5 +500,30 @@ impl Commander {
             self.sp = *sp;
         }
         g
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Events;
+
+    #[test]
+    fn events_keep_the_last_eight_in_order() {
+        let mut e = Events::default();
+        assert_eq!((e.count(), e.last()), (0, ""));
+        const T: [&str; 10] = ["a", "b", "c", "d", "e", "f", "g", "h", "i", "j"];
+        for t in &T[..2] {
+            e.push(t);
+        }
+        assert_eq!(e.since(0).collect::<Vec<_>>(), ["a", "b"]);
+        assert_eq!(e.since(1).collect::<Vec<_>>(), ["b"]);
+        assert_eq!(e.since(2).count(), 0);
+        for t in &T[2..] {
+            e.push(t);
+        }
+        assert_eq!((e.count(), e.last()), (10, "j"));
+        // Ten since 0, but only the last eight are kept.
+        assert_eq!(e.since(0).collect::<Vec<_>>(), T[2..]);
+        assert_eq!(e.since(8).collect::<Vec<_>>(), ["i", "j"]);
     }
 }
