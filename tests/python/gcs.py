@@ -39,6 +39,11 @@ class Gcs:
                 return m
         return None
 
+    def vehicle_time(self):
+        """The vehicle's clock as last heard (ATTITUDE's time_boot_ms: simulated time), s."""
+        a = self.m.messages.get("ATTITUDE")
+        return a.time_boot_ms / 1000.0 if a is not None else None
+
     def drain(self):
         while self.m.recv_match(blocking=False) is not None:
             pass

@@ -195,11 +195,20 @@ def position():
 
 
 def wait(pred, timeout, what):
-    deadline = time.time() + timeout
-    while time.time() < deadline:
+    """Until `pred` holds. `timeout` is wall time at the simulator's speed: it is measured on the
+    vehicle's clock (timeout x speed s of simulated time), so a loaded machine that runs the
+    simulator slower gives the flight as long; a wall cap of ten times it for a stopped one."""
+    t0 = gcs.vehicle_time()
+    wall_deadline = time.time() + 10 * timeout + 30
+    while time.time() < wall_deadline:
         v = pred()
         if v:
             return v
+        now = gcs.vehicle_time()
+        if t0 is None:
+            t0 = now
+        elif now is not None and now - t0 > timeout * speed:
+            break
     fail("timed out: " + what)
 
 
