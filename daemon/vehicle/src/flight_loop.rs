@@ -13,7 +13,7 @@ use crate::status::{Note, SensorHealth, Snapshot};
 use t3_core::{Estimate, FlightCore, FuselageMode, ServoMode};
 
 /// Applies a validated parameter to the core or the commander, as the table says
-/// ([`crate::params::Apply`]); the failsafe monitor's are [`crate::failsafe::apply_param`]'s.
+/// ([`crate::params::Apply`]); [`FlightLoop::request`] also gives the failsafe monitor its own.
 pub fn apply_param(core: &mut FlightCore, commander: &mut Commander, index: usize, value: f64) {
     use crate::params::Apply;
     match crate::params::PARAMS.get(index).map(|d| d.apply) {
@@ -196,8 +196,10 @@ impl FlightLoop {
     pub fn request(&mut self, request: Request) -> Outcome {
         match request {
             Request::Param { index, value } => {
-                if let Some(def) = crate::params::PARAMS.get(index) {
-                    crate::failsafe::apply_param(self.monitor.params_mut(), def.name, value);
+                if let Some(crate::params::Apply::Failsafe(f)) =
+                    crate::params::PARAMS.get(index).map(|d| d.apply)
+                {
+                    f(self.monitor.params_mut(), value);
                 }
                 apply_param(&mut self.core, &mut self.commander, index, value)
             }

@@ -20,7 +20,7 @@ mod settings;
 
 pub use battery::BatteryModel;
 pub use faults::{Action, FAULTS, Fault, FaultSet};
-pub use settings::{FailsafeParams, apply_param};
+pub use settings::FailsafeParams;
 
 /// What the monitor sees in one tick.
 #[derive(Debug, Clone, Copy)]

@@ -58,18 +58,3 @@ impl Default for FailsafeParams {
         p
     }
 }
-
-/// Sets a failsafe parameter by name (`false`: not one of the monitor's).
-pub fn apply_param(p: &mut FailsafeParams, name: &str, value: f64) -> bool {
-    match crate::params::PARAMS
-        .iter()
-        .find(|d| d.name == name)
-        .map(|d| d.apply)
-    {
-        Some(crate::params::Apply::Failsafe(f)) => {
-            f(p, value);
-            true
-        }
-        _ => false,
-    }
-}
