@@ -20,19 +20,6 @@ use tokio_util::sync::CancellationToken;
 const SPEED: f64 = 4.0;
 const NAN: f32 = f32::NAN;
 
-/// Flies for `secs` of simulated time.
-async fn fly(running: &Running, secs: f64) {
-    common::sim_sleep(running, secs).await;
-}
-
-async fn wait_until(
-    running: &Running,
-    secs_sim: f64,
-    f: impl Fn(&t3_daemon::runtime::Snapshot) -> bool,
-) -> bool {
-    common::sim_wait_until(running, secs_sim, f).await
-}
-
 /// Height above home, m.
 fn height(running: &Running) -> f64 {
     let s = running.snapshot();
@@ -168,7 +155,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
     let cancel = CancellationToken::new();
     let (running, gcs) = common::daemon(SPEED, 5, LinkKind::Gcs, &cancel).await;
     assert!(
-        wait_until(&running, 60.0, |s| s.estimate.healthy && s.home.is_some()).await,
+        common::sim_wait_until(&running, 60.0, |s| s.estimate.healthy && s.home.is_some()).await,
         "never healthy"
     );
     let home_alt = running.snapshot().home.unwrap().alt_m as f32;
@@ -232,22 +219,22 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
     takeoff[6] = home_alt + 4.0;
     assert_eq!(gcs.command(C::MAV_CMD_NAV_TAKEOFF, takeoff).await, ok);
     assert!(
-        wait_until(&running, 20.0, |s| s.mode == FlightMode::Hold && !s.landed).await,
+        common::sim_wait_until(&running, 20.0, |s| s.mode == FlightMode::Hold && !s.landed).await,
         "take-off did not end in Hold"
     );
-    fly(&running, 2.0).await;
+    common::sim_sleep(&running, 2.0).await;
     println!("after take-off to 4 m: {:.2} m", height(&running));
 
     // NAV_TAKEOFF in the air climbs to the altitude asked; asked again, it stays there.
     takeoff[6] = home_alt + 7.0;
     for _ in 0..2 {
         assert_eq!(gcs.command(C::MAV_CMD_NAV_TAKEOFF, takeoff).await, ok);
-        fly(&running, 1.0).await;
+        common::sim_sleep(&running, 1.0).await;
         assert!(
-            wait_until(&running, 20.0, |s| s.mode == FlightMode::Hold).await,
+            common::sim_wait_until(&running, 20.0, |s| s.mode == FlightMode::Hold).await,
             "take-off in the air did not end"
         );
-        fly(&running, 2.0).await;
+        common::sim_sleep(&running, 2.0).await;
         let h = height(&running);
         println!("take-off to 7 m in the air: {h:.2} m");
         assert!(
@@ -312,7 +299,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         })
         .await;
     assert_eq!(r, denied, "COMMAND_INT reposition to 95°N");
-    fly(&running, 2.0).await;
+    common::sim_sleep(&running, 2.0).await;
     let moved = (running.snapshot().estimate.position - p0).norm();
     println!("after the impossible targets: moved {moved:.2} m");
     assert!(
@@ -354,7 +341,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         },
     ))
     .await;
-    fly(&running, 1.0).await;
+    common::sim_sleep(&running, 1.0).await;
     assert_eq!(
         running.snapshot().fuselage,
         fuselage,
@@ -388,7 +375,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         };
         gcs.send(&global).await;
         gcs.send(&absurd_local(i)).await;
-        fly(&running, 0.02).await;
+        common::sim_sleep(&running, 0.02).await;
         worst_tilt = worst_tilt.max(tilt_deg(&running));
     }
     let s = running.snapshot();
@@ -405,7 +392,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         "moved {moved:.2} m towards an impossible target"
     );
     assert_eq!(gcs.mode(4.0, 3.0).await, ok, "back to Hold");
-    fly(&running, 2.0).await;
+    common::sim_sleep(&running, 2.0).await;
 
     // MISSION_CLEAR_ALL while the mission is flown: stop and hold, not the deleted leg on.
     let here = running.snapshot().position().unwrap();
@@ -435,7 +422,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
     );
     assert_eq!(gcs.mode(4.0, 4.0).await, ok, "mission");
     assert!(
-        wait_until(&running, 20.0, |s| s.estimate.velocity[0] > 3.0).await,
+        common::sim_wait_until(&running, 20.0, |s| s.estimate.velocity[0] > 3.0).await,
         "the mission did not fly north"
     );
     gcs.drain().await;
@@ -455,7 +442,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
         .await;
     assert_eq!(acked, Some(mav::MavMissionResult::MAV_MISSION_ACCEPTED));
     let at_clear = running.snapshot().estimate.position;
-    fly(&running, 6.0).await;
+    common::sim_sleep(&running, 6.0).await;
     let s = running.snapshot();
     let on = (s.estimate.position - at_clear).norm();
     println!(
@@ -468,7 +455,7 @@ async fn hostile_values_are_refused_whole_and_the_vehicle_flies_on() {
 
     assert_eq!(gcs.command(C::MAV_CMD_NAV_LAND, [NAN; 7]).await, ok);
     assert!(
-        wait_until(&running, 40.0, |s| !s.armed).await,
+        common::sim_wait_until(&running, 40.0, |s| !s.armed).await,
         "no disarm after landing"
     );
     cancel.cancel();

@@ -15,7 +15,6 @@ use std::time::Duration;
 use common::frame;
 use mavlink::dialects::common::{self as mav, MavMessage};
 use t3_daemon::commander::FlightMode;
-use t3_daemon::daemon::Running;
 use t3_daemon::link::LinkKind;
 use tokio::net::UdpSocket;
 use tokio_util::sync::CancellationToken;
@@ -87,20 +86,6 @@ fn sender(
     });
 }
 
-/// Waits up to `secs_sim` of simulated time for `f`.
-async fn wait_until(
-    running: &Running,
-    secs_sim: f64,
-    f: impl Fn(&t3_daemon::runtime::Snapshot) -> bool,
-) -> bool {
-    common::sim_wait_until(running, secs_sim, f).await
-}
-
-/// Flies for `secs` of simulated time.
-async fn fly(running: &Running, secs: f64) {
-    common::sim_sleep(running, secs).await;
-}
-
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stick_and_attitude_modes_fly_and_time_out() {
     let cancel = CancellationToken::new();
@@ -109,7 +94,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     let (heartbeats, hb_rx) = tokio::sync::watch::channel(true);
     sender(gcs.socket.clone(), gcs.to, stream_rx, hb_rx, cancel.clone());
     assert!(
-        wait_until(&running, 60.0, |s| s.estimate.healthy && s.home.is_some()).await,
+        common::sim_wait_until(&running, 60.0, |s| s.estimate.healthy && s.home.is_some()).await,
         "never healthy"
     );
     let z0 = running.snapshot().estimate.position[2];
@@ -120,7 +105,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         Some(mav::MavResult::MAV_RESULT_DENIED)
     );
     stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
-    fly(&running, 0.5).await;
+    common::sim_sleep(&running, 0.5).await;
 
     // Position: arm, full throttle takes off and climbs, centred holds.
     assert_eq!(
@@ -138,20 +123,20 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     );
     stream.send_replace(Stream::Sticks([0, 0, 1000, 0]));
     assert!(
-        wait_until(&running, 20.0, |s| s.estimate.position[2] < z0 - 4.0).await,
+        common::sim_wait_until(&running, 20.0, |s| s.estimate.position[2] < z0 - 4.0).await,
         "position mode: full throttle did not climb 4 m"
     );
     stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
-    fly(&running, 3.0).await;
+    common::sim_sleep(&running, 3.0).await;
     let a = running.snapshot().estimate;
-    fly(&running, 3.0).await;
+    common::sim_sleep(&running, 3.0).await;
     let b = running.snapshot().estimate;
     let drift = (b.position - a.position).norm();
     println!("position mode, sticks centred: {drift:.3} m in 3 s");
     assert!(drift < 0.3, "position mode drifted {drift:.2} m");
     // Full forward stick: 5 m/s north (MPC's manual speed here).
     stream.send_replace(Stream::Sticks([1000, 0, 500, 0]));
-    fly(&running, 4.0).await;
+    common::sim_sleep(&running, 4.0).await;
     let v = running.snapshot().estimate.velocity;
     println!(
         "position mode, full forward: velocity {:.2} {:.2} {:.2}",
@@ -159,7 +144,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     );
     assert!((v[0] - 5.0).abs() < 0.5 && v[1].abs() < 0.5, "{v}");
     stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
-    fly(&running, 4.0).await;
+    common::sim_sleep(&running, 4.0).await;
     let v = running.snapshot().estimate.velocity;
     assert!(v.norm() < 0.3, "stopped: {v}");
 
@@ -169,7 +154,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     stream.send_replace(Stream::Sticks([0, 500, 750, 0]));
-    fly(&running, 2.0).await;
+    common::sim_sleep(&running, 2.0).await;
     let e = running.snapshot().estimate;
     println!(
         "altitude mode, throttle 0.75 and half right stick: climb {:.2} m/s, east {:.2} m/s",
@@ -178,7 +163,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     assert!(-e.velocity[2] > 0.5, "climb rate {}", -e.velocity[2]);
     assert!(e.velocity[1] > 1.0, "east speed {}", e.velocity[1]);
     stream.send_replace(Stream::Sticks([0, -500, 500, 0]));
-    fly(&running, 2.0).await;
+    common::sim_sleep(&running, 2.0).await;
     stream.send_replace(Stream::Sticks([0, 0, 500, 0]));
 
     // Stabilized: mid throttle is about the weight (the height changes slowly).
@@ -186,7 +171,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         gcs.mode(7.0, 0.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
-    fly(&running, 2.0).await;
+    common::sim_sleep(&running, 2.0).await;
     let vz = running.snapshot().estimate.velocity[2];
     println!("stabilized, mid throttle: vertical speed {vz:.2} m/s");
     assert!(vz.abs() < 1.0, "{vz}");
@@ -195,7 +180,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     stream.send_replace(Stream::Nothing);
     let told = gcs.status_text(2.0, "Manual control lost").await;
     assert!(told.is_some(), "no STATUSTEXT on stick loss");
-    assert!(wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
+    assert!(common::sim_wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
 
     // Offboard attitude: pitch 8° nose down at the hover collective accelerates north.
     let v = t3_config::Vehicle::default();
@@ -204,13 +189,13 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         pitch_deg: -8.0,
         thrust: hover / 8f32.to_radians().cos(),
     });
-    fly(&running, 0.5).await;
+    common::sim_sleep(&running, 0.5).await;
     assert_eq!(
         gcs.mode(6.0, 0.0).await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
     let v0 = running.snapshot().estimate.velocity;
-    fly(&running, 2.0).await;
+    common::sim_sleep(&running, 2.0).await;
     let v1 = running.snapshot().estimate.velocity;
     let accel = (v1[0] - v0[0]) / 2.0;
     println!(
@@ -222,8 +207,8 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     stream.send_replace(Stream::Nothing);
     let told = gcs.status_text(2.0, "Offboard setpoints lost").await;
     assert!(told.is_some(), "no STATUSTEXT on setpoint loss");
-    assert!(wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
-    fly(&running, 6.0).await;
+    assert!(common::sim_wait_until(&running, 2.0, |s| s.mode == FlightMode::Hold).await);
+    common::sim_sleep(&running, 6.0).await;
 
     // DO_CHANGE_SPEED, then a go-to (DO_REPOSITION, local target from lat/lon): the cruise is
     // the speed asked.
@@ -256,7 +241,7 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
         .await,
         Some(mav::MavResult::MAV_RESULT_ACCEPTED)
     );
-    fly(&running, 6.0).await;
+    common::sim_sleep(&running, 6.0).await;
     let vn = running.snapshot().estimate.velocity[0];
     println!("go-to after DO_CHANGE_SPEED 2 m/s: cruising at {vn:.2} m/s");
     assert!((vn - 2.0).abs() < 0.3, "{vn}");
@@ -270,11 +255,11 @@ async fn stick_and_attitude_modes_fly_and_time_out() {
     let lost = gcs.status_text(13.0, "Ground station link lost").await;
     assert!(lost.is_some(), "ground station loss not reported");
     assert!(
-        wait_until(&running, 1.0, |s| s.gcs_connected == Some(false)).await,
+        common::sim_wait_until(&running, 1.0, |s| s.gcs_connected == Some(false)).await,
         "the flight thread was not told of the loss"
     );
     assert!(
-        wait_until(&running, 40.0, |s| !s.armed).await,
+        common::sim_wait_until(&running, 40.0, |s| !s.armed).await,
         "no auto-disarm after landing"
     );
     cancel.cancel();
