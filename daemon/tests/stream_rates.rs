@@ -269,3 +269,110 @@ async fn the_streams_say_what_the_vehicle_does_at_rest() {
     cancel.cancel();
     running.stop().unwrap();
 }
+
+/// Arrival times (paused clock) of our HEARTBEATs on `socket` within `secs`.
+async fn heartbeats(socket: &UdpSocket, secs: f64) -> Vec<tokio::time::Instant> {
+    let mut at = Vec::new();
+    let mut buf = vec![0u8; 4096];
+    let deadline = tokio::time::Instant::now() + Duration::from_secs_f64(secs);
+    while tokio::time::Instant::now() < deadline {
+        let Ok(Ok(n)) = tokio::time::timeout(Duration::from_millis(5), socket.recv(&mut buf)).await
+        else {
+            continue;
+        };
+        let mut r = mavlink::MavlinkReader::new(&buf[..n]);
+        while let Ok((h, m)) = r.read_any_message::<MavMessage>() {
+            if h.system_id == 1 && matches!(m, MavMessage::HEARTBEAT(_)) {
+                at.push(tokio::time::Instant::now());
+            }
+        }
+    }
+    at
+}
+
+/// MAVSDK's offboard start: `Offboard.set_*()` begins a setpoint stream, `Offboard.start()`
+/// switches to Offboard, and a HEARTBEAT without Offboard arriving in between makes MAVSDK drop
+/// its setpoints (start() then fails with NO_SETPOINT_SET). A heartbeat due just after a stream
+/// begins waits 150 ms for the switch; the schedule keeps its phase otherwise. On a paused clock.
+#[tokio::test(start_paused = true)]
+async fn a_heartbeat_due_as_an_offboard_stream_begins_waits_for_the_switch() {
+    let onboard = UdpSocket::bind("127.0.0.1:0").await.unwrap();
+    let cancel = CancellationToken::new();
+    let (requests, snapshot, _flight_end) = t3_daemon::runtime::channels(ready_snapshot());
+    let setup = LinkSetup {
+        watchdog: None,
+        joint_travel: [0.5, 0.5],
+        identity: t3_config::daemon::Identity::Px4,
+        system_id: 1,
+        params: t3_daemon::params::defaults(),
+        state_dir: None,
+        lists: Vec::new(),
+        log_dir: None,
+        tlog: None,
+        signing: None,
+    };
+    let links = vec![UdpLinkConfig {
+        bind: "127.0.0.1:0".parse().unwrap(),
+        peer: Some(onboard.local_addr().unwrap()),
+        kind: LinkKind::Onboard,
+    }];
+    let bound = serve(
+        links,
+        vec![],
+        vec![],
+        setup,
+        requests,
+        snapshot,
+        cancel.clone(),
+    )
+    .await
+    .unwrap();
+    let ms = |d: Duration| d.as_secs_f64() * 1000.0;
+    let first = heartbeats(&onboard, 1.5).await;
+    let t0 = *first.last().expect("heartbeats");
+    // 50 ms before the next heartbeat is due, a velocity setpoint (MAVSDK's set_velocity_ned).
+    tokio::time::sleep_until(t0 + Duration::from_millis(950)).await;
+    let sp = MavMessage::SET_POSITION_TARGET_LOCAL_NED(mav::SET_POSITION_TARGET_LOCAL_NED_DATA {
+        target_system: 1,
+        target_component: 1,
+        coordinate_frame: mav::MavFrame::MAV_FRAME_LOCAL_NED,
+        type_mask: mav::PositionTargetTypemask::from_bits_truncate(0b1101_1100_0111),
+        ..mav::SET_POSITION_TARGET_LOCAL_NED_DATA::DEFAULT
+    });
+    let sent = tokio::time::Instant::now();
+    onboard
+        .send_to(&common::frame(&sp), bound[0])
+        .await
+        .unwrap();
+    let after = heartbeats(&onboard, 2.3).await;
+    assert!(after.len() >= 2, "{} heartbeats", after.len());
+    let (wait, next) = (ms(after[0] - sent), ms(after[1] - t0));
+    println!(
+        "heartbeat due 50 ms after the setpoint came {wait:.0} ms after it; the next at t0 + {next:.0} ms"
+    );
+    assert!(
+        (140.0..=175.0).contains(&wait),
+        "the heartbeat came {wait:.0} ms after the stream began (hold-off 150 ms)"
+    );
+    assert!(
+        (1990.0..=2015.0).contains(&next),
+        "the schedule lost its phase: next at t0 + {next:.0} ms"
+    );
+    // A stream that goes on (20 Hz) holds no later heartbeat: only its beginning does.
+    let mut t = tokio::time::Instant::now();
+    let end = t + Duration::from_secs(3);
+    let mut beats = 0;
+    while t < end {
+        onboard
+            .send_to(&common::frame(&sp), bound[0])
+            .await
+            .unwrap();
+        beats += heartbeats(&onboard, 0.05).await.len();
+        t = tokio::time::Instant::now();
+    }
+    assert!(
+        (2..=4).contains(&beats),
+        "{beats} heartbeats in 3 s of a 20 Hz stream"
+    );
+    cancel.cancel();
+}

@@ -115,7 +115,7 @@ print("parameters: out of range, NaN, wrong type, read-only refused; unknown -> 
 
 # Command arguments.
 cases = [
-    ("takeoff below home", (M.MAV_CMD_NAV_TAKEOFF, NAN, NAN, NAN, NAN, NAN, NAN, -500.0), M.MAV_RESULT_DENIED),
+    ("takeoff to 1e6 m AMSL", (M.MAV_CMD_NAV_TAKEOFF, NAN, NAN, NAN, NAN, NAN, NAN, 1e6), M.MAV_RESULT_DENIED),
     ("DO_SET_MODE NaN", (M.MAV_CMD_DO_SET_MODE, 1, NAN, NAN), M.MAV_RESULT_DENIED),
     ("DO_SET_MODE 99/0", (M.MAV_CMD_DO_SET_MODE, 1, 99, 0), M.MAV_RESULT_DENIED),
     ("SET_MESSAGE_INTERVAL NaN", (M.MAV_CMD_SET_MESSAGE_INTERVAL, 30, NAN), M.MAV_RESULT_DENIED),

@@ -103,11 +103,14 @@ fn command_request(
             if alt.is_infinite() || (alt.is_finite() && alt.abs() > validate::ALTITUDE_LIMIT_M) {
                 return Err(denied);
             }
+            // Below home plus MIS_TAKEOFF_ALT (MAVProxy's `takeoff 5` is 5 m AMSL) the
+            // commander raises it to MIS_TAKEOFF_ALT and says so, as PX4's navigator does;
+            // without a home it is MIS_TAKEOFF_ALT.
             let altitude = match (alt.is_finite(), shared.identity, s.home.map(|h| h.alt_m)) {
                 (false, _, _) => f64::NAN,
-                (true, t3_config::daemon::Identity::Generic, _) if alt > 0.0 => alt,
-                (true, t3_config::daemon::Identity::Px4, Some(h)) if alt > h => alt - h,
-                (true, _, _) => return Err(denied),
+                (true, t3_config::daemon::Identity::Generic, _) => alt,
+                (true, t3_config::daemon::Identity::Px4, Some(h)) => alt - h,
+                (true, t3_config::daemon::Identity::Px4, None) => f64::NAN,
             };
             Request::Takeoff { altitude }
         }
@@ -379,17 +382,17 @@ pub(super) async fn handle_command(
     }
 }
 
-/// A heartbeat on every arm and mode change: sent once the flight thread has published the state
-/// that includes the change (its next snapshot, within a tick or two).
+/// CURRENT_MODE on every accepted command (an arming, a mode change): sent once the flight
+/// thread has published the state that includes the change (its next snapshot, within a tick or
+/// two). HEARTBEAT stays on its fixed 1 Hz schedule, as PX4's: MAVSDK stops the offboard
+/// setpoints it was asked to send when a heartbeat without Offboard arrives between
+/// `Offboard.set_*()` and `Offboard.start()`, and a heartbeat sent right after the ARM or mode
+/// ACK would land in exactly that moment.
 pub(super) async fn announce(link: &Link, shared: &Shared) {
     let mut rx = shared.snapshot.clone();
     rx.mark_unchanged();
     let _ = tokio::time::timeout(Duration::from_millis(100), rx.changed()).await;
-    let (hb, cm) = {
-        let s = rx.borrow();
-        (heartbeat(shared, &s), current_mode(&s))
-    };
-    link.broadcast(&hb).await;
+    let cm = current_mode(&rx.borrow());
     link.broadcast(&cm).await;
 }
 

@@ -90,6 +90,16 @@ pub(super) fn device_information(shared: &Shared, s: &Snapshot) -> MavMessage {
             | F::GIMBAL_DEVICE_CAP_FLAGS_HAS_ROLL_LOCK
             | F::GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_AXIS
             | F::GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_LOCK,
+        // The 32-bit capability flags (MAVLink 2 extension) say the same; the generated DEFAULT
+        // would be the first flag (HAS_RETRACT).
+        cap_flags2: {
+            use mav::GimbalDeviceCapFlags as F2;
+            F2::GIMBAL_DEVICE_CAP_FLAGS_HAS_NEUTRAL
+                | F2::GIMBAL_DEVICE_CAP_FLAGS_HAS_ROLL_AXIS
+                | F2::GIMBAL_DEVICE_CAP_FLAGS_HAS_ROLL_LOCK
+                | F2::GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_AXIS
+                | F2::GIMBAL_DEVICE_CAP_FLAGS_HAS_PITCH_LOCK
+        },
         vendor_name: "T3".into(),
         model_name: "fuselage joint".into(),
         gimbal_device_id: DEVICE_ID,

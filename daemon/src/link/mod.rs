@@ -211,6 +211,9 @@ struct Shared {
     /// The watchdog's finding once the flight thread ended or stalled: the vehicle is no longer
     /// flown, and HEARTBEAT and SYS_STATUS say so.
     flight_failure: Mutex<Option<String>>,
+    /// Offboard setpoints: when the last arrived, and when the stream it belongs to began (a
+    /// setpoint after a silence of [`telemetry::SETPOINT_STREAM_GAP`] begins one).
+    offboard_stream: Mutex<Option<(tokio::time::Instant, tokio::time::Instant)>>,
 }
 
 /// Signing, as the links use it: the shared signer, where a provisioned key is written, and

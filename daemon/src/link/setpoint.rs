@@ -48,6 +48,17 @@ fn offer(shared: &Shared, sp: OffboardSetpoint) {
         || sp.acceleration.is_some()
         || sp.attitude.is_some();
     if useful {
+        let now = tokio::time::Instant::now();
+        let mut stream = shared
+            .offboard_stream
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        let began = match *stream {
+            Some((last, began)) if now - last < super::telemetry::SETPOINT_STREAM_GAP => began,
+            _ => now,
+        };
+        *stream = Some((now, began));
+        drop(stream);
         // A full queue drops this one; the next arrives within 50 ms.
         let _ = shared.requests.send(Request::Offboard(sp));
     }

@@ -48,6 +48,7 @@ pub(in crate::link) fn shared_state(
         gcs_heard: Mutex::new(None),
         signing: setup.signing.clone(),
         flight_failure: Mutex::new(None),
+        offboard_stream: Mutex::new(None),
     })
 }
 impl Shared {

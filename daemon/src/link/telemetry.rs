@@ -3,6 +3,7 @@
 
 use super::*;
 use std::sync::atomic::Ordering::Relaxed;
+use t3_vehicle::commander::FlightPhase;
 
 /// STATUSTEXT for `text`: one message when it fits in 50 bytes, else chunks of 50 with a
 /// shared non-zero `id` and `chunk_seq` 0, 1, … (MAVLink 2's long status texts; the last chunk
@@ -279,12 +280,28 @@ pub(super) fn telemetry(
                 } else {
                     -1
                 },
-                current_consumed: -1,
+                current_consumed: if s.battery_drawn_mah.is_finite() {
+                    s.battery_drawn_mah.round().min(f64::from(i32::MAX)) as i32
+                } else {
+                    -1
+                },
                 energy_consumed: -1,
-                battery_remaining: -1,
+                battery_remaining: battery_percent(s),
                 temperature: i16::MAX,
                 battery_function: mav::MavBatteryFunction::MAV_BATTERY_FUNCTION_ALL,
                 mavtype: mav::MavBatteryType::MAV_BATTERY_TYPE_LIPO,
+                // The generated DEFAULT of a bitmask is its first flag (here DEEP_DISCHARGE):
+                // every bitmask is set explicitly.
+                fault_bitmask: mav::MavBatteryFault::empty(),
+                charge_state: match s.battery_warning {
+                    _ if !s.battery_remaining.is_finite() => {
+                        mav::MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_UNDEFINED
+                    }
+                    0 => mav::MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_OK,
+                    1 => mav::MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_LOW,
+                    2 => mav::MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_CRITICAL,
+                    _ => mav::MavBatteryChargeState::MAV_BATTERY_CHARGE_STATE_EMERGENCY,
+                },
                 ..mav::BATTERY_STATUS_DATA::DEFAULT
             }));
         }
@@ -292,10 +309,11 @@ pub(super) fn telemetry(
             out.push(MavMessage::EXTENDED_SYS_STATE(
                 mav::EXTENDED_SYS_STATE_DATA {
                     vtol_state: mav::MavVtolState::MAV_VTOL_STATE_UNDEFINED,
-                    landed_state: if !s.armed || s.landed {
-                        mav::MavLandedState::MAV_LANDED_STATE_ON_GROUND
-                    } else {
-                        mav::MavLandedState::MAV_LANDED_STATE_IN_AIR
+                    landed_state: match s.phase {
+                        FlightPhase::OnGround => mav::MavLandedState::MAV_LANDED_STATE_ON_GROUND,
+                        FlightPhase::Takeoff => mav::MavLandedState::MAV_LANDED_STATE_TAKEOFF,
+                        FlightPhase::InAir => mav::MavLandedState::MAV_LANDED_STATE_IN_AIR,
+                        FlightPhase::Landing => mav::MavLandedState::MAV_LANDED_STATE_LANDING,
                     },
                 },
             ));
@@ -347,6 +365,13 @@ pub(super) fn telemetry(
                     onboard_control_sensors_present: present,
                     onboard_control_sensors_enabled: present,
                     onboard_control_sensors_health: health,
+                    // Bitmasks are set explicitly (the generated DEFAULT is the first flag).
+                    onboard_control_sensors_present_extended:
+                        mav::MavSysStatusSensorExtended::empty(),
+                    onboard_control_sensors_enabled_extended:
+                        mav::MavSysStatusSensorExtended::empty(),
+                    onboard_control_sensors_health_extended: mav::MavSysStatusSensorExtended::empty(
+                    ),
                     voltage_battery: if s.battery_v.is_finite() {
                         (s.battery_v * 1000.0) as u16
                     } else {
@@ -357,7 +382,7 @@ pub(super) fn telemetry(
                     } else {
                         -1
                     },
-                    battery_remaining: -1,
+                    battery_remaining: battery_percent(s),
                     // Frames the links dropped for signing: the total, and by reason
                     // (unsigned, MAVLink 1, wrong signature, replayed).
                     errors_comm: sign_count(shared, |c| c.total()),
@@ -373,12 +398,41 @@ pub(super) fn telemetry(
     out
 }
 
+/// The remaining charge in percent, as SYS_STATUS and BATTERY_STATUS carry it (−1: unknown).
+fn battery_percent(s: &Snapshot) -> i8 {
+    if s.battery_remaining.is_finite() {
+        (s.battery_remaining * 100.0).round().clamp(0.0, 100.0) as i8
+    } else {
+        -1
+    }
+}
+
 /// A signing counter for SYS_STATUS (saturating at u16::MAX; 0 without signing).
 fn sign_count(shared: &Shared, f: impl Fn(&super::signing::Counters) -> u64) -> u16 {
     shared
         .signing
         .as_ref()
         .map_or(0, |s| f(&s.signer.counters).min(u64::from(u16::MAX)) as u16)
+}
+
+/// Offboard setpoints further apart than this are two streams (MAVSDK sends at 20 Hz).
+pub(super) const SETPOINT_STREAM_GAP: Duration = Duration::from_millis(500);
+
+/// How long a HEARTBEAT waits after an offboard setpoint stream begins outside Offboard. A
+/// client that begins one (MAVSDK's `Offboard.set_*()`) switches to Offboard next
+/// (`Offboard.start()`); MAVSDK drops its setpoints when a heartbeat without Offboard arrives in
+/// between, so the heartbeat due in that moment waits for the switch (or this long: it comes
+/// late by at most this, once per stream).
+const HEARTBEAT_HOLD_OFF: Duration = Duration::from_millis(150);
+
+/// Whether the heartbeat due now waits (see [`HEARTBEAT_HOLD_OFF`]).
+fn heartbeat_waits(shared: &Shared, s: &Snapshot, now: tokio::time::Instant) -> bool {
+    s.mode != t3_vehicle::commander::FlightMode::Offboard
+        && shared
+            .offboard_stream
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .is_some_and(|(_, began)| now - began < HEARTBEAT_HOLD_OFF)
 }
 
 pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: CancellationToken) {
@@ -407,7 +461,12 @@ pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: Cancell
             .unwrap_or_else(|e| e.into_inner())
             .clone();
         let s = shared.snap();
+        let hold_heartbeat = heartbeat_waits(&shared, &s, now);
         let due = |id: u32| {
+            if id == 0 && hold_heartbeat {
+                // Stays due: it goes out on the first tick after the hold-off.
+                return false;
+            }
             let Some(Some(d)) = intervals.iter().find(|e| e.0 == id).map(|e| e.1) else {
                 return false;
             };

@@ -418,6 +418,21 @@ impl FlightLoop {
             home,
             battery_v: self.battery.0,
             battery_a: self.battery.1,
+            battery_remaining: self.monitor.battery_remaining(),
+            battery_drawn_mah: self.monitor.battery_drawn_mah(),
+            battery_warning: {
+                use crate::failsafe::Fault;
+                let a = self.monitor.active();
+                [
+                    Fault::BatteryLow,
+                    Fault::BatteryCritical,
+                    Fault::BatteryEmergency,
+                ]
+                .into_iter()
+                .filter(|f| a.contains(*f))
+                .count() as u8
+            },
+            phase: commander.phase(),
             gnss: self.gnss,
             throttle: if commander.armed() {
                 core.status().thrust / self.max_collective

@@ -178,6 +178,16 @@ pub const PARAMS: &[ParamDef] = &[
         apply: Apply::Commander(|p, v| p.offboard_loss = v),
     },
     ParamDef {
+        name: "COM_DISARM_PRFLT",
+        default: ParamValue::Real(10.0),
+        min: -1.0,
+        max: 20.0,
+        unit: "s",
+        description: "Armed on the ground without taking off this long: disarm (0 or less: never)",
+        reboot_required: false,
+        apply: Apply::Commander(|p, v| p.disarm_preflight = v),
+    },
+    ParamDef {
         name: "GF_ACTION",
         default: ParamValue::Int(2),
         min: 0.0,

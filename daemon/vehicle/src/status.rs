@@ -29,6 +29,15 @@ pub struct Snapshot {
     pub battery_v: f64,
     /// Battery current, A (NaN when unknown).
     pub battery_a: f64,
+    /// Estimated remaining charge, fraction (NaN when unknown): the failsafe monitor's.
+    pub battery_remaining: f64,
+    /// Charge drawn since the start, mAh (NaN when unknown).
+    pub battery_drawn_mah: f64,
+    /// The battery's warning level: 0 none, 1 low, 2 critical, 3 emergency (the thresholds
+    /// BAT_LOW_THR, BAT_CRIT_THR, BAT_EMERGEN_THR crossed).
+    pub battery_warning: u8,
+    /// Where the vehicle is in its flight (on the ground, taking off, flying, landing).
+    pub phase: crate::commander::FlightPhase,
     /// The last GNSS fix.
     pub gnss: Option<t3_hal::types::GnssSample>,
     /// Collective thrust asked for, as a fraction of the maximum.
@@ -166,6 +175,10 @@ pub fn initial_snapshot() -> Snapshot {
         home: None,
         battery_v: f64::NAN,
         battery_a: f64::NAN,
+        battery_remaining: f64::NAN,
+        battery_drawn_mah: f64::NAN,
+        battery_warning: 0,
+        phase: crate::commander::FlightPhase::OnGround,
         gnss: None,
         throttle: 0.0,
         sensors: SensorHealth::default(),

@@ -16,6 +16,8 @@ impl Commander {
         }
         self.armed = true;
         self.arm_time = self.now;
+        self.idle_since = self.now;
+        self.flown = false;
         // Keep the heading it has.
         let (_, _, heading) = est.q_fp.euler_angles();
         self.yaw = heading;
@@ -60,6 +62,7 @@ impl Commander {
         self.lost_manual = false;
         self.takeoff_from = None;
         self.land_from = None;
+        self.then_go = None;
         self.leg = None;
         self.ground_contact = false;
         self.landed = true;
@@ -105,6 +108,38 @@ mod tests {
         assert!(!b.c.armed());
         assert_eq!(b.c.mode(), FlightMode::Hold);
         assert_eq!(b.tick().setpoint, None, "disarmed: no setpoint");
+    }
+
+    #[test]
+    fn armed_on_the_ground_without_a_take_off_it_disarms_after_com_disarm_prflt() {
+        let mut b = Bench::new();
+        assert_eq!(b.c.params_mut().disarm_preflight, 10.0, "PX4's default");
+        b.ask(Request::Arm { force: false });
+        let told = b.c.events().count();
+        let took = b.run_until(30.0, |b| !b.c.armed()).expect("disarms");
+        assert!((took - 10.0).abs() < 0.02, "after {took} s");
+        assert_eq!(
+            b.c.events().since(told).last(),
+            Some("Disarmed: no take-off within COM_DISARM_PRFLT")
+        );
+        // A command that asks it to fly restarts the wait.
+        let mut b = Bench::new();
+        b.ask(Request::Arm { force: false });
+        b.run(8.0);
+        b.ask(Request::SetMode(FlightMode::Hold));
+        b.run(8.0);
+        assert!(b.c.armed(), "8 s after the Hold");
+        b.run(2.1);
+        assert!(!b.c.armed());
+        // Flown and landed by hand (Position, throttle down), it does not apply; nor at 0.
+        let mut b = Bench::hovering(3.0);
+        b.run(12.0);
+        assert!(b.c.armed());
+        let mut b = Bench::new();
+        b.c.params_mut().disarm_preflight = 0.0;
+        b.ask(Request::Arm { force: false });
+        b.run(30.0);
+        assert!(b.c.armed(), "COM_DISARM_PRFLT 0: never");
     }
 
     #[test]

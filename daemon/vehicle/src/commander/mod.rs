@@ -86,6 +86,22 @@ pub struct MissionStatus {
     pub reached: [u16; 16],
 }
 
+/// Where the vehicle is in its flight (EXTENDED_SYS_STATE's landed state): on the ground
+/// (disarmed, or armed and not yet off it), climbing out of a take-off, flying, or descending in
+/// a landing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FlightPhase {
+    /// On the ground.
+    #[default]
+    OnGround,
+    /// Off the ground, climbing in a take-off.
+    Takeoff,
+    /// Flying.
+    InAir,
+    /// Descending in a landing (Land, the end of a return or of a mission).
+    Landing,
+}
+
 /// Tunables of the navigation (parameters).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CommanderParams {
@@ -108,6 +124,9 @@ pub struct CommanderParams {
     pub fence_action: i32,
     /// Largest height above home, m; 0 for none (GF_MAX_VER_DIST).
     pub fence_max_height: f64,
+    /// Armed on the ground without taking off this long: disarm, s; 0 or less for never
+    /// (COM_DISARM_PRFLT).
+    pub disarm_preflight: f64,
 }
 
 impl Default for CommanderParams {
@@ -124,6 +143,7 @@ impl Default for CommanderParams {
             manual_speed: 5.0,
             fence_action: 0,
             fence_max_height: 0.0,
+            disarm_preflight: 0.0,
         };
         for d in crate::params::PARAMS {
             if let crate::params::Apply::Commander(f) = d.apply {
@@ -224,6 +244,13 @@ pub struct Commander {
     lost_offboard: bool,
     /// A stick mode was left for lack of input (until input comes again).
     lost_manual: bool,
+    /// Off the ground since the arming.
+    flown: bool,
+    /// Since when the pre-flight auto-disarm counts (the arming, or the last request that
+    /// asked it to fly).
+    idle_since: f64,
+    /// A reposition asked for on the ground, flown once the take-off it started ends.
+    then_go: Option<(V3, Option<f64>, Option<f64>)>,
 }
 
 fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
@@ -274,6 +301,9 @@ impl Commander {
             utc_at_zero: None,
             lost_offboard: false,
             lost_manual: false,
+            flown: false,
+            idle_since: 0.0,
+            then_go: None,
         }
     }
 
@@ -303,6 +333,9 @@ impl Commander {
         use crate::failsafe::Action;
         if !self.armed {
             return;
+        }
+        if !matches!(action, Action::None | Action::Warn) {
+            self.then_go = None;
         }
         let landing = self.mode == FlightMode::Land
             || (self.mode == FlightMode::Return && matches!(self.ret, ReturnPhase::Land));
@@ -387,8 +420,44 @@ impl Commander {
         self.events.push(text);
     }
 
+    /// Where the vehicle is in its flight.
+    pub fn phase(&self) -> FlightPhase {
+        if !self.armed || self.landed {
+            FlightPhase::OnGround
+        } else if self.takeoff_from.is_some()
+            && matches!(self.mode, FlightMode::Takeoff | FlightMode::Mission)
+        {
+            FlightPhase::Takeoff
+        } else if self.land_from.is_some()
+            && matches!(
+                self.mode,
+                FlightMode::Land | FlightMode::Return | FlightMode::Mission
+            )
+        {
+            FlightPhase::Landing
+        } else {
+            FlightPhase::InAir
+        }
+    }
+
     /// Handles a request at the present estimate.
     pub fn handle(&mut self, request: Request, est: &Estimate) -> Outcome {
+        let asks_to_fly = matches!(
+            request,
+            Request::Takeoff { .. } | Request::SetMode(_) | Request::Reposition { .. }
+        );
+        if asks_to_fly || matches!(request, Request::Land | Request::Disarm { .. }) {
+            // A new command replaces a reposition waiting for its take-off to end.
+            self.then_go = None;
+        }
+        let outcome = self.dispatch(request, est);
+        if asks_to_fly && outcome == Outcome::Accepted {
+            self.idle_since = self.now;
+        }
+        outcome
+    }
+
+    fn dispatch(&mut self, request: Request, est: &Estimate) -> Outcome {
         match request {
             Request::Arm { force: _ } => self.arm(est),
             Request::Disarm { force } => self.disarm_request(force),
@@ -457,6 +526,17 @@ impl Commander {
                 thrust_limit: None,
             };
         }
+        // PX4's pre-flight auto-disarm (COM_DISARM_PRFLT): armed, never off the ground, and
+        // nothing asked it to fly for that long.
+        let wait = self.params.disarm_preflight;
+        if !self.flown && self.landed && wait > 0.0 && now - self.idle_since >= wait {
+            self.tell("Disarmed: no take-off within COM_DISARM_PRFLT");
+            self.disarm();
+            return Guidance {
+                setpoint: None,
+                thrust_limit: None,
+            };
+        }
         // Losses: offboard setpoints and stick input time out into Hold (PX4's default action).
         if self.mode == FlightMode::Offboard && self.offboard_setpoint().is_none() {
             self.tell("Offboard setpoints lost: holding");
@@ -499,6 +579,7 @@ impl Commander {
             sp.yaw = self.yaw_out;
             self.sp = *sp;
         }
+        self.flown |= !self.landed;
         g
     }
 }

@@ -202,6 +202,15 @@ impl Monitor {
         self.remaining
     }
 
+    /// Charge drawn since the start, mAh (NaN until a battery sample).
+    pub fn battery_drawn_mah(&self) -> f64 {
+        if self.remaining.is_finite() {
+            self.drawn_mah
+        } else {
+            f64::NAN
+        }
+    }
+
     /// One tick.
     pub fn update(&mut self, o: &Observation<'_>) -> Decision {
         let p = self.params;

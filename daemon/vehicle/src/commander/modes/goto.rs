@@ -1,4 +1,5 @@
-//! The guided go-to (DO_REPOSITION, flown in Hold as PX4 does) and the speed change
+//! The guided go-to (DO_REPOSITION, flown in Hold as PX4 does; armed on the ground, after a
+//! take-off to the target's height) and the speed change
 //! (DO_CHANGE_SPEED): legs to a target, passing through a waypoint towards the next one at a
 //! speed that falls with the turn.
 
@@ -17,8 +18,19 @@ impl Commander {
         yaw: Option<f64>,
         est: &Estimate,
     ) -> Outcome {
-        if !self.armed || self.landed {
-            return Outcome::Denied("Reposition denied: not flying".into());
+        if !self.armed {
+            return Outcome::Denied("Reposition denied: disarmed".into());
+        }
+        if self.landed {
+            // Armed on the ground, as PX4's navigator does: take off (to the target's height
+            // above home, at least MIS_TAKEOFF_ALT), then go there. A pause has nothing to do.
+            if target.iter().all(|c| !c.is_finite()) {
+                return Outcome::Accepted;
+            }
+            let base = self.home.map_or(est.position[2], |h| h[2]);
+            self.start_takeoff(base - target[2], est);
+            self.then_go = Some((target, speed, yaw));
+            return Outcome::Accepted;
         }
         let here = self.sp.position;
         let t = V3::new(
@@ -228,16 +240,63 @@ mod tests {
     }
 
     #[test]
-    fn a_reposition_on_the_ground_is_denied() {
+    fn a_reposition_armed_on_the_ground_takes_off_then_goes() {
+        let mut b = Bench::new();
+        let target = V3::new(10.0, 0.0, -6.0);
+        let go = Request::Reposition {
+            target,
+            speed: None,
+            yaw: None,
+        };
+        assert!(matches!(b.ask(go.clone()), Outcome::Denied(_)), "disarmed");
+        b.ask(Request::Arm { force: false });
+        // MAVSDK's goto_location: Hold first (which stops a take-off on the ground), then
+        // DO_REPOSITION.
+        b.ask(Request::Takeoff { altitude: f64::NAN });
+        b.run(1.0);
+        b.ask(Request::SetMode(FlightMode::Hold));
+        assert_eq!(b.ask(go), Outcome::Accepted);
+        assert_eq!(b.c.mode(), FlightMode::Takeoff);
+        // Straight up first: no horizontal move until at the target's height.
+        let mut drift = 0.0f64;
+        b.run_until(30.0, |b| {
+            drift = drift.max(b.est.position.xy().norm());
+            b.c.mode() == FlightMode::Hold
+        })
+        .expect("the take-off ends");
+        assert!(drift < 1e-9, "moved {drift} m while climbing");
+        assert!((b.height() - 6.0).abs() < 0.2, "{} m", b.height());
+        b.run_until(30.0, |b| (b.est.position - target).norm() < 1e-3)
+            .expect("then flies to the target");
+        assert_eq!(b.c.mode(), FlightMode::Hold);
+        // A target below MIS_TAKEOFF_ALT: the take-off goes to it, then down to the target.
         let mut b = Bench::new();
         b.ask(Request::Arm { force: false });
-        assert!(matches!(
+        let low = V3::new(0.0, 5.0, -1.0);
+        b.ask(Request::Reposition {
+            target: low,
+            speed: None,
+            yaw: None,
+        });
+        let mut top = 0.0f64;
+        b.run_until(30.0, |b| {
+            top = top.max(b.height());
+            (b.est.position - low).norm() < 1e-3
+        })
+        .expect("reaches the low target");
+        assert!((top - 2.5).abs() < 0.25, "climbed to {top} m first");
+        // A pause on the ground: nothing to do.
+        let mut b = Bench::new();
+        b.ask(Request::Arm { force: false });
+        assert_eq!(
             b.ask(Request::Reposition {
-                target: V3::new(10.0, 0.0, -5.0),
+                target: V3::repeat(f64::NAN),
                 speed: None,
                 yaw: None
             }),
-            Outcome::Denied(_)
-        ));
+            Outcome::Accepted
+        );
+        b.run(2.0);
+        assert!(b.c.landed() && b.c.mode() == FlightMode::Hold);
     }
 }

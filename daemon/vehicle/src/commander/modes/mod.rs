@@ -99,6 +99,7 @@ impl Commander {
                 return self.handle(Request::Takeoff { altitude: f64::NAN }, est);
             }
             FlightMode::Hold => {
+                self.takeoff_from = None;
                 self.leg = Some(self.stop_at(self.sp.position, self.sp.position, self.now));
                 if !self.armed || self.landed {
                     self.leg = None;

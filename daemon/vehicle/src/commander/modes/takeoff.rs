@@ -31,10 +31,16 @@ impl Commander {
     }
 
     pub(in crate::commander) fn start_takeoff(&mut self, altitude: f64, est: &Estimate) {
-        let alt = if altitude.is_finite() && altitude > 0.0 {
-            altitude.min(100.0)
+        // Below MIS_TAKEOFF_ALT (the least clearance a take-off gives) it is raised to it, as
+        // PX4's navigator does, and says so.
+        let least = self.params.takeoff_altitude;
+        let alt = if !altitude.is_finite() {
+            least
+        } else if altitude < least - 0.1 {
+            self.tell("Take-off altitude raised to MIS_TAKEOFF_ALT");
+            least
         } else {
-            self.params.takeoff_altitude
+            altitude.clamp(least, 100.0)
         };
         let (from, climb) = if self.landed {
             (est.position, alt)
@@ -67,6 +73,11 @@ impl Commander {
             self.takeoff_from = None;
             self.leg = Some(Leg::new(sp.position, sp.position, now, 1.0));
             self.mode = FlightMode::Hold;
+            // A reposition asked for on the ground: flown now.
+            if let Some((target, speed, yaw)) = self.then_go.take() {
+                self.sp = sp;
+                let _ = self.reposition(target, speed, yaw, est);
+            }
         }
         Guidance {
             setpoint: Some(sp),
@@ -112,6 +123,21 @@ mod tests {
         b.run_until(20.0, |b| b.c.mode() == FlightMode::Hold)
             .unwrap();
         assert!((b.height() - 3.5).abs() < 0.05, "at {} m", b.height());
+    }
+
+    #[test]
+    fn below_mis_takeoff_alt_it_climbs_to_mis_takeoff_alt_and_says_so() {
+        let mut b = Bench::new();
+        b.ask(Request::Arm { force: false });
+        let told = b.c.events().count();
+        b.ask(Request::Takeoff { altitude: 1.0 });
+        assert_eq!(
+            b.c.events().since(told).last(),
+            Some("Take-off altitude raised to MIS_TAKEOFF_ALT")
+        );
+        b.run_until(20.0, |b| b.c.mode() == FlightMode::Hold)
+            .unwrap();
+        assert!((b.height() - 2.5).abs() < 0.05, "at {} m", b.height());
     }
 
     #[test]

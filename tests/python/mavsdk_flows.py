@@ -1,0 +1,190 @@
+"""MAVSDK-Python 4.1's standard flows against t3d, one per run (tests/tests/mavsdk_flows.rs):
+each does what the MAVSDK example of that name does and checks that the vehicle did what the
+example says. argv: FLOW, the UDP port MAVSDK listens on (t3d's configured peer), the
+simulator's speed factor. Prints one line per measured figure.
+
+Flows:
+  goto           examples/goto.py: arm, take off, goto_location a moment later (the vehicle still
+                 on the ground; MAVSDK switches to Hold first), arrive.
+  preflight      arm and do nothing: PX4 disarms after COM_DISARM_PRFLT (10 s), and says so.
+  battery        Telemetry.battery while flying: remaining percent and charge drawn.
+  landed_state   Telemetry.landed_state through a flight: on ground, taking off, in air,
+                 landing, on ground.
+  offboard_start MAVSDK's documented offboard sequence (arm, set a setpoint, start) 50 times:
+                 start() succeeds every time.
+"""
+import asyncio
+import sys
+import time
+
+from mavsdk.asyncio import Mavsdk, Configuration, ComponentType
+from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityNedYaw
+from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState
+
+from common import distance, fail, offset, wait_for
+
+
+async def connect(mavsdk, port):
+    await mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+    system = await mavsdk.first_autopilot(timeout_s=10)
+    if system is None:
+        fail("no autopilot")
+    telemetry, action = TelemetryAsync(system), ActionAsync(system)
+    global offboard
+    offboard = OffboardAsync(system)
+
+    async def armable():
+        return await telemetry.health_all_ok() and (await telemetry.health()).is_armable
+    await wait_for(armable, 40, "health_all_ok and armable")
+    return telemetry, action
+
+
+async def status_texts(telemetry, into):
+    async for t in telemetry.subscribe_status_text():
+        into.append(t.text)
+
+
+async def goto(telemetry, action, speed):
+    home = await telemetry.home()
+    await asyncio.wait_for(action.arm(), 10)
+    await asyncio.wait_for(action.takeoff(), 10)
+    # The example sleeps a second; at this speed half a second of vehicle time: still spooling
+    # up on the ground.
+    await asyncio.sleep(0.5 / speed)
+    if LandedState(await telemetry.landed_state()) != LandedState.ON_GROUND:
+        fail("the goto was meant to be sent on the ground")
+    glat, glon = offset(home.latitude_deg, home.longitude_deg, 20.0, 10.0)
+    galt = home.absolute_altitude_m + 8.0
+    t0 = time.monotonic()
+    await asyncio.wait_for(action.goto_location(glat, glon, galt, 0.0), 10)
+    print("goto_location on the ground: accepted", flush=True)
+    climb_drift = 0.0
+
+    async def arrived():
+        nonlocal climb_drift
+        p = await telemetry.position()
+        d = distance(p.latitude_deg, p.longitude_deg, glat, glon)
+        off_home = distance(p.latitude_deg, p.longitude_deg, home.latitude_deg, home.longitude_deg)
+        if p.relative_altitude_m < 2.0:
+            climb_drift = max(climb_drift, off_home)
+        return d < 1.0 and abs(p.absolute_altitude_m - galt) < 0.5 and (d, p)
+    d, p = await wait_for(arrived, 90 / speed + 15, "arrival at the goto location")
+    print("goto: arrived within %.2f m, %.2f m of the altitude, after %.1f s of vehicle time"
+          % (d, abs(p.absolute_altitude_m - galt), (time.monotonic() - t0) * speed), flush=True)
+    if climb_drift > 1.0:
+        fail(f"moved {climb_drift:.2f} m sideways below 2 m")
+    print(f"goto: {climb_drift:.2f} m sideways below 2 m (climbs first)", flush=True)
+
+
+async def preflight(telemetry, action, speed):
+    texts = []
+    listener = asyncio.ensure_future(status_texts(telemetry, texts))
+    await asyncio.wait_for(action.arm(), 10)
+
+    async def armed():
+        return await telemetry.armed()
+    await wait_for(armed, 5, "armed")
+    t0 = time.monotonic()
+
+    async def disarmed():
+        return not await telemetry.armed()
+    await wait_for(disarmed, 30 / speed + 10, "the pre-flight auto-disarm")
+    took = (time.monotonic() - t0) * speed
+    listener.cancel()
+    # Measured on the client's clock: the vehicle's is exact (the commander's unit test).
+    if not 7.0 < took < 16.0:
+        fail(f"disarmed after {took:.1f} s of vehicle time, COM_DISARM_PRFLT is 10 s")
+    said = [t for t in texts if "COM_DISARM_PRFLT" in t]
+    if not said:
+        fail(f"no STATUSTEXT about the auto-disarm in {texts}")
+    print(f"preflight: disarmed after about {took:.1f} s armed on the ground: {said[0]!r}", flush=True)
+
+
+async def fly_up(telemetry, action, speed, height):
+    await asyncio.wait_for(action.set_takeoff_altitude(height), 10)
+    await asyncio.wait_for(action.arm(), 10)
+    await asyncio.wait_for(action.takeoff(), 10)
+
+    async def up():
+        return (await telemetry.position()).relative_altitude_m > height - 0.3
+    await wait_for(up, 60 / speed + 10, f"{height} m")
+
+
+async def battery(telemetry, action, speed):
+    b0 = await telemetry.battery()
+    if not (0.0 < b0.remaining_percent <= 100.0):
+        fail(f"remaining {b0.remaining_percent} % on the ground")
+    await fly_up(telemetry, action, speed, 5.0)
+    await asyncio.sleep(10.0 / speed)
+    b1 = await telemetry.battery()
+    print("battery: %.1f %% at %.2f V on the ground, %.1f %% at %.2f V and %.2f A after the climb, "
+          "%.1f mAh drawn" % (b0.remaining_percent, b0.voltage_v, b1.remaining_percent, b1.voltage_v,
+                             b1.current_battery_a, b1.capacity_consumed_ah * 1000.0), flush=True)
+    if not (0.0 < b1.remaining_percent <= b0.remaining_percent):
+        fail("remaining charge does not fall in flight")
+    if not b1.capacity_consumed_ah > 0.0:
+        fail(f"no charge drawn: {b1.capacity_consumed_ah} Ah")
+    await asyncio.wait_for(action.land(), 10)
+
+
+async def landed_state(telemetry, action, speed):
+    seen = []
+
+    async def watch():
+        async for s in telemetry.subscribe_landed_state():
+            s = LandedState(s)
+            if not seen or seen[-1] != s:
+                seen.append(s)
+    # EXTENDED_SYS_STATE comes at 1 Hz by default (wall clock); the simulator runs faster than
+    # real time, so ask for 10 Hz (as a client that wants to see each phase would).
+    await asyncio.wait_for(telemetry.set_rate_landed_state(10.0), 10)
+    watcher = asyncio.ensure_future(watch())
+    await asyncio.sleep(1.0)
+    await fly_up(telemetry, action, speed, 6.0)
+    await asyncio.sleep(3.0 / speed)
+    await asyncio.wait_for(action.land(), 10)
+
+    async def disarmed():
+        return not await telemetry.armed()
+    await wait_for(disarmed, 60 / speed + 10, "landed and disarmed")
+    await asyncio.sleep(1.0)
+    watcher.cancel()
+    names = [s.name for s in seen]
+    print("landed_state: " + " -> ".join(names), flush=True)
+    want = [LandedState.ON_GROUND, LandedState.TAKING_OFF, LandedState.IN_AIR,
+            LandedState.LANDING, LandedState.ON_GROUND]
+    if seen != want:
+        fail(f"landed states {names}")
+
+
+async def offboard_start(telemetry, action, speed):
+    runs, failed = 50, []
+    for i in range(runs):
+        await asyncio.wait_for(action.arm(), 10)
+        await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0))
+        try:
+            await asyncio.wait_for(offboard.start(), 10)
+        except OffboardError as e:
+            failed.append((i, str(e)))
+        else:
+            await asyncio.wait_for(offboard.stop(), 10)
+        await asyncio.wait_for(action.disarm(), 10)
+    print(f"offboard_start: start() succeeded {runs - len(failed)} of {runs} times", flush=True)
+    if failed:
+        fail(f"start() failed: {failed}")
+
+
+FLOWS = {"offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state}
+
+
+async def main(flow, port, speed):
+    config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    async with Mavsdk(config) as mavsdk:
+        telemetry, action = await connect(mavsdk, port)
+        await FLOWS[flow](telemetry, action, speed)
+    print(f"{flow}: done", flush=True)
+
+
+if __name__ == "__main__":
+    asyncio.run(main(sys.argv[1], int(sys.argv[2]), float(sys.argv[3])))

@@ -1,0 +1,71 @@
+//! The standard client flows of MAVSDK-Python 4.1 (and pymavlink where MAVSDK has no call), one
+//! test each, against a fresh `t3d` on its simulator (`python/mavsdk_flows.py`,
+//! `python/pymavlink_flows.py`): what each example says happens, happens.
+
+mod support;
+
+use t3_daemon::link::LinkKind;
+
+async fn flow(script: &str, name: &str, seed: u64) -> String {
+    flow_at(script, name, seed, 4.0).await
+}
+
+/// [`flow`] with the simulator at `speed` times real time.
+async fn flow_at(script: &str, name: &str, seed: u64, speed: f64) -> String {
+    let name = name.to_owned();
+    let out = support::fly_client_args(script, speed, seed, LinkKind::Onboard, move |peer, _| {
+        vec![name, peer.to_string(), speed.to_string()]
+    })
+    .await;
+    assert!(out.contains("done"), "{out}");
+    out
+}
+
+/// MAVSDK's goto example: `goto_location` a moment after `takeoff`, the vehicle still on the
+/// ground (MAVSDK switches to Hold first, which PX4 takes): it takes off and flies there.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn goto_location_right_after_takeoff_flies_there() {
+    let out = flow("mavsdk_flows.py", "goto", 11).await;
+    assert!(out.contains("goto: arrived"), "{out}");
+}
+
+/// Armed on the ground and left alone: disarmed after COM_DISARM_PRFLT, with a STATUSTEXT.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn armed_and_left_on_the_ground_it_disarms() {
+    flow("mavsdk_flows.py", "preflight", 12).await;
+}
+
+/// Telemetry.battery: a remaining percentage that falls and the charge drawn.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn telemetry_battery_reports_remaining_and_drawn() {
+    flow("mavsdk_flows.py", "battery", 13).await;
+}
+
+/// Telemetry.landed_state goes through taking off and landing.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn landed_state_reports_taking_off_and_landing() {
+    flow("mavsdk_flows.py", "landed_state", 14).await;
+}
+
+/// MAVProxy's `takeoff 5` (5 m AMSL, below home): raised to MIS_TAKEOFF_ALT, not refused.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_takeoff_below_home_climbs_to_mis_takeoff_alt() {
+    flow("pymavlink_flows.py", "takeoff_low", 15).await;
+}
+
+/// BATTERY_STATUS and SYS_STATUS carry the battery as PX4 fills them, without stray bits.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn battery_messages_are_filled_as_px4_does() {
+    flow("pymavlink_flows.py", "battery_msgs", 16).await;
+}
+
+/// MAVSDK's documented offboard sequence — arm, set a setpoint, start — fifty times in a row:
+/// `start()` never fails with NO_SETPOINT_SET (no heartbeat without Offboard lands between the
+/// setpoint and the start).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn offboard_start_after_arming_succeeds_fifty_times_in_fifty() {
+    // At real time, as the example runs: the flight thread's snapshots (and so the moment a
+    // heartbeat sent "on the change" would go out) are as far apart as on the vehicle.
+    let out = flow_at("mavsdk_flows.py", "offboard_start", 17, 1.0).await;
+    assert!(out.contains("succeeded 50 of 50"), "{out}");
+}
