@@ -10,6 +10,7 @@ Flows:
   battery        Telemetry.battery while flying: remaining percent and charge drawn.
   landed_state   Telemetry.landed_state through a flight: on ground, taking off, in air,
                  landing, on ground.
+  gimbal_info    Gimbal.gimbal_list: the fuselage, with its vendor and model names.
   offboard_start MAVSDK's documented offboard sequence (arm, set a setpoint, start) 50 times:
                  start() succeeds every time.
 """
@@ -19,6 +20,7 @@ import time
 
 from mavsdk.asyncio import Mavsdk, Configuration, ComponentType
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.gimbal import GimbalAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState
 
@@ -31,8 +33,8 @@ async def connect(mavsdk, port):
     if system is None:
         fail("no autopilot")
     telemetry, action = TelemetryAsync(system), ActionAsync(system)
-    global offboard
-    offboard = OffboardAsync(system)
+    global offboard, gimbal
+    offboard, gimbal = OffboardAsync(system), GimbalAsync(system)
 
     async def armable():
         return await telemetry.health_all_ok() and (await telemetry.health()).is_armable
@@ -175,7 +177,21 @@ async def offboard_start(telemetry, action, speed):
         fail(f"start() failed: {failed}")
 
 
-FLOWS = {"offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state}
+async def gimbal_info(telemetry, action, speed):
+    async def listed():
+        async for gl in gimbal.subscribe_gimbal_list():
+            return gl.gimbals
+    gimbals = await asyncio.wait_for(listed(), 10)
+    if len(gimbals) != 1:
+        fail(f"{len(gimbals)} gimbals listed")
+    g = gimbals[0]
+    print(f"gimbal_info: {g.vendor_name!r} {g.model_name!r}, device {g.gimbal_device_id} "
+          f"of manager component {g.gimbal_manager_component_id}", flush=True)
+    if (g.vendor_name, g.model_name) != ("T3", "fuselage joint"):
+        fail(f"names {g.vendor_name!r} {g.model_name!r}")
+
+
+FLOWS = {"gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state}
 
 
 async def main(flow, port, speed):

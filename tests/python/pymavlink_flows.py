@@ -1,11 +1,14 @@
 """pymavlink against t3d, for the flows MAVSDK has no call for (tests/tests/mavsdk_flows.rs).
 
 argv: FLOW, the UDP port this ground station listens on (t3d's configured peer), the simulator's
-speed factor. Exits non-zero with a message on failure.
+speed factor, t3d's own port. Exits non-zero with a message on failure.
 
 Flows:
   takeoff_low   MAVProxy's `takeoff 5`: NAV_TAKEOFF with param 7 = 5 m AMSL, far below home.
                 PX4 raises it to MIS_TAKEOFF_ALT above home and says so; so does t3d.
+  companion     Other components of the vehicle's own system (a companion computer's process
+                1/191, a camera 1/100) talk to t3d's port: their messages reach the ground
+                station, as PX4 and mavlink-router route them; ours are never looped back.
   battery_msgs  BATTERY_STATUS and SYS_STATUS as PX4 fills them: remaining percent, charge
                 drawn, charge state, no fault bits, no extended sensor bits.
 """
@@ -18,7 +21,7 @@ from common import fail, wait_ack
 
 M = mavutil.mavlink
 NAN = float("nan")
-flow, listen_port, speed = sys.argv[1], int(sys.argv[2]), float(sys.argv[3])
+flow, listen_port, speed, daemon_port = sys.argv[1], int(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4])
 
 
 def command(cmd, p1=NAN, p7=NAN):
@@ -87,6 +90,41 @@ if flow == "takeoff_low":
     print(f"takeoff_low: 5 m AMSL accepted ({said!r}); holds at {h:.2f} m above home", flush=True)
     if abs(h - 2.5) > 0.3:
         fail(f"holds at {h:.2f} m, MIS_TAKEOFF_ALT is 2.5 m")
+elif flow == "companion":
+    companion = mavutil.mavlink_connection(f"udpout:127.0.0.1:{daemon_port}", source_system=1, source_component=191)
+    camera = mavutil.mavlink_connection(f"udpout:127.0.0.1:{daemon_port}", source_system=1, source_component=100)
+    got = {}
+    deadline = time.time() + 5
+    while time.time() < deadline and len(got) < 3:
+        companion.mav.heartbeat_send(M.MAV_TYPE_ONBOARD_CONTROLLER, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        companion.mav.statustext_send(M.MAV_SEVERITY_INFO, b"companion: obstacle map ready")
+        camera.mav.heartbeat_send(M.MAV_TYPE_CAMERA, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        end = time.time() + 0.3
+        while time.time() < end:
+            m = gcs.recv_match(blocking=True, timeout=0.1)
+            if m is None:
+                continue
+            src = (m.get_srcSystem(), m.get_srcComponent())
+            if src == (1, 191) and m.get_type() == "STATUSTEXT" and "obstacle map" in m.text:
+                got["companion STATUSTEXT"] = m.text
+            elif src == (1, 191) and m.get_type() == "HEARTBEAT":
+                got["companion HEARTBEAT"] = m.type
+            elif src == (1, 100) and m.get_type() == "HEARTBEAT":
+                got["camera HEARTBEAT"] = m.type
+    print(f"companion: the ground station received {sorted(got)}", flush=True)
+    if len(got) < 3:
+        fail(f"not forwarded: only {sorted(got)}")
+    # t3d's own messages are not sent back to where they came from: the companion hears the
+    # autopilot, and never its own frames.
+    own = 0
+    deadline = time.time() + 1.0
+    while time.time() < deadline:
+        m = companion.recv_match(blocking=True, timeout=0.1)
+        if m is not None and (m.get_srcSystem(), m.get_srcComponent()) == (1, 191):
+            own += 1
+    if own:
+        fail(f"{own} of the companion's own messages came back to it")
+    print("companion: none of its own messages came back to it", flush=True)
 elif flow == "battery_msgs":
     b = recv("BATTERY_STATUS", 3)
     s = recv("SYS_STATUS", 3)

@@ -13,8 +13,8 @@ async fn flow(script: &str, name: &str, seed: u64) -> String {
 /// [`flow`] with the simulator at `speed` times real time.
 async fn flow_at(script: &str, name: &str, seed: u64, speed: f64) -> String {
     let name = name.to_owned();
-    let out = support::fly_client_args(script, speed, seed, LinkKind::Onboard, move |peer, _| {
-        vec![name, peer.to_string(), speed.to_string()]
+    let out = support::fly_client_args(script, speed, seed, LinkKind::Onboard, move |peer, d| {
+        vec![name, peer.to_string(), speed.to_string(), d.to_string()]
     })
     .await;
     assert!(out.contains("done"), "{out}");
@@ -68,4 +68,17 @@ async fn offboard_start_after_arming_succeeds_fifty_times_in_fifty() {
     // heartbeat sent "on the change" would go out) are as far apart as on the vehicle.
     let out = flow_at("mavsdk_flows.py", "offboard_start", 17, 1.0).await;
     assert!(out.contains("succeeded 50 of 50"), "{out}");
+}
+
+/// Gimbal.gimbal_list: the fuselage, named (GIMBAL_DEVICE_INFORMATION's vendor and model).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_gimbal_list_names_the_fuselage() {
+    flow("mavsdk_flows.py", "gimbal_info", 18).await;
+}
+
+/// A companion computer's process (1/191) and a camera (1/100) of our own system: what they
+/// send reaches the ground station; nothing comes back to its sender.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn other_components_of_our_system_are_routed_to_the_ground_station() {
+    flow("pymavlink_flows.py", "companion", 19).await;
 }

@@ -1,6 +1,7 @@
 //! Routing, as MAVLink's routing rules have it: routes learned from what each `(system,
-//! component)` sent and where from, a targeted message forwarded to its route, a broadcast to
-//! every other peer, never back to the sender.
+//! component)` sent and where from — the other components of our own system too — a targeted
+//! message forwarded to its route, a broadcast to every other peer, never back to the sender,
+//! never our own messages looped back.
 
 use super::*;
 
@@ -16,8 +17,10 @@ pub(in crate::link) async fn route(
     from: SocketAddr,
 ) {
     let source = (header.system_id as u8, header.component_id);
-    if source.0 == shared.system_id || source.0 == 0 {
-        return; // our own messages coming back (a loop), or nobody's
+    if source == (shared.system_id, COMPONENT_ID) || source.0 == 0 {
+        // Our own messages coming back (a loop), or nobody's. The other components of our
+        // system (a camera, a companion computer's processes) are routed like anyone else.
+        return;
     }
     let here: Route = (link.index, from);
     let destinations: Vec<Route> = {
