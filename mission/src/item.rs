@@ -506,7 +506,9 @@ pub fn validate_item(list: MissionType, seq: u16, item: &MissionItem) -> Result<
                 lon: item.lon(),
             });
         }
-        FENCE_CIRCLE_INCLUSION | FENCE_CIRCLE_EXCLUSION if !(p[0].is_finite() && p[0] > 0.0) => {
+        // A radius of 0 is taken, as PX4 takes it (MAVSDK can send one beside a polygon): a
+        // circle without area, which the fence ignores. NaN, infinite or negative is refused.
+        FENCE_CIRCLE_INCLUSION | FENCE_CIRCLE_EXCLUSION if !(p[0].is_finite() && p[0] >= 0.0) => {
             return Err(bad(1, p[0]));
         }
         _ => {}

@@ -10,17 +10,23 @@ Flows:
   battery        Telemetry.battery while flying: remaining percent and charge drawn.
   landed_state   Telemetry.landed_state through a flight: on ground, taking off, in air,
                  landing, on ground.
+  geofence       examples/geofence.py: an inclusion polygon around home uploaded, downloaded,
+                and the vehicle armable inside it. (MAVSDK 4.1 refuses a circle of radius 0
+                itself, before sending anything; t3d takes one as PX4 does: t3-mission's test.)
   gimbal_info    Gimbal.gimbal_list: the fuselage, with its vendor and model names.
   offboard_start MAVSDK's documented offboard sequence (arm, set a setpoint, start) 50 times:
                  start() succeeds every time.
 """
 import asyncio
+import math
 import sys
 import time
 
 from mavsdk.asyncio import Mavsdk, Configuration, ComponentType
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.asyncio.plugins.geofence import GeofenceAsync
 from mavsdk.asyncio.plugins.gimbal import GimbalAsync
+from mavsdk.plugins.geofence import FenceType, GeofenceData, Point, Polygon
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState
 
@@ -33,8 +39,9 @@ async def connect(mavsdk, port):
     if system is None:
         fail("no autopilot")
     telemetry, action = TelemetryAsync(system), ActionAsync(system)
-    global offboard, gimbal
+    global offboard, gimbal, geofence
     offboard, gimbal = OffboardAsync(system), GimbalAsync(system)
+    geofence = GeofenceAsync(system)
 
     async def armable():
         return await telemetry.health_all_ok() and (await telemetry.health()).is_armable
@@ -191,7 +198,28 @@ async def gimbal_info(telemetry, action, speed):
         fail(f"names {g.vendor_name!r} {g.model_name!r}")
 
 
-FLOWS = {"gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state}
+async def geofence_flow(telemetry, action, speed):
+    home = await telemetry.home()
+    lat, lon = home.latitude_deg, home.longitude_deg
+    if math.isnan(lat):
+        fail("no home")
+    d = 0.0001
+    square = [Point(lat - d, lon - d), Point(lat + d, lon - d), Point(lat + d, lon + d), Point(lat - d, lon + d)]
+    data = GeofenceData(polygons=[Polygon(square, FenceType.INCLUSION)], circles=[])
+    await asyncio.wait_for(geofence.upload_geofence(data), 20)
+    back = await asyncio.wait_for(geofence.download_geofence(), 20)
+    print(f"geofence: uploaded a 4-point inclusion polygon; downloaded "
+          f"{len(back.polygons)} polygon(s) of {[len(p.points) for p in back.polygons]} points and "
+          f"{len(back.circles)} circle(s)", flush=True)
+    if len(back.polygons) != 1 or len(back.polygons[0].points) != 4:
+        fail("the polygon did not come back")
+    # Armable inside it: the zero circle excludes nothing.
+    await asyncio.wait_for(action.arm(), 10)
+    await asyncio.wait_for(action.disarm(), 10)
+    print("geofence: armed and disarmed inside it", flush=True)
+
+
+FLOWS = {"geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state}
 
 
 async def main(flow, port, speed):

@@ -82,3 +82,10 @@ async fn the_gimbal_list_names_the_fuselage() {
 async fn other_components_of_our_system_are_routed_to_the_ground_station() {
     flow("pymavlink_flows.py", "companion", 19).await;
 }
+
+/// MAVSDK's geofence flow: an inclusion polygon uploaded, downloaded, and the vehicle armable
+/// inside it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_geofence_polygon_is_taken_and_the_vehicle_arms_inside_it() {
+    flow("mavsdk_flows.py", "geofence", 20).await;
+}
