@@ -28,6 +28,12 @@ async fn daemon(
         speed: SPEED,
         seed: 3,
         sim_faults: vec![(at, fault)],
+        // The drills arm on the ground and stay there until the fault: no pre-flight
+        // auto-disarm (COM_DISARM_PRFLT) before it.
+        params: vec![(
+            t3_daemon::params::index_of("COM_DISARM_PRFLT").unwrap(),
+            t3_daemon::params::ParamValue::Real(0.0),
+        )],
         ..DaemonConfig::default()
     };
     common::daemon_with(cfg, LinkKind::Gcs, cancel).await

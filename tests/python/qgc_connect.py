@@ -241,10 +241,21 @@ print("goto: arrived within 0.5 m; pause accepted", flush=True)
 # The mission by SET_MODE (heartbeat within 1.3 s), to MISSION_STATE_COMPLETE.
 gcs.mav.set_mode_send(1, 157, PX4["mission"])
 t0 = time.time()
-wait(lambda: (lambda h: h is not None and h.get_srcComponent() == 1 and h.custom_mode == PX4["mission"])(recv("HEARTBEAT", 1.3)),
-     1.3, "Mission in the heartbeat")
-print("SET_MODE Mission in the heartbeat after %.2f s" % (time.time() - t0), flush=True)
 reached = set()
+
+
+def mission_heartbeat():
+    # The heartbeat comes on its 1 Hz schedule (as PX4's); the vehicle flies meanwhile, so what
+    # it reaches in that second is kept, not dropped while waiting.
+    m = recv(["HEARTBEAT", "MISSION_ITEM_REACHED"], 1.3)
+    if m is not None and m.get_type() == "MISSION_ITEM_REACHED":
+        reached.add(m.seq)
+        return False
+    return m is not None and m.get_srcComponent() == 1 and m.custom_mode == PX4["mission"]
+
+
+wait(mission_heartbeat, 1.3, "Mission in the heartbeat")
+print("SET_MODE Mission in the heartbeat after %.2f s" % (time.time() - t0), flush=True)
 
 
 def complete():
