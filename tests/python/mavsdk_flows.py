@@ -14,6 +14,9 @@ Flows:
                 and the vehicle armable inside it. (MAVSDK 4.1 refuses a circle of radius 0
                 itself, before sending anything; t3d takes one as PX4 does: t3-mission's test.)
   gimbal_info    Gimbal.gimbal_list: the fuselage, with its vendor and model names.
+  offboard_attitude  examples/offboard_attitude.py: from the ground, roll 30 deg at 60 % thrust,
+                 -30 deg, level, each 2 s, stop: flying, in Hold. Then level at 45 % (under
+                 hover) until it comes down hard: landed and armed, never a failure.
   offboard_start MAVSDK's documented offboard sequence (arm, set a setpoint, start) 50 times:
                  start() succeeds every time.
 """
@@ -27,7 +30,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.geofence import GeofenceAsync
 from mavsdk.asyncio.plugins.gimbal import GimbalAsync
 from mavsdk.plugins.geofence import FenceType, GeofenceData, Point, Polygon
-from mavsdk.asyncio.plugins.offboard import OffboardAsync, OffboardError, VelocityNedYaw
+from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError, VelocityNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState
 
 from common import distance, fail, offset, wait_for
@@ -219,7 +222,51 @@ async def geofence_flow(telemetry, action, speed):
     print("geofence: armed and disarmed inside it", flush=True)
 
 
-FLOWS = {"geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state}
+async def offboard_attitude(telemetry, action, speed):
+    texts = []
+    listener = asyncio.ensure_future(status_texts(telemetry, texts))
+    await asyncio.wait_for(action.arm(), 10)
+    await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.0))
+    await asyncio.wait_for(offboard.start(), 10)
+    lowest, highest = 1e9, -1e9
+    for roll in (30.0, -30.0, 0.0):
+        await offboard.set_attitude(Attitude(roll, 0.0, 0.0, 0.6))
+        end = time.monotonic() + 2.0 / speed  # the example's 2 s, of vehicle time
+        while time.monotonic() < end:
+            h = (await telemetry.position()).relative_altitude_m
+            lowest, highest = min(lowest, h), max(highest, h)
+            await asyncio.sleep(0.02)
+    await asyncio.wait_for(offboard.stop(), 10)
+    await asyncio.sleep(1.0 / speed)
+    h = (await telemetry.position()).relative_altitude_m
+    print(f"offboard_attitude: the example's 6 s flown, {highest:.2f} m at most, {h:.2f} m at "
+          f"the stop", flush=True)
+    if not (await telemetry.armed()) or h < 1.0:
+        fail(f"not flying after the example: armed {await telemetry.armed()}, {h:.2f} m")
+    # Under hover thrust, level, until it comes down: a hard touchdown ends landed.
+    await offboard.set_attitude(Attitude(0.0, 0.0, 0.0, 0.45))
+    await asyncio.wait_for(offboard.start(), 10)
+    fastest = 0.0
+
+    async def down():
+        nonlocal fastest
+        v = await telemetry.velocity_ned()
+        fastest = max(fastest, v.down_m_s)
+        return LandedState(await telemetry.landed_state()) == LandedState.ON_GROUND
+    await wait_for(down, 40 / speed + 10, "the touchdown")
+    await asyncio.sleep(2.0 / speed)
+    armed = await telemetry.armed()
+    listener.cancel()
+    bad = [t for t in texts if "failure" in t.lower() or "disarm" in t.lower()]
+    print(f"offboard_attitude: came down at {fastest:.1f} m/s, landed, armed {armed}; "
+          f"texts {texts}", flush=True)
+    if bad or not armed:
+        fail(f"a touchdown ended in {bad}, armed {armed}")
+    await asyncio.wait_for(offboard.stop(), 10)
+    await asyncio.wait_for(action.disarm(), 10)
+
+
+FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state}
 
 
 async def main(flow, port, speed):

@@ -89,3 +89,12 @@ async fn other_components_of_our_system_are_routed_to_the_ground_station() {
 async fn a_geofence_polygon_is_taken_and_the_vehicle_arms_inside_it() {
     flow("mavsdk_flows.py", "geofence", 20).await;
 }
+
+/// MAVSDK's offboard attitude example (roll ±30° at 60 % thrust from the ground) flies and ends
+/// in the air; a descent under hover thrust onto the ground ends landed and armed — never the
+/// attitude-failure termination.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn offboard_attitude_flies_and_a_hard_touchdown_ends_landed() {
+    let out = flow("mavsdk_flows.py", "offboard_attitude", 21).await;
+    assert!(out.contains("landed, armed True"), "{out}");
+}

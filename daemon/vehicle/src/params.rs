@@ -128,6 +128,16 @@ pub const PARAMS: &[ParamDef] = &[
         apply: Apply::Core(|c, v| c.position_params_mut().k_vel[1] = v),
     },
     ParamDef {
+        name: "MPC_THR_HOVER",
+        default: ParamValue::Real(0.5),
+        min: 0.1,
+        max: 0.8,
+        unit: "",
+        description: "Normalised thrust that hovers (offboard attitude thrust, Manual and Stabilized throttle): below it the collective scales to the weight, above it on to the rotors' maximum",
+        reboot_required: false,
+        apply: Apply::Commander(|p, v| p.hover_thrust = v),
+    },
+    ParamDef {
         name: "MPC_TILTMAX_AIR",
         default: ParamValue::Real(40.0),
         min: 5.0,

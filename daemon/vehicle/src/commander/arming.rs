@@ -63,6 +63,7 @@ impl Commander {
         self.takeoff_from = None;
         self.land_from = None;
         self.then_go = None;
+        self.lifted = None;
         self.leg = None;
         self.ground_contact = false;
         self.landed = true;

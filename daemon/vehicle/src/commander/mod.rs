@@ -127,6 +127,8 @@ pub struct CommanderParams {
     /// Armed on the ground without taking off this long: disarm, s; 0 or less for never
     /// (COM_DISARM_PRFLT).
     pub disarm_preflight: f64,
+    /// The normalised thrust that hovers (MPC_THR_HOVER).
+    pub hover_thrust: f64,
 }
 
 impl Default for CommanderParams {
@@ -144,6 +146,7 @@ impl Default for CommanderParams {
             fence_action: 0,
             fence_max_height: 0.0,
             disarm_preflight: 0.0,
+            hover_thrust: 0.5,
         };
         for d in crate::params::PARAMS {
             if let crate::params::Apply::Commander(f) = d.apply {
@@ -251,6 +254,9 @@ pub struct Commander {
     idle_since: f64,
     /// A reposition asked for on the ground, flown once the take-off it started ends.
     then_go: Option<(V3, Option<f64>, Option<f64>)>,
+    /// Offboard attitude from the ground: the height it lifted off at (NED z), and whether it
+    /// has climbed clear of the ground since.
+    lifted: Option<(f64, bool)>,
 }
 
 fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
@@ -304,6 +310,7 @@ impl Commander {
             flown: false,
             idle_since: 0.0,
             then_go: None,
+            lifted: None,
         }
     }
 
@@ -504,6 +511,24 @@ impl Commander {
     /// monitor says so; the failsafe that acts on it comes with the safety issue.
     pub fn gcs_connected(&self) -> Option<bool> {
         self.gcs_connected
+    }
+
+    /// The collective, N, of a normalised thrust `t` (0–1): PX4's thrust curve around
+    /// MPC_THR_HOVER — linear from nothing to the weight up to the hover thrust, then on to the
+    /// rotors' maximum at 1 (so a client's "a little over hover" climbs gently whatever the
+    /// vehicle's real hover fraction).
+    pub(in crate::commander) fn collective_of(&self, t: f64) -> f64 {
+        let h = self.params.hover_thrust.clamp(0.05, 0.95);
+        let t = if t.is_finite() {
+            t.clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        if t <= h {
+            self.weight * t / h
+        } else {
+            self.weight + (t - h) / (1.0 - h) * (self.max_collective - self.weight).max(0.0)
+        }
     }
 
     fn cruise(&self) -> f64 {

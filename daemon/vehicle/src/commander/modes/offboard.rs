@@ -1,5 +1,9 @@
 //! Offboard: the setpoints of a companion computer or a ground station (position, velocity,
-//! acceleration, heading or its rate, or an attitude with a collective), until they stop coming.
+//! acceleration, heading or its rate, or an attitude with a normalised thrust), until they stop
+//! coming. An attitude's thrust goes through the thrust curve (MPC_THR_HOVER hovers), its tilt
+//! is limited by the flight core (MPC_TILTMAX_AIR); from the ground it lifts off level and tilts
+//! once 0.5 m up (a tilted thrust part on the ground tips the vehicle), and coming back down onto
+//! the ground it is landed — idle and level, still armed — not flying into the ground.
 
 use nalgebra::UnitQuaternion;
 use t3_core::Estimate;
@@ -21,15 +25,37 @@ impl Commander {
             // A setpoint above the ground takes off from it.
             let wants_up = o.position.is_some_and(|p| p[2] < est.position[2] - 0.5)
                 || o.velocity.is_some_and(|v| v[2] < -0.2)
-                || o.attitude.is_some_and(|a| a.1 > 0.6);
+                || o.attitude
+                    .is_some_and(|a| self.collective_of(a.1) > 1.02 * self.weight);
             if !wants_up {
                 return self.idle_on_ground(est.position);
             }
             if self.now - self.arm_time > SPOOL_UP {
                 self.landed = false;
+                self.lifted = o.attitude.map(|_| (est.position[2], false));
             }
         }
         let sp = if let Some((q, thrust)) = o.attitude {
+            match self.lifted {
+                Some((z0, false)) if est.position[2] < z0 - 0.5 => self.lifted = Some((z0, true)),
+                // Back on the ground (within 0.2 m of where it lifted off, hardly moving
+                // vertically): landed, idle and level.
+                Some((z0, true)) if est.position[2] > z0 - 0.2 && est.velocity[2].abs() < 0.3 => {
+                    self.lifted = None;
+                    self.landed = true;
+                    self.tell("Offboard: touched down, idling on the ground");
+                    return self.idle_on_ground(est.position);
+                }
+                _ => {}
+            }
+            // Level until clear of the ground, at the heading asked for.
+            let q = match self.lifted {
+                Some((_, false)) => {
+                    let (_, _, yaw) = q.euler_angles();
+                    UnitQuaternion::from_euler_angles(0.0, 0.0, yaw)
+                }
+                _ => q,
+            };
             // The TGP thrust direction and size → the acceleration that gives it.
             self.attitude_setpoint(est, &q, thrust)
         } else {
@@ -52,7 +78,7 @@ impl Commander {
     }
 
     /// Holds the present position and velocity (zero errors) and asks for the acceleration that
-    /// a TGP attitude `q` and a collective fraction `thrust` give.
+    /// a TGP attitude `q` and a normalised thrust `thrust` (through the thrust curve) give.
     pub(in crate::commander) fn attitude_setpoint(
         &self,
         est: &Estimate,
@@ -61,8 +87,7 @@ impl Commander {
     ) -> PositionSetpoint {
         let mass = self.weight / 9.80665;
         let z_b = q * V3::z();
-        let acc =
-            -z_b * thrust.clamp(0.0, 1.0) * self.max_collective / mass + V3::new(0.0, 0.0, 9.80665);
+        let acc = -z_b * self.collective_of(thrust) / mass + V3::new(0.0, 0.0, 9.80665);
         let (_, _, yaw) = q.euler_angles();
         PositionSetpoint {
             position: est.position,
@@ -145,6 +170,87 @@ mod tests {
             "{}",
             b.c.setpoint().yaw
         );
+    }
+
+    #[test]
+    fn the_thrust_curve_hovers_at_mpc_thr_hover_and_reaches_the_maximum_at_one() {
+        let mut b = Bench::new();
+        let (w, max) = (
+            crate::commander::test_support::WEIGHT,
+            2.0 * crate::commander::test_support::WEIGHT,
+        );
+        for h in [0.5, 0.3, 0.7] {
+            b.c.params_mut().hover_thrust = h;
+            assert!(b.c.collective_of(0.0).abs() < 1e-12);
+            assert!((b.c.collective_of(h) - w).abs() < 1e-9, "hover at {h}");
+            assert!((b.c.collective_of(1.0) - max).abs() < 1e-9);
+            assert!((b.c.collective_of(h / 2.0) - w / 2.0).abs() < 1e-9);
+            let mut last = -1.0;
+            for k in 0..=100 {
+                let c = b.c.collective_of(f64::from(k) / 100.0);
+                assert!(c > last, "monotonic");
+                last = c;
+            }
+        }
+        assert_eq!(b.c.collective_of(f64::NAN), 0.0);
+        assert_eq!(b.c.collective_of(7.0), max);
+    }
+
+    #[test]
+    fn attitude_from_the_ground_lifts_off_level_then_tilts_and_a_touchdown_lands() {
+        let mut b = Bench::new();
+        let roll30 = Request::Offboard(OffboardSetpoint {
+            attitude: Some((
+                nalgebra::UnitQuaternion::from_euler_angles(30f64.to_radians(), 0.0, 0.0),
+                0.6,
+            )),
+            ..OffboardSetpoint::default()
+        });
+        b.ask(Request::Arm { force: false });
+        b.ask(roll30.clone());
+        assert_eq!(
+            b.ask(Request::SetMode(FlightMode::Offboard)),
+            Outcome::Accepted
+        );
+        for _ in 0..150 {
+            b.ask(roll30.clone());
+            b.tick();
+        }
+        assert!(!b.c.landed(), "0.6 is over MPC_THR_HOVER (0.5): lifts off");
+        let a = b.c.setpoint().acceleration;
+        assert!(a.xy().norm() < 1e-9, "level below 0.5 m: {a}");
+        assert!(a[2] < 0.0, "climbs: {a}");
+        // Clear of the ground: the roll asked for.
+        b.est.position[2] = -0.6;
+        b.ask(roll30.clone());
+        b.tick();
+        let a = b.c.setpoint().acceleration;
+        assert!(a[1] > 1.0, "tilted: {a}");
+        // Back on the ground, still: landed and idle, armed, not flying into it.
+        b.est.position[2] = -0.05;
+        b.est.velocity = V3::zeros();
+        let told = b.c.events().count();
+        b.ask(roll30.clone());
+        let g = b.tick();
+        assert!(b.c.landed() && b.c.armed());
+        assert_eq!(
+            g.thrust_limit,
+            Some(0.2 * crate::commander::test_support::WEIGHT)
+        );
+        assert_eq!(
+            b.c.events().since(told).last(),
+            Some("Offboard: touched down, idling on the ground")
+        );
+        // Under hover thrust on the ground: it stays there.
+        let low = Request::Offboard(OffboardSetpoint {
+            attitude: Some((nalgebra::UnitQuaternion::identity(), 0.45)),
+            ..OffboardSetpoint::default()
+        });
+        for _ in 0..100 {
+            b.ask(low.clone());
+            b.tick();
+        }
+        assert!(b.c.landed());
     }
 
     #[test]

@@ -70,9 +70,9 @@ impl Commander {
                 yaw: self.yaw,
             }
         } else {
-            // Throttle is the collective: hover at mid stick.
+            // Throttle is the collective through the thrust curve: hover at MPC_THR_HOVER.
             let mass = self.weight / 9.80665;
-            let collective = self.weight * 2.0 * input.z;
+            let collective = self.collective_of(input.z);
             let az = 9.80665 - collective.min(self.max_collective) / mass;
             PositionSetpoint {
                 position: est.position,
