@@ -403,6 +403,23 @@ impl FlightCore {
             self.thrust_saturated || self.thrust_limit.is_some(),
         );
         let thrust = self.thrust_limit.map_or(thrust, |l| thrust.min(l));
+        // With the fuselage held (level or a posture) the thrust part tilts relative to it only
+        // as far as the joint goes: a tilt asked for beyond the travel would put the joint on
+        // its stop, where the two bodies' attitude loops fight and the yaw is lost (and the
+        // jam detector, comparing with the setpoint, would see a joint that does not follow).
+        let q_tgp_sp = match self.fuselage {
+            FuselageMode::Follow => q_tgp_sp,
+            FuselageMode::Level | FuselageMode::Hold { .. } => {
+                let (roll, pitch) = match self.fuselage {
+                    FuselageMode::Hold { roll, pitch } => (roll, pitch),
+                    _ => (0.0, 0.0),
+                };
+                let q_fp_sp =
+                    UnitQuaternion::from_euler_angles(roll, pitch, est.q_fp.euler_angles().2);
+                let limits = self.joint_travel.map(|t| (t - JOINT_TILT_MARGIN).max(0.0));
+                within_joint_travel(&q_fp_sp, &q_tgp_sp, &limits)
+            }
+        };
         let tgp_sp = AttitudeSetpoint {
             q: q_tgp_sp,
             rate_ff: V3::zeros(),
@@ -513,5 +530,90 @@ impl FlightCore {
             motors,
             servos: servo,
         }
+    }
+}
+
+/// Margin a thrust-part attitude setpoint keeps from the joint's hard stops, rad (3°: the
+/// attitude loops' tracking error stays off the stop).
+const JOINT_TILT_MARGIN: f64 = 3.0 * std::f64::consts::PI / 180.0;
+
+/// `q_tgp` with its thrust axis brought within `limits` (roll, pitch, rad) of the joint, seen
+/// from the fuselage attitude `q_fp`: the joint's outer axis pitches on the fuselage, its inner
+/// axis rolls the thrust part, so the thrust part's z axis in the fuselage frame is
+/// (cos φ sin θ, −sin φ, cos φ cos θ). Heading as `q_tgp` had it (in
+/// [`crate::position_control::attitude_from_thrust`]'s sense); unchanged when within.
+pub fn within_joint_travel(
+    q_fp: &UnitQuaternion<f64>,
+    q_tgp: &UnitQuaternion<f64>,
+    limits: &Vector2<f64>,
+) -> UnitQuaternion<f64> {
+    let z = q_fp.inverse() * (q_tgp * V3::z());
+    let roll = (-z[1]).clamp(-1.0, 1.0).asin();
+    let pitch = z[0].atan2(z[2]);
+    let (r, p) = (
+        roll.clamp(-limits[0], limits[0]),
+        pitch.clamp(-limits[1], limits[1]),
+    );
+    if (r, p) == (roll, pitch) {
+        return *q_tgp;
+    }
+    let z_rel = V3::new(r.cos() * p.sin(), -r.sin(), r.cos() * p.cos());
+    let z_b = q_fp * z_rel;
+    // The heading as the position controller gave it: its body y axis lies across it.
+    let y_b = q_tgp * V3::y();
+    crate::position_control::attitude_from_thrust(&z_b, (-y_b[0]).atan2(y_b[1]))
+}
+
+#[cfg(test)]
+mod joint_travel_tests {
+    use super::{V3, within_joint_travel};
+    use nalgebra::{UnitQuaternion, Vector2};
+
+    fn joint_angles(q_fp: &UnitQuaternion<f64>, q_tgp: &UnitQuaternion<f64>) -> (f64, f64) {
+        let z = q_fp.inverse() * (q_tgp * V3::z());
+        ((-z[1]).asin(), z[0].atan2(z[2]))
+    }
+
+    #[test]
+    fn a_tilt_beyond_the_travel_is_brought_to_it_and_one_within_is_kept() {
+        let lim = Vector2::new(27f64.to_radians(), 27f64.to_radians());
+        let level = UnitQuaternion::from_euler_angles(0.0, 0.0, 1.0);
+        // Within: unchanged, bit for bit.
+        let q = UnitQuaternion::from_euler_angles(0.3, -0.2, 1.0);
+        assert_eq!(within_joint_travel(&level, &q, &lim), q);
+        // 40° of roll, 10° of pitch at a heading of 1 rad (as the position controller makes
+        // it): roll brought to 27°, pitch kept.
+        let tilted = UnitQuaternion::from_euler_angles(40f64.to_radians(), 10f64.to_radians(), 1.0);
+        let q = crate::position_control::attitude_from_thrust(&(tilted * V3::z()), 1.0);
+        let (r0, p0) = joint_angles(&level, &q);
+        let out = within_joint_travel(&level, &q, &lim);
+        let (r, p) = joint_angles(&level, &out);
+        assert!(
+            (r - 27f64.to_radians()).abs() < 1e-9,
+            "roll {}",
+            r.to_degrees()
+        );
+        assert!(
+            (p - p0).abs() < 1e-9,
+            "pitch {} was {}",
+            p.to_degrees(),
+            p0.to_degrees()
+        );
+        assert!(r0 > r);
+        // The heading as the position controller defines it: the body y axis across it.
+        let x_c = V3::new(1f64.cos(), 1f64.sin(), 0.0);
+        assert!(
+            (out * V3::y()).dot(&x_c).abs() < 1e-9,
+            "the heading is kept"
+        );
+        // Seen from a tilted fuselage (a held posture of 20° pitch), the limit is relative.
+        let fp = UnitQuaternion::from_euler_angles(0.0, 20f64.to_radians(), 0.0);
+        let q = UnitQuaternion::from_euler_angles(0.0, -20f64.to_radians(), 0.0);
+        let (_, p) = joint_angles(&fp, &within_joint_travel(&fp, &q, &lim));
+        assert!(
+            (p + 27f64.to_radians()).abs() < 1e-9,
+            "pitch {}",
+            p.to_degrees()
+        );
     }
 }
