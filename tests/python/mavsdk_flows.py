@@ -19,6 +19,18 @@ Flows:
                  hover) until it comes down hard: landed and armed, never a failure.
   offboard_start MAVSDK's documented offboard sequence (arm, set a setpoint, start) 50 times:
                  start() succeeds every time.
+  offboard_velocity_ned   examples/offboard_velocity_ned.py: up 2 m/s, then 2 m/s North, South,
+                 West and East with heading turns, a turn to face South, down 1 m/s facing North.
+  offboard_velocity_body  examples/offboard_velocity_body.py: climb turning clockwise 60 deg/s,
+                 turn back, a 5 m/s circle at 30 deg/s forward, then one sideways.
+  offboard_position_ned   examples/offboard_position_ned.py: up 5 m, 5 m North turning to face
+                 East, 10 m East, back down to the local origin's height turning to face South.
+  offboard_trajectory     examples/offboard_from_csv.py's loop: position, velocity and
+                 acceleration setpoints of a timed trajectory (a 4 m circle at 2 m/s), at 10 Hz.
+  manual_position         examples/manual_control.py: sticks in Position mode (forward, right,
+                 yaw, climb, centred), flying where the sticks say, holding when centred.
+Every offboard and stick flow also checks that no failsafe fired (no "failure" or "locked"
+STATUSTEXT) and that the vehicle ends armed in the mode the example left it in.
 """
 import asyncio
 import math
@@ -30,7 +42,9 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.geofence import GeofenceAsync
 from mavsdk.asyncio.plugins.gimbal import GimbalAsync
 from mavsdk.plugins.geofence import FenceType, GeofenceData, Point, Polygon
-from mavsdk.asyncio.plugins.offboard import Attitude, OffboardAsync, OffboardError, VelocityNedYaw
+from mavsdk.asyncio.plugins.offboard import (Attitude, OffboardAsync, OffboardError, PositionNedYaw,
+    VelocityBodyYawspeed, VelocityNedYaw, AccelerationNed)
+from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState
 
 from common import distance, fail, offset, wait_for
@@ -42,8 +56,9 @@ async def connect(mavsdk, port):
     if system is None:
         fail("no autopilot")
     telemetry, action = TelemetryAsync(system), ActionAsync(system)
-    global offboard, gimbal, geofence
+    global offboard, gimbal, geofence, manual
     offboard, gimbal = OffboardAsync(system), GimbalAsync(system)
+    manual = ManualControlAsync(system)
     geofence = GeofenceAsync(system)
 
     async def armable():
@@ -266,7 +281,254 @@ async def offboard_attitude(telemetry, action, speed):
     await asyncio.wait_for(action.disarm(), 10)
 
 
-FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state}
+class Track:
+    """What a flow watches while it flies: headings (unwrapped), positions and velocities (NED),
+    the vehicle's STATUSTEXTs. Sampled every 20 ms of wall time."""
+
+    def __init__(self, telemetry, speed):
+        self.telemetry, self.speed, self.texts = telemetry, speed, []
+        self.listener = asyncio.ensure_future(status_texts(telemetry, self.texts))
+        self.unwrapped = None
+
+    async def sample(self):
+        pv = await self.telemetry.position_velocity_ned()
+        h = (await self.telemetry.heading()).heading_deg
+        if not math.isfinite(h):
+            # No heading received yet (MAVSDK's NaN): wait for one.
+            await wait_for(lambda: self._finite_heading(), 10, "a heading")
+            h = (await self.telemetry.heading()).heading_deg
+        if self.unwrapped is None:
+            self.unwrapped = h
+        else:
+            self.unwrapped += (h - self.unwrapped + 180.0) % 360.0 - 180.0
+        return pv.position, pv.velocity, h
+
+    async def _finite_heading(self):
+        return math.isfinite((await self.telemetry.heading()).heading_deg)
+
+    async def hold_for(self, seconds):
+        """Samples for `seconds` of vehicle time (wall time over the speed factor); returns the
+        samples as (position, velocity, heading, unwrapped heading)."""
+        out = []
+        end = time.monotonic() + seconds / self.speed
+        while time.monotonic() < end:
+            p, v, h = await self.sample()
+            out.append((p, v, h, self.unwrapped))
+            await asyncio.sleep(0.02)
+        return out
+
+    def alarms(self):
+        return [t for t in self.texts if any(w in t.lower() for w in ("failure", "locked", "disarm", "terminat"))]
+
+    async def finish(self, flow, mode):
+        self.listener.cancel()
+        armed = await self.telemetry.armed()
+        fm = await self.telemetry.flight_mode()
+        print(f"{flow}: armed {armed}, {fm.name}; texts {self.texts}", flush=True)
+        if self.alarms() or not armed or fm.name != mode:
+            fail(f"{flow}: alarms {self.alarms()}, armed {armed}, mode {fm.name}")
+
+
+def angle_off(a, b):
+    return abs((a - b + 180.0) % 360.0 - 180.0)
+
+
+def check_heading(flow, what, samples, want, tol=15.0):
+    h = samples[-1][2]
+    print(f"{flow}: {what}: heading {h:.0f} deg (want {want:.0f})", flush=True)
+    if not angle_off(h, want) <= tol:
+        fail(f"{flow}: {what}: heading {h:.1f}, want {want}")
+
+
+def mean_velocity(samples, last=1.0):
+    """The mean NED velocity over the last `last` fraction of the samples."""
+    tail = samples[int(len(samples) * (1.0 - last)):] or samples[-1:]
+    n = len(tail)
+    return (sum(s[1].north_m_s for s in tail) / n, sum(s[1].east_m_s for s in tail) / n,
+            sum(s[1].down_m_s for s in tail) / n)
+
+
+async def start_offboard(set_first):
+    await set_first
+    await asyncio.wait_for(offboard.start(), 10)
+
+
+async def offboard_velocity_ned(telemetry, action, speed):
+    f = "offboard_velocity_ned"
+    tr = Track(telemetry, speed)
+    await asyncio.wait_for(action.arm(), 10)
+    await start_offboard(offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0)))
+    await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, -2.0, 0.0))
+    s = await tr.hold_for(4.0)
+    h = -s[-1][0].down_m
+    print(f"{f}: up 2 m/s for 4 s: {h:.1f} m up", flush=True)
+    if h < 4.5:
+        fail(f"{f}: only {h:.1f} m up")
+    legs = [("North 2 m/s, facing East", (2.0, 0.0), 90.0),
+            ("South 2 m/s, facing West", (-2.0, 0.0), 270.0),
+            ("West 2 m/s, facing East", (0.0, -2.0), 90.0),
+            ("East 2 m/s", (0.0, 2.0), 90.0)]
+    for what, (vn, ve), yaw in legs:
+        await offboard.set_velocity_ned(VelocityNedYaw(vn, ve, 0.0, yaw))
+        s = await tr.hold_for(4.0)
+        n, e, d = mean_velocity(s, 0.25)
+        print(f"{f}: {what}: {n:.2f} N {e:.2f} E {d:.2f} D m/s over the last second", flush=True)
+        if not (math.hypot(n - vn, e - ve) <= 0.4 and abs(d) <= 0.4):
+            fail(f"{f}: {what}: velocity {n:.2f} {e:.2f} {d:.2f}")
+        check_heading(f, what, s, yaw)
+    await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 180.0))
+    s = await tr.hold_for(2.0)
+    check_heading(f, "turn to face South", s, 180.0, 25.0)
+    await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 1.0, 0.0))
+    s = await tr.hold_for(4.0)
+    n, e, d = mean_velocity(s, 0.25)
+    print(f"{f}: down 1 m/s facing North: {d:.2f} m/s down", flush=True)
+    if not abs(d - 1.0) <= 0.3:
+        fail(f"{f}: descending at {d:.2f} m/s")
+    check_heading(f, "down, facing North", s, 0.0)
+    await tr.finish(f, "OFFBOARD")
+    await asyncio.wait_for(offboard.stop(), 10)
+
+
+async def offboard_velocity_body(telemetry, action, speed):
+    f = "offboard_velocity_body"
+    tr = Track(telemetry, speed)
+    await asyncio.wait_for(action.arm(), 10)
+    await start_offboard(offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0)))
+    legs = [("turn clockwise and climb", VelocityBodyYawspeed(0.0, 0.0, -1.0, 60.0), 5.0),
+            ("turn back anti-clockwise", VelocityBodyYawspeed(0.0, 0.0, 0.0, -60.0), 5.0),
+            ("wait", VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0), 2.0),
+            ("circle", VelocityBodyYawspeed(5.0, 0.0, 0.0, 30.0), 15.0),
+            ("wait", VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0), 5.0),
+            ("sideways circle", VelocityBodyYawspeed(0.0, -5.0, 0.0, 30.0), 15.0),
+            ("wait", VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0), 8.0)]
+    for what, sp, secs in legs:
+        await offboard.set_velocity_body(sp)
+        await tr.sample()
+        u0 = tr.unwrapped
+        s = await tr.hold_for(secs)
+        # The rate over the second half (past the spin-up of the turn).
+        half = s[len(s) // 2:]
+        dt = secs / 2.0
+        rate = (half[-1][3] - half[0][3]) / dt if len(half) > 1 else 0.0
+        hs = [math.hypot(x[1].north_m_s, x[1].east_m_s) for x in half]
+        hspeed = sum(hs) / len(hs)
+        up = -s[-1][0].down_m
+        print(f"{f}: {what}: turned {s[-1][3] - u0:+.0f} deg, {rate:+.0f} deg/s over the second "
+              f"half, {hspeed:.2f} m/s horizontal, {up:.1f} m up", flush=True)
+        if not abs(rate - sp.yawspeed_deg_s) <= 0.2 * max(abs(sp.yawspeed_deg_s), 10.0):
+            fail(f"{f}: {what}: yaw rate {rate:.1f} deg/s, asked {sp.yawspeed_deg_s}")
+        want = math.hypot(sp.forward_m_s, sp.right_m_s)
+        if not abs(hspeed - want) <= 0.5:
+            fail(f"{f}: {what}: {hspeed:.2f} m/s, asked {want}")
+    await tr.finish(f, "OFFBOARD")
+    await asyncio.wait_for(offboard.stop(), 10)
+
+
+async def offboard_position_ned(telemetry, action, speed):
+    f = "offboard_position_ned"
+    tr = Track(telemetry, speed)
+    await asyncio.wait_for(action.arm(), 10)
+    await start_offboard(offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
+    p0, _, _ = await tr.sample()
+    legs = [("up 5 m", PositionNedYaw(0.0, 0.0, -5.0, 0.0), 10.0),
+            ("5 m North, facing East", PositionNedYaw(5.0, 0.0, -5.0, 90.0), 10.0),
+            ("10 m East", PositionNedYaw(5.0, 10.0, -5.0, 90.0), 15.0),
+            ("down, facing South", PositionNedYaw(0.0, 10.0, 0.0, 180.0), 10.0)]
+    for what, sp, secs in legs:
+        await offboard.set_position_ned(sp)
+        s = await tr.hold_for(secs)
+        p = s[-1][0]
+        off = math.dist((p.north_m, p.east_m, p.down_m), (sp.north_m, sp.east_m, sp.down_m))
+        # The last leg ends on the ground: the local origin (where the estimate started) is at
+        # ground level.
+        print(f"{f}: {what}: {off:.2f} m off the target", flush=True)
+        if not off <= 0.5:
+            fail(f"{f}: {what}: {off:.2f} m from the target")
+        check_heading(f, what, s, sp.yaw_deg)
+    await tr.finish(f, "OFFBOARD")
+    await asyncio.wait_for(offboard.stop(), 10)
+
+
+async def offboard_trajectory(telemetry, action, speed):
+    f = "offboard_trajectory"
+    tr = Track(telemetry, speed)
+    await asyncio.wait_for(action.arm(), 10)
+    await start_offboard(offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
+    await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -5.0, 0.0))
+    await tr.hold_for(8.0)
+    # A 4 m circle at 2 m/s centred 4 m West of the start, at 5 m: what the CSV example reads
+    # row by row (time, position, velocity, acceleration), sent at 10 Hz of vehicle time.
+    r, v = 4.0, 2.0
+    w = v / r
+    t0 = time.monotonic()
+    worst, n = 0.0, 0
+    while True:
+        t = (time.monotonic() - t0) * speed
+        if t > 2 * math.pi / w:
+            break
+        a = w * t
+        pos = PositionNedYaw(r * math.sin(a), -r + r * math.cos(a), -5.0, 0.0)
+        vel = VelocityNedYaw(v * math.cos(a), -v * math.sin(a), 0.0, 0.0)
+        acc = AccelerationNed(-v * w * math.sin(a), -v * w * math.cos(a), 0.0)
+        await offboard.set_position_velocity_acceleration_ned(pos, vel, acc)
+        p, _, _ = await tr.sample()
+        if t > 2.0:
+            worst = max(worst, math.dist((p.north_m, p.east_m, p.down_m),
+                                         (pos.north_m, pos.east_m, pos.down_m)))
+        n += 1
+        await asyncio.sleep(0.1 / speed)
+    print(f"{f}: one lap of a 4 m circle at 2 m/s from {n} setpoints: {worst:.2f} m from the "
+          f"setpoint at worst", flush=True)
+    if not worst <= 0.8:
+        fail(f"{f}: {worst:.2f} m off the trajectory")
+    await tr.finish(f, "OFFBOARD")
+    await asyncio.wait_for(offboard.stop(), 10)
+
+
+async def manual_position(telemetry, action, speed):
+    f = "manual_position"
+    tr = Track(telemetry, speed)
+    await fly_up(telemetry, action, speed, 5.0)
+    # The example sends the centred sticks first, then starts position control.
+    await manual.set_manual_control_input(0.0, 0.0, 0.5, 0.0)
+    await asyncio.wait_for(manual.start_position_control(), 10)
+
+    async def sticks(x, y, z, r, secs):
+        end = time.monotonic() + secs / speed
+        out = []
+        while time.monotonic() < end:
+            await manual.set_manual_control_input(x, y, z, r)
+            p, v, h = await tr.sample()
+            out.append((p, v, h, tr.unwrapped))
+            await asyncio.sleep(0.05 / speed)
+        return out
+    legs = [("forward", (0.5, 0.0, 0.5, 0.0)), ("right", (0.0, 0.5, 0.5, 0.0)),
+            ("yaw clockwise", (0.0, 0.0, 0.5, 0.5)), ("climb", (0.0, 0.0, 0.8, 0.0)),
+            ("centred", (0.0, 0.0, 0.5, 0.0))]
+    for what, st in legs:
+        h0 = (await telemetry.heading()).heading_deg
+        s = await sticks(*st, 4.0)
+        n, e, d = mean_velocity(s, 0.25)
+        yaw = math.radians(s[-1][2])
+        fwd = n * math.cos(yaw) + e * math.sin(yaw)
+        right = -n * math.sin(yaw) + e * math.cos(yaw)
+        turned = s[-1][3] - s[0][3]
+        print(f"{f}: {what}: {fwd:+.2f} forward {right:+.2f} right {-d:+.2f} up m/s, turned "
+              f"{turned:+.0f} deg", flush=True)
+        x, y, z, r = st
+        if not all(map(math.isfinite, (fwd, right, d, turned))) or (x > 0) != (fwd > 0.5) or (y > 0) != (right > 0.5) or (z > 0.6) != (-d > 0.3) \
+                or (r > 0) != (turned > 20.0):
+            fail(f"{f}: {what}: did not fly as the sticks say")
+        if st == (0.0, 0.0, 0.5, 0.0) and not math.hypot(n, e) <= 0.3:
+            fail(f"{f}: centred sticks: still moving {math.hypot(n, e):.2f} m/s")
+    await tr.finish(f, "POSCTL")
+
+
+FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state,
+         "offboard_velocity_ned": offboard_velocity_ned, "offboard_velocity_body": offboard_velocity_body,
+         "offboard_position_ned": offboard_position_ned, "offboard_trajectory": offboard_trajectory,
+         "manual_position": manual_position}
 
 
 async def main(flow, port, speed):

@@ -10,12 +10,19 @@ async fn flow(script: &str, name: &str, seed: u64) -> String {
     flow_at(script, name, seed, 4.0).await
 }
 
-/// [`flow`] with the simulator at `speed` times real time.
+/// [`flow`] with the simulator at `speed` times real time. With `T3_FLOW_LOG_DIR` set, the
+/// daemon writes its flight log into that folder (to look into a failing flow).
 async fn flow_at(script: &str, name: &str, seed: u64, speed: f64) -> String {
     let name = name.to_owned();
-    let out = support::fly_client_args(script, speed, seed, LinkKind::Onboard, move |peer, d| {
-        vec![name, peer.to_string(), speed.to_string(), d.to_string()]
-    })
+    let log = std::env::var_os("T3_FLOW_LOG_DIR").map(std::path::PathBuf::from);
+    let (out, _) = support::fly_client_full(
+        script,
+        speed,
+        seed,
+        LinkKind::Onboard,
+        |cfg| cfg.log = log.map(t3_daemon::flight_log::LogConfig::with_defaults),
+        move |peer, d| vec![name, peer.to_string(), speed.to_string(), d.to_string()],
+    )
     .await;
     assert!(out.contains("done"), "{out}");
     out
@@ -97,4 +104,38 @@ async fn a_geofence_polygon_is_taken_and_the_vehicle_arms_inside_it() {
 async fn offboard_attitude_flies_and_a_hard_touchdown_ends_landed() {
     let out = flow("mavsdk_flows.py", "offboard_attitude", 21).await;
     assert!(out.contains("landed, armed True"), "{out}");
+}
+
+/// MAVSDK's offboard velocity NED example: climbs, flies each leg at the velocity asked for and
+/// turns to each heading; no failsafe fires (it once ended in a false jammed-joint alarm).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn offboard_velocity_ned_flies_each_leg_and_heading() {
+    flow("mavsdk_flows.py", "offboard_velocity_ned", 22).await;
+}
+
+/// MAVSDK's offboard velocity body example: climbing turns at ±60°/s, a 5 m/s circle forward
+/// and one sideways at 30°/s, each at the rates asked for.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn offboard_velocity_body_turns_and_circles_at_the_rates_asked() {
+    flow("mavsdk_flows.py", "offboard_velocity_body", 23).await;
+}
+
+/// MAVSDK's offboard position NED example, its yaw turns included (East, then South).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn offboard_position_ned_reaches_each_point_and_heading() {
+    flow("mavsdk_flows.py", "offboard_position_ned", 24).await;
+}
+
+/// The CSV trajectory example's setpoints (position, velocity and acceleration together): a
+/// lap of a circle followed within a fraction of a metre.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn offboard_trajectory_setpoints_are_followed() {
+    flow("mavsdk_flows.py", "offboard_trajectory", 25).await;
+}
+
+/// MAVSDK's manual control example in Position mode: the vehicle flies as the sticks say and
+/// holds when they are centred; no failsafe fires.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn manual_control_in_position_mode_flies_the_sticks() {
+    flow("mavsdk_flows.py", "manual_position", 26).await;
 }

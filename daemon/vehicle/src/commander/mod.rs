@@ -129,6 +129,10 @@ pub struct CommanderParams {
     pub disarm_preflight: f64,
     /// The normalised thrust that hovers (MPC_THR_HOVER).
     pub hover_thrust: f64,
+    /// Largest heading rate of the automatic modes' setpoints, rad/s (MPC_YAWRAUTO_MAX).
+    pub yaw_rate_auto: f64,
+    /// Largest heading rate of offboard setpoints and the sticks, rad/s (MC_YAWRATE_MAX).
+    pub yaw_rate_max: f64,
 }
 
 impl Default for CommanderParams {
@@ -147,6 +151,8 @@ impl Default for CommanderParams {
             fence_max_height: 0.0,
             disarm_preflight: 0.0,
             hover_thrust: 0.5,
+            yaw_rate_auto: 0.8,
+            yaw_rate_max: 0.8,
         };
         for d in crate::params::PARAMS {
             if let crate::params::Apply::Commander(f) = d.apply {
@@ -202,8 +208,6 @@ impl Events {
 
 /// How long the rotors spool up after arming, with the collective capped, s.
 const SPOOL_UP: f64 = 1.0;
-/// Largest heading rate of a setpoint, rad/s.
-const YAW_RATE: f64 = 0.8;
 
 /// The commander.
 #[derive(Debug, Clone)]
@@ -595,11 +599,21 @@ impl Commander {
         };
         let mut g = g;
         if let Some(sp) = g.setpoint.as_mut() {
-            // Heading changes are slewed (a step would saturate the yaw loop of both parts).
+            // Heading changes are slewed (a step would saturate the yaw loop of both parts):
+            // the automatic modes at MPC_YAWRAUTO_MAX, offboard setpoints and the sticks at
+            // MC_YAWRATE_MAX, as PX4 limits them.
             let err = (sp.yaw - self.yaw_out + std::f64::consts::PI)
                 .rem_euclid(std::f64::consts::TAU)
                 - std::f64::consts::PI;
-            let step = YAW_RATE * dt;
+            let rate = match self.mode {
+                FlightMode::Offboard
+                | FlightMode::Position
+                | FlightMode::Altitude
+                | FlightMode::Manual
+                | FlightMode::Stabilized => self.params.yaw_rate_max,
+                _ => self.params.yaw_rate_auto,
+            };
+            let step = rate.max(0.0) * dt;
             self.yaw_out += err.clamp(-step, step);
             sp.yaw = self.yaw_out;
             self.sp = *sp;
