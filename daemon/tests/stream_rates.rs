@@ -135,6 +135,8 @@ async fn every_stream_runs_at_its_rate() {
         table
             .iter()
             .filter(|e| e.1 > 0)
+            // ORBIT_EXECUTION_STATUS: only while orbiting.
+            .filter(|e| e.0 != 360)
             .map(|&(id, ms)| (id, 1000.0 / ms as f64))
             .collect()
     };

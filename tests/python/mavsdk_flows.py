@@ -29,6 +29,10 @@ Flows:
                  acceleration setpoints of a timed trajectory (a 4 m circle at 2 m/s), at 10 Hz.
   manual_position         examples/manual_control.py: sticks in Position mode (forward, right,
                  yaw, climb, centred), flying where the sticks say, holding when centred.
+  do_orbit       examples/do_orbit.py: take off, orbit the example's own point (about 54 m from
+                 home) at 10 m radius, 2 m/s, facing the centre, 10 m up, for 60 s; then return.
+                 On the circle, the radius, speed, heading and height are held and the fuselage
+                 stays level.
 Every offboard and stick flow also checks that no failsafe fired (no "failure" or "locked"
 STATUSTEXT) and that the vehicle ends armed in the mode the example left it in.
 """
@@ -39,6 +43,7 @@ import time
 
 from mavsdk.asyncio import Mavsdk, Configuration, ComponentType
 from mavsdk.asyncio.plugins.action import ActionAsync
+from mavsdk.plugins.action import OrbitYawBehavior
 from mavsdk.asyncio.plugins.geofence import GeofenceAsync
 from mavsdk.asyncio.plugins.gimbal import GimbalAsync
 from mavsdk.plugins.geofence import FenceType, GeofenceData, Point, Polygon
@@ -525,10 +530,63 @@ async def manual_position(telemetry, action, speed):
     await tr.finish(f, "POSCTL")
 
 
+async def do_orbit(telemetry, action, speed):
+    f = "do_orbit"
+    tr = Track(telemetry, speed)
+    position = await telemetry.position()
+    orbit_height = position.absolute_altitude_m + 10
+    await asyncio.wait_for(action.arm(), 10)
+    await asyncio.wait_for(action.takeoff(), 10)
+    await asyncio.sleep(10 / speed)
+    lat, lon = 47.398036222362471, 8.5450146439425509
+    await asyncio.wait_for(action.do_orbit(radius_m=10, velocity_ms=2,
+                                           yaw_behavior=OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER,
+                                           latitude_deg=lat, longitude_deg=lon,
+                                           absolute_altitude_m=orbit_height), 10)
+    print(f"{f}: accepted, {distance(position.latitude_deg, position.longitude_deg, lat, lon):.0f} m "
+          f"from the centre", flush=True)
+    # The example's 60 s; judged over the last 30 (the approach and the speed-up before).
+    await asyncio.sleep(30 / speed)
+    radius, speeds, facing, heights, tilt = [], [], [], [], 0.0
+    end = time.monotonic() + 30 / speed
+    while time.monotonic() < end:
+        p = await telemetry.position()
+        v = await telemetry.velocity_ned()
+        h = (await telemetry.heading()).heading_deg
+        e = await telemetry.attitude_euler()
+        radius.append(distance(p.latitude_deg, p.longitude_deg, lat, lon))
+        speeds.append(math.hypot(v.north_m_s, v.east_m_s))
+        # Bearing from the vehicle to the centre (flat earth).
+        n = math.radians(lat - p.latitude_deg) * 6378137.0
+        ea = math.radians(lon - p.longitude_deg) * 6378137.0 * math.cos(math.radians(lat))
+        facing.append(angle_off(h, math.degrees(math.atan2(ea, n))))
+        heights.append(p.absolute_altitude_m - orbit_height)
+        tilt = max(tilt, abs(e.roll_deg), abs(e.pitch_deg))
+        await asyncio.sleep(0.05)
+    rr = (min(radius), max(radius))
+    print(f"{f}: over 30 s on the circle: radius {rr[0]:.2f}-{rr[1]:.2f} m, speed "
+          f"{min(speeds):.2f}-{max(speeds):.2f} m/s, heading within {max(facing):.1f} deg of the "
+          f"centre, height {min(heights):+.2f}..{max(heights):+.2f} m, fuselage tilt at most "
+          f"{tilt:.1f} deg", flush=True)
+    if not (9.5 <= rr[0] and rr[1] <= 10.5):
+        fail(f"{f}: radius {rr}")
+    if not (1.7 <= min(speeds) and max(speeds) <= 2.3):
+        fail(f"{f}: speed {min(speeds):.2f}-{max(speeds):.2f}")
+    if not max(facing) <= 10.0:
+        fail(f"{f}: heading {max(facing):.1f} deg off the centre")
+    if not (min(heights) >= -0.5 and max(heights) <= 0.5):
+        fail(f"{f}: height off by {min(heights):.2f}..{max(heights):.2f} m")
+    if not tilt <= 3.0:
+        fail(f"{f}: the fuselage tilted {tilt:.1f} deg")
+    # MAVSDK 4.1 names PX4's Orbit (Posctl, sub-mode Orbit) by its main mode.
+    await tr.finish(f, "POSCTL")
+    await asyncio.wait_for(action.return_to_launch(), 10)
+
+
 FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state,
          "offboard_velocity_ned": offboard_velocity_ned, "offboard_velocity_body": offboard_velocity_body,
          "offboard_position_ned": offboard_position_ned, "offboard_trajectory": offboard_trajectory,
-         "manual_position": manual_position}
+         "manual_position": manual_position, "do_orbit": do_orbit}
 
 
 async def main(flow, port, speed):

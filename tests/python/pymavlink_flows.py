@@ -11,11 +11,22 @@ Flows:
                 station, as PX4 and mavlink-router route them; ours are never looped back.
   battery_msgs  BATTERY_STATUS and SYS_STATUS as PX4 fills them: remaining percent, charge
                 drawn, charge state, no fault bits, no extended sensor bits.
+  orbit         QGroundControl's "Orbit at location": COMMAND_INT DO_ORBIT (global frame, the
+                centre as degrees·1e7, AMSL, NaN speed). ORBIT_EXECUTION_STATUS reports it
+                (PX4's encoding), the mode is PX4's Orbit (Posctl/Orbit); absurd orbits are
+                refused and change nothing.
 """
+import math
+import os
 import sys
 import time
 
-from pymavlink import mavutil
+import struct
+
+# MAVLink 2, as QGroundControl speaks it.
+os.environ["MAVLINK20"] = "1"
+os.environ["MAVLINK_DIALECT"] = "common"
+from pymavlink import mavutil  # noqa: E402
 
 from common import fail, wait_ack
 
@@ -150,6 +161,88 @@ elif flow == "battery_msgs":
           f"fault bits {b2.fault_bitmask}", flush=True)
     if not (b2.current_consumed > 0 and b2.battery_remaining <= b.battery_remaining):
         fail("no charge drawn in flight")
+elif flow == "orbit":
+    arm()
+    if command(M.MAV_CMD_NAV_TAKEOFF, p7=home_amsl + 5.0) != M.MAV_RESULT_ACCEPTED:
+        fail("takeoff refused")
+    deadline = time.time() + 30
+    while height() < 4.7:
+        if time.time() > deadline:
+            fail("did not climb")
+    lat, lon = home.latitude + 200, home.longitude + 300  # about 22 m north, 22 m east
+
+    # pymavlink's definitions lack DO_ORBIT (34) and ORBIT_EXECUTION_STATUS (360): sent by
+    # number, read from the raw payload (time_usec u64, radius f32, x i32, y i32, z f32,
+    # frame u8; MAVLink 2 trims trailing zeros).
+    DO_ORBIT = 34
+
+    def orbit(radius, speed=NAN, x=lat, y=lon, z=home_amsl + 6.0):
+        gcs.mav.command_int_send(1, 1, M.MAV_FRAME_GLOBAL, DO_ORBIT, 0, 0,
+                                 radius, speed, 0, NAN, x, y, z)
+        return wait_ack(gcs, DO_ORBIT, 1.5)
+
+    class Status:
+        def __init__(self, frame):
+            # The whole frame: a 10-byte MAVLink 2 header (payload length at byte 1).
+            frame = bytes(frame)
+            data = frame[10:10 + frame[1]]
+            data = data + bytes(25 - len(data))
+            (_, self.radius, self.x, self.y, self.z, self.frame) = struct.unpack("<QfiifB", data[:25])
+
+    def recv_orbit(timeout):
+        m = recv("UNKNOWN_360", timeout)
+        return None if m is None else Status(m.data)
+    r = orbit(-8.0)
+    if r != M.MAV_RESULT_ACCEPTED:
+        fail(f"DO_ORBIT: {r}")
+    st = recv_orbit(3)
+    if st is None:
+        fail("no ORBIT_EXECUTION_STATUS")
+    hb = recv("HEARTBEAT", 3)
+    main, sub = (hb.custom_mode >> 16) & 0xFF, (hb.custom_mode >> 24) & 0xFF
+    print(f"orbit: ORBIT_EXECUTION_STATUS radius {st.radius} at {st.x}, {st.y}, {st.z:.1f} m "
+          f"(frame {st.frame}); mode {main}/{sub}", flush=True)
+    if (st.radius, st.x, st.y, st.frame) != (-8.0, lat, lon, M.MAV_FRAME_GLOBAL) \
+            or abs(st.z - (home_amsl + 6.0)) > 0.01:
+        fail("ORBIT_EXECUTION_STATUS does not say the orbit asked for")
+    if (main, sub) != (3, 1):
+        fail(f"mode {main}/{sub}, PX4's Orbit is 3/1")
+    # Refused whole: the orbit in progress goes on unchanged.
+    for bad in (dict(radius=float("inf")), dict(radius=0.5), dict(radius=5000.0),
+                dict(radius=8.0, speed=float("inf")), dict(radius=8.0, x=910000000),
+                dict(radius=8.0, z=float("inf"))):
+        r = orbit(**bad)
+        if r != M.MAV_RESULT_DENIED:
+            fail(f"DO_ORBIT {bad}: {r}, not DENIED")
+    st = recv_orbit(3)
+    if st is None or st.radius != -8.0 or st.x != lat:
+        fail("a refused orbit changed the orbit in progress")
+    print("orbit: six absurd orbits DENIED, the orbit in progress unchanged", flush=True)
+    # Faster: 4.5 m/s on 8 m (2.5 m/s² towards the centre). The thrust part banks into the
+    # turn, the fuselage stays level (ATTITUDE is the fuselage; NAMED_VALUE_FLOAT the TGP).
+    if orbit(-8.0, speed=4.5) != M.MAV_RESULT_ACCEPTED:
+        fail("the faster orbit was refused")
+    time.sleep(25.0 / speed)
+    fp, tgp = 0.0, 0.0
+    end = time.time() + 10.0 / speed
+    while time.time() < end:
+        m = gcs.recv_match(type=["ATTITUDE", "NAMED_VALUE_FLOAT"], blocking=True, timeout=1)
+        if m is None:
+            continue
+        if m.get_type() == "ATTITUDE":
+            fp = max(fp, math.degrees(math.hypot(m.roll, m.pitch)))
+        elif m.name in ("tgp_roll", "tgp_pitch"):
+            tgp = max(tgp, abs(m.value))
+    print(f"orbit: at 4.5 m/s on 8 m the thrust part banks {tgp:.1f} deg, the fuselage tilts "
+          f"{fp:.2f} deg at most", flush=True)
+    if not (tgp > 8.0 and fp < 1.5):
+        fail(f"thrust part {tgp:.1f} deg, fuselage {fp:.2f} deg")
+    if command(M.MAV_CMD_NAV_LAND) != M.MAV_RESULT_ACCEPTED:
+        fail("land refused")
+    # Orbiting no more: no status.
+    recv_orbit(0.5)
+    if recv_orbit(1.5) is not None:
+        fail("ORBIT_EXECUTION_STATUS after the orbit ended")
 else:
     fail(f"no flow {flow}")
 print(f"{flow}: done", flush=True)

@@ -139,3 +139,17 @@ async fn offboard_trajectory_setpoints_are_followed() {
 async fn manual_control_in_position_mode_flies_the_sticks() {
     flow("mavsdk_flows.py", "manual_position", 26).await;
 }
+
+/// MAVSDK's do_orbit example: the vehicle flies to the example's circle and round it at the
+/// radius, speed, height and heading asked for, the fuselage level, then returns.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn do_orbit_flies_the_circle_asked_for() {
+    flow("mavsdk_flows.py", "do_orbit", 27).await;
+}
+
+/// QGroundControl's orbit (COMMAND_INT DO_ORBIT): reported by ORBIT_EXECUTION_STATUS in PX4's
+/// encoding, in PX4's Orbit mode; absurd orbits refused without changing the one flown.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn an_orbit_is_reported_and_absurd_ones_refused() {
+    flow("pymavlink_flows.py", "orbit", 28).await;
+}

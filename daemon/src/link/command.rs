@@ -159,6 +159,51 @@ fn command_request(
                 },
             }
         }
+        // Param 1 the radius (positive clockwise), 2 the speed, 3 the heading behaviour
+        // (ORBIT_YAW_BEHAVIOUR; 5 or NaN: unchanged), 4 the turns (0 or NaN: until told
+        // otherwise), 5–7 the centre (NaN or INT32_MAX: where it is, or the orbit's centre):
+        // NaN keeps what the orbit in progress has, or takes the default. ±∞ is refused.
+        C::MAV_CMD_DO_ORBIT => {
+            use crate::commander::{OrbitRequest, OrbitYaw};
+            let given = |v: f32| -> Result<Option<f64>, mav::MavResult> {
+                match v {
+                    v if v.is_nan() => Ok(None),
+                    v if v.is_finite() => Ok(Some(f64::from(v))),
+                    _ => Err(denied),
+                }
+            };
+            let yaw = match given(p[2])? {
+                None => None,
+                Some(y) if y == 0.0 => Some(OrbitYaw::FaceCentre),
+                Some(y) if y == 1.0 => Some(OrbitYaw::InitialHeading),
+                // RC-controlled: no sticks steer an orbit here, so left alone.
+                Some(y) if y == 2.0 || y == 4.0 => Some(OrbitYaw::Uncontrolled),
+                Some(y) if y == 3.0 => Some(OrbitYaw::Tangent),
+                Some(y) if y == 5.0 => None,
+                Some(_) => return Err(denied),
+            };
+            let turns = match given(p[3])? {
+                Some(t) if t < 0.0 => return Err(denied),
+                t => t,
+            };
+            // PX4 reads COMMAND_INT's z as AMSL whatever its frame (its receiver copies z to
+            // param 7 and the orbit takes it as AMSL), and MAVSDK 4.1 relies on it: its
+            // do_orbit sends the AMSL altitude in the RELATIVE_ALT frame. With the generic
+            // identity the frame is honoured.
+            let frame = match shared.identity {
+                t3_config::daemon::Identity::Px4 => mav::MavFrame::MAV_FRAME_GLOBAL,
+                t3_config::daemon::Identity::Generic => a.frame,
+            };
+            let at = local_target(s, a.lat, a.lon, f64::from(p[6]), frame).ok_or(denied)?;
+            Request::Orbit(OrbitRequest {
+                radius: given(p[0])?,
+                speed: given(p[1])?,
+                yaw,
+                centre: (at[0].is_finite() && at[1].is_finite()).then_some([at[0], at[1]]),
+                z: at[2].is_finite().then_some(at[2]),
+                turns,
+            })
+        }
         C::MAV_CMD_DO_CHANGE_SPEED => {
             // Param 2: -1 no change, -2 back to the default (the spec's values, as PX4 reads
             // them); otherwise a speed, which the commander checks. Anything else is refused.

@@ -111,7 +111,7 @@ struct Link {
 
 /// The streams and their default intervals (ms; 0: off until asked for) on a ground-station
 /// link, after PX4's "normal" mode.
-pub const GCS_INTERVALS: [(u32, u64); 19] = [
+pub const GCS_INTERVALS: [(u32, u64); 20] = [
     (0, 1000),   // HEARTBEAT
     (1, 1000),   // SYS_STATUS
     (2, 1000),   // SYSTEM_TIME
@@ -130,12 +130,13 @@ pub const GCS_INTERVALS: [(u32, u64); 19] = [
     (251, 200),  // NAMED_VALUE_FLOAT (TGP attitude, joint angles)
     (281, 1000), // GIMBAL_MANAGER_STATUS
     (285, 100),  // GIMBAL_DEVICE_ATTITUDE_STATUS
+    (360, 200),  // ORBIT_EXECUTION_STATUS (while orbiting)
     (436, 1000), // CURRENT_MODE
 ];
 
 /// The same on a companion or API link, after PX4's "onboard" mode: fast state, the IMU and the
 /// outputs.
-pub const ONBOARD_INTERVALS: [(u32, u64); 19] = [
+pub const ONBOARD_INTERVALS: [(u32, u64); 20] = [
     (0, 1000),
     (1, 200),
     (2, 1000),
@@ -154,6 +155,7 @@ pub const ONBOARD_INTERVALS: [(u32, u64); 19] = [
     (251, 50),
     (281, 1000),
     (285, 100),
+    (360, 200),
     (436, 1000),
 ];
 

@@ -13,6 +13,7 @@ pub(super) fn main_sub(m: FlightMode) -> (u8, u8) {
         FlightMode::Manual => (1, 0),
         FlightMode::Altitude => (2, 0),
         FlightMode::Position => (3, 0),
+        FlightMode::Orbit => (3, 1),
         FlightMode::Takeoff => (4, 2),
         FlightMode::Hold => (4, 3),
         FlightMode::Mission => (4, 4),
@@ -50,6 +51,7 @@ pub(super) fn standard_mode(m: FlightMode) -> mav::MavStandardMode {
         FlightMode::Land => S::MAV_STANDARD_MODE_LAND,
         FlightMode::Return => S::MAV_STANDARD_MODE_SAFE_RECOVERY,
         FlightMode::Mission => S::MAV_STANDARD_MODE_MISSION,
+        FlightMode::Orbit => S::MAV_STANDARD_MODE_ORBIT,
         FlightMode::Manual | FlightMode::Stabilized | FlightMode::Hold | FlightMode::Offboard => {
             S::MAV_STANDARD_MODE_NON_STANDARD
         }

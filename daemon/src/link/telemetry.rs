@@ -625,4 +625,21 @@ fn more_telemetry(
     if due(285) {
         out.push(gimbal::device_attitude_status(s));
     }
+    if let Some(o) = s.orbit
+        && let Some(origin) = s.origin
+        && due(360)
+    {
+        // PX4's: the centre in the global frame (degrees·1e7, altitude AMSL).
+        let c = LocalFrame::new(origin).to_geo(&[o.centre[0], o.centre[1], o.centre[2]]);
+        out.push(MavMessage::ORBIT_EXECUTION_STATUS(
+            mav::ORBIT_EXECUTION_STATUS_DATA {
+                time_usec: (s.t * 1e6) as u64,
+                radius: o.radius as f32,
+                x: (c.lat_deg * 1e7).round() as i32,
+                y: (c.lon_deg * 1e7).round() as i32,
+                z: c.alt_m as f32,
+                frame: mav::MavFrame::MAV_FRAME_GLOBAL,
+            },
+        ));
+    }
 }

@@ -433,6 +433,7 @@ impl FlightLoop {
                 .count() as u8
             },
             phase: commander.phase(),
+            orbit: commander.orbit_status(),
             gnss: self.gnss,
             throttle: if commander.armed() {
                 core.status().thrust / self.max_collective

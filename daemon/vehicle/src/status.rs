@@ -38,6 +38,8 @@ pub struct Snapshot {
     pub battery_warning: u8,
     /// Where the vehicle is in its flight (on the ground, taking off, flying, landing).
     pub phase: crate::commander::FlightPhase,
+    /// The orbit in progress (ORBIT_EXECUTION_STATUS), if it orbits.
+    pub orbit: Option<crate::commander::OrbitStatus>,
     /// The last GNSS fix.
     pub gnss: Option<t3_hal::types::GnssSample>,
     /// Collective thrust asked for, as a fraction of the maximum.
@@ -179,6 +181,7 @@ pub fn initial_snapshot() -> Snapshot {
         battery_drawn_mah: f64::NAN,
         battery_warning: 0,
         phase: crate::commander::FlightPhase::OnGround,
+        orbit: None,
         gnss: None,
         throttle: 0.0,
         sensors: SensorHealth::default(),

@@ -155,6 +155,8 @@ pub enum Request {
     },
     /// Change the horizontal speed (DO_CHANGE_SPEED).
     ChangeSpeed(SpeedChange),
+    /// Orbit a centre (DO_ORBIT).
+    Orbit(crate::commander::OrbitRequest),
     /// A new mission (validated).
     Mission(Arc<[MissionItem]>),
     /// Make an item current (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT).

@@ -39,7 +39,10 @@ mod modes;
 mod test_support;
 
 pub use input::{ManualInput, OffboardSetpoint, Outcome, RcSticks, Request, SpeedChange};
-pub use modes::FlightMode;
+pub use modes::{
+    FlightMode, ORBIT_ACC_MAX, ORBIT_DEFAULT_RADIUS, ORBIT_DEFAULT_SPEED, ORBIT_RADIUS,
+    ORBIT_SPEED_MAX, OrbitRequest, OrbitStatus, OrbitYaw,
+};
 
 use leg::Leg;
 use modes::ReturnPhase;
@@ -261,6 +264,8 @@ pub struct Commander {
     /// Offboard attitude from the ground: the height it lifted off at (NED z), and whether it
     /// has climbed clear of the ground since.
     lifted: Option<(f64, bool)>,
+    /// The orbit commanded last (flown in Orbit).
+    orbit: Option<modes::Orbit>,
 }
 
 fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
@@ -315,6 +320,7 @@ impl Commander {
             idle_since: 0.0,
             then_go: None,
             lifted: None,
+            orbit: None,
         }
     }
 
@@ -455,7 +461,10 @@ impl Commander {
     pub fn handle(&mut self, request: Request, est: &Estimate) -> Outcome {
         let asks_to_fly = matches!(
             request,
-            Request::Takeoff { .. } | Request::SetMode(_) | Request::Reposition { .. }
+            Request::Takeoff { .. }
+                | Request::SetMode(_)
+                | Request::Reposition { .. }
+                | Request::Orbit(_)
         );
         if asks_to_fly || matches!(request, Request::Land | Request::Disarm { .. }) {
             // A new command replaces a reposition waiting for its take-off to end.
@@ -479,6 +488,7 @@ impl Commander {
             Request::Param { .. } | Request::Fuselage(_) => Outcome::Accepted,
             Request::Reposition { target, speed, yaw } => self.reposition(target, speed, yaw, est),
             Request::ChangeSpeed(change) => self.change_speed(change),
+            Request::Orbit(r) => self.orbit(r, est),
             Request::Mission(items) => self.set_mission(items, est),
             Request::MissionSetCurrent(seq) => self.set_mission_current(seq),
             Request::Offboard(sp) => {
@@ -592,6 +602,7 @@ impl Commander {
             FlightMode::Return => self.fly_return(now, est, thrust),
             FlightMode::Mission => self.fly_mission(now, est, thrust),
             FlightMode::Offboard => self.fly_offboard(dt, est),
+            FlightMode::Orbit => self.fly_orbit(now, dt, est),
             FlightMode::Position => self.fly_position(dt, est),
             FlightMode::Altitude | FlightMode::Manual | FlightMode::Stabilized => {
                 self.fly_sticks(dt, est)

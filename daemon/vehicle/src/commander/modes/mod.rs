@@ -2,7 +2,8 @@
 //! commander has them) and what all of them share — idling on the ground, following a leg,
 //! flying a velocity as a moving position. Each mode's navigation is a file of its own, as PX4's
 //! navigator has them: `takeoff`, `land`, `hold`, `goto` (DO_REPOSITION, DO_CHANGE_SPEED),
-//! `rtl`, `mission`, `offboard` and `stick` (Position, Altitude, Stabilized, Manual).
+//! `rtl`, `mission`, `offboard`, `orbit` (DO_ORBIT) and `stick` (Position, Altitude,
+//! Stabilized, Manual).
 
 use t3_core::Estimate;
 use t3_core::position_control::PositionSetpoint;
@@ -15,10 +16,16 @@ mod hold;
 mod land;
 mod mission;
 mod offboard;
+mod orbit;
 mod rtl;
 mod stick;
 mod takeoff;
 
+pub(super) use orbit::Orbit;
+pub use orbit::{
+    ORBIT_ACC_MAX, ORBIT_DEFAULT_RADIUS, ORBIT_DEFAULT_SPEED, ORBIT_RADIUS, ORBIT_SPEED_MAX,
+    OrbitRequest, OrbitStatus, OrbitYaw,
+};
 pub(super) use rtl::ReturnPhase;
 
 /// A flight mode. The numbers ground stations know it by (PX4's main and sub mode) are the
@@ -45,11 +52,13 @@ pub enum FlightMode {
     Mission,
     /// Offboard: setpoints from a companion computer or a ground station.
     Offboard,
+    /// Orbit (PX4 Orbit): a circle about a centre (DO_ORBIT).
+    Orbit,
 }
 
 impl FlightMode {
     /// Every mode, in the order AVAILABLE_MODES lists them.
-    pub const ALL: [FlightMode; 10] = [
+    pub const ALL: [FlightMode; 11] = [
         FlightMode::Manual,
         FlightMode::Stabilized,
         FlightMode::Altitude,
@@ -60,6 +69,7 @@ impl FlightMode {
         FlightMode::Return,
         FlightMode::Mission,
         FlightMode::Offboard,
+        FlightMode::Orbit,
     ];
 
     /// The name a ground station shows (PX4's, so QGroundControl keeps its own labels).
@@ -75,6 +85,7 @@ impl FlightMode {
             FlightMode::Return => "Return",
             FlightMode::Mission => "Mission",
             FlightMode::Offboard => "Offboard",
+            FlightMode::Orbit => "Orbit",
         }
     }
 
@@ -98,6 +109,8 @@ impl Commander {
             FlightMode::Takeoff => {
                 return self.handle(Request::Takeoff { altitude: f64::NAN }, est);
             }
+            // Orbit as a mode: about where it is, at the defaults (or as it orbits already).
+            FlightMode::Orbit => return self.orbit(OrbitRequest::default(), est),
             FlightMode::Hold => {
                 self.takeoff_from = None;
                 self.leg = Some(self.stop_at(self.sp.position, self.sp.position, self.now));
