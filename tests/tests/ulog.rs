@@ -180,16 +180,44 @@ fn a_flown_mission_logs_every_topic_and_pyulog_reads_it() {
             j["topics"]
         );
     }
-    // Logged from the first tick (a mission run's log can be replayed), at 500 Hz.
-    let n = j["samples"]["vehicle_attitude"].as_u64().unwrap();
+    // Logged from the first tick (a mission run's log can be replayed): the replay rows at
+    // 500 Hz, every other topic at its interval (PX4's default logging profile).
+    let span = r.sim_time_s;
+    let rate = |topic: &str| j["samples"][topic].as_u64().unwrap_or(0) as f64 / span;
+    for (topic, ms) in t3_daemon::flight_log::INTERVALS_MS {
+        let got = rate(topic);
+        let tick = 500.0;
+        // Written at most every `ms` (on a tick: every ceil(ms / 2 ms) ticks).
+        let want = if *ms == 0 {
+            tick
+        } else {
+            tick / (*ms as f64 / 2.0).ceil()
+        };
+        // The sensors' own rates bound some (GNSS 10 Hz, the barometer 50 Hz).
+        assert!(
+            got <= want * 1.02 + 0.1,
+            "{topic}: {got:.1} Hz, at most {want:.1}"
+        );
+        if matches!(
+            *topic,
+            "vehicle_attitude"
+                | "t3_core_input"
+                | "t3_core_output"
+                | "t3_truth"
+                | "actuator_motors"
+        ) {
+            assert!(got >= want * 0.98, "{topic}: {got:.1} Hz, want {want:.1}");
+        }
+    }
+    let bytes = std::fs::metadata(&logs[0]).unwrap().len() as f64;
+    let per_minute = bytes / 1e6 / span * 60.0;
     println!(
-        "{n} attitude samples over {:.1} s simulated; {}",
-        r.sim_time_s, j["topics"]
+        "{:.1} MB over {span:.1} s simulated: {per_minute:.1} MB a minute; {}",
+        bytes / 1e6,
+        j["samples"]
     );
-    assert!(
-        n as f64 > 0.95 * 500.0 * r.sim_time_s && (n as f64) <= 500.0 * r.sim_time_s + 10.0,
-        "{n} samples"
-    );
+    // README gives the figure (21 MB): the replay rows make four fifths of it.
+    assert!(per_minute < 24.0, "{per_minute:.1} MB a minute");
     assert_eq!(j["params"]["MPC_XY_P"], 1.5, "the parameters at start");
     assert_eq!(j["dropouts"], 0);
     let info = std::process::Command::new(py.with_file_name("ulog_info"))

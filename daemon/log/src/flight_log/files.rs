@@ -52,6 +52,8 @@ pub(super) struct Open {
     )>,
     pub(super) last_event: u32,
     pub(super) last_note: u32,
+    /// When each topic was last written (their intervals).
+    pub(super) pacer: super::topics::Pacer,
 }
 
 pub(super) fn open(
@@ -95,6 +97,7 @@ pub(super) fn open(
         last_state: None,
         last_event: s.snapshot.events.count(),
         last_note: s.snapshot.hal_note.seq,
+        pacer: super::topics::Pacer::default(),
     })
 }
 

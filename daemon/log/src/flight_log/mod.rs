@@ -32,6 +32,7 @@ use files::{Failures, Open, close, flush, open, rotate};
 pub use row::{
     CORE_INPUT_LEN, CORE_OUTPUT_LEN, core_input_from_row, core_input_row, core_output_row,
 };
+pub use topics::INTERVALS_MS;
 use topics::{param, write_sample, write_state};
 
 /// When a log is written (the configuration's type: arm to disarm by default, always, off).
@@ -237,7 +238,7 @@ fn run(
             o.last_note = s.snapshot.hal_note.seq;
             o.writer.log(Level::Error, t, s.snapshot.hal_note.text());
         }
-        write_sample(&mut o.writer, &s);
+        write_sample(&mut o.writer, &mut o.pacer, &s);
         n += 1;
         if n.is_multiple_of(50) {
             match flush(o) {

@@ -1,6 +1,7 @@
-//! The flight log's topics: their formats (PX4's names where one exists, `t3_` for ours) and
-//! what one tick writes into them — every tick's samples and estimates, the rarely changing
-//! state when it changes, and the parameters.
+//! The flight log's topics: their formats (PX4's names where one exists, `t3_` for ours), how
+//! often each is written ([`INTERVALS_MS`], PX4's default logging profile) and what one tick
+//! writes into them — the replay rows every tick, the other samples and estimates at their rates,
+//! the rarely changing state when it changes, and the parameters.
 
 use t3_core::FuselageMode;
 
@@ -154,6 +155,80 @@ pub(super) fn formats() -> Vec<Format> {
     ]
 }
 
+/// The least time between two samples of a topic, ms, as PX4's default logging profile
+/// (`logged_topics.cpp`) has it for the topic of that name or of that kind; 0 writes every
+/// tick. The replay rows (`t3_core_input`, `t3_core_output`) and the IMU samples
+/// (`sensor_combined`, PX4's estimator-replay input, and the fuselage's) are written every tick;
+/// a topic not listed here is too.
+pub const INTERVALS_MS: &[(&str, u64)] = &[
+    ("vehicle_attitude", 50),
+    ("t3_tgp_attitude", 50),
+    ("vehicle_angular_velocity", 20),
+    ("vehicle_local_position", 100),
+    ("t3_joint", 50),
+    ("t3_attitude_setpoint", 50),
+    ("vehicle_rates_setpoint", 20),
+    ("t3_torque_setpoint", 20),
+    ("t3_allocation", 20),
+    ("t3_joint_force", 50),
+    ("actuator_motors", 100),
+    ("t3_servo", 100),
+    ("sensor_combined", 0),
+    ("t3_sensor_fp", 0),
+    ("vehicle_gps_position", 100),
+    ("vehicle_air_data", 200),
+    ("vehicle_magnetometer", 200),
+    ("battery_status", 200),
+    ("vehicle_local_position_setpoint", 100),
+    ("t3_servo_feedback", 100),
+    ("t3_core_input", 0),
+    ("t3_core_output", 0),
+    // PX4's SITL logs its ground truth at 100 Hz (attitude) and 50 Hz (position).
+    ("t3_truth", 10),
+];
+
+/// When each topic was last written into a file, so each keeps its interval.
+#[derive(Debug, Default)]
+pub(super) struct Pacer {
+    last: Vec<(&'static str, u64)>,
+}
+
+impl Pacer {
+    /// Whether a sample of `name` at `t` (µs) is due, marking it written if so.
+    fn due(&mut self, name: &'static str, t: u64) -> bool {
+        let every = INTERVALS_MS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map_or(0, |(_, ms)| ms * 1000);
+        match self.last.iter_mut().find(|(n, _)| *n == name) {
+            Some((_, last)) if t < last.saturating_add(every) => false,
+            Some((_, last)) => {
+                *last = t;
+                true
+            }
+            None => {
+                self.last.push((name, t));
+                true
+            }
+        }
+    }
+}
+
+/// A writer that writes a topic's sample only when its interval has passed.
+struct Paced<'a> {
+    w: &'a mut Writer,
+    pacer: &'a mut Pacer,
+    t: u64,
+}
+
+impl Paced<'_> {
+    fn data(&mut self, name: &'static str, values: &[f64]) {
+        if self.pacer.due(name, self.t) {
+            self.w.data(name, self.t, values);
+        }
+    }
+}
+
 fn q(q: &nalgebra::UnitQuaternion<f64>) -> [f64; 4] {
     [q.w, q.i, q.j, q.k]
 }
@@ -176,23 +251,22 @@ fn nav_state(m: t3_vehicle::commander::FlightMode) -> f64 {
     })
 }
 
-/// Writes one tick's topics.
-pub(super) fn write_sample(w: &mut Writer, s: &LogSample) {
+/// Writes one tick's topics, each when its interval has passed (`pacer`).
+pub(super) fn write_sample(w: &mut Writer, pacer: &mut Pacer, s: &LogSample) {
     let t = s.tick.now.as_micros();
+    let w = &mut Paced { w, pacer, t };
     let e = &s.snapshot.estimate;
     let c = &s.core;
-    w.data("vehicle_attitude", t, &q(&e.q_fp));
-    w.data("t3_tgp_attitude", t, &q(&e.q_tgp));
+    w.data("vehicle_attitude", &q(&e.q_fp));
+    w.data("t3_tgp_attitude", &q(&e.q_tgp));
     let r = [e.rates_fp, e.rates_tgp];
     w.data(
         "vehicle_angular_velocity",
-        t,
         &[r[0][0], r[0][1], r[0][2], r[1][0], r[1][1], r[1][2]],
     );
     let (p, v, a) = (e.position, e.velocity, e.acceleration);
     w.data(
         "vehicle_local_position",
-        t,
         &[
             p[0],
             p[1],
@@ -206,28 +280,25 @@ pub(super) fn write_sample(w: &mut Writer, s: &LogSample) {
             f64::from(u8::from(e.healthy)),
         ],
     );
-    w.data("t3_joint", t, &[e.joint[0], e.joint[1]]);
+    w.data("t3_joint", &[e.joint[0], e.joint[1]]);
     let unit = nalgebra::UnitQuaternion::identity();
     let mut sp = q(&c.q_tgp_sp.unwrap_or(unit)).to_vec();
     sp.extend(q(&c.q_fp_sp.unwrap_or(unit)));
     sp.push(c.thrust);
-    w.data("t3_attitude_setpoint", t, &sp);
+    w.data("t3_attitude_setpoint", &sp);
     let (rf, rt) = (c.rates_fp_sp, c.rates_tgp_sp);
     w.data(
         "vehicle_rates_setpoint",
-        t,
         &[rf[0], rf[1], rf[2], rt[0], rt[1], rt[2]],
     );
     let (tt, tf) = (c.tau_tgp_total, c.tau_fp_total);
     w.data(
         "t3_torque_setpoint",
-        t,
         &[tt[0], tt[1], tt[2], tf[0], tf[1], tf[2]],
     );
     let al = &c.allocation;
     w.data(
         "t3_allocation",
-        t,
         &[
             al.tau_roll,
             al.tau_pitch,
@@ -240,14 +311,12 @@ pub(super) fn write_sample(w: &mut Writer, s: &LogSample) {
     let (ff, ft) = (c.forces.on_fp, c.forces.on_tgp);
     w.data(
         "t3_joint_force",
-        t,
         &[ff[0], ff[1], ff[2], ft[0], ft[1], ft[2]],
     );
     let m = s.snapshot.actuators.motors();
     let n = c.mixer.thrust;
     w.data(
         "actuator_motors",
-        t,
         &[m[0], m[1], m[2], m[3], n[0], n[1], n[2], n[3]],
     );
     let (mode, val) = match c.servo {
@@ -255,20 +324,19 @@ pub(super) fn write_sample(w: &mut Writer, s: &LogSample) {
         t3_hal::types::ServoOutput::Angle(a) => (1.0, a),
         t3_hal::types::ServoOutput::Torque(x) => (2.0, x),
     };
-    w.data("t3_servo", t, &[mode, val[0], val[1]]);
+    w.data("t3_servo", &[mode, val[0], val[1]]);
     if let Some(i) = s.tick.imu_tgp {
         let (g, a) = (i.gyro_frd, i.accel_frd);
-        w.data("sensor_combined", t, &[g[0], g[1], g[2], a[0], a[1], a[2]]);
+        w.data("sensor_combined", &[g[0], g[1], g[2], a[0], a[1], a[2]]);
     }
     if let Some(i) = s.tick.imu_fp {
         let (g, a) = (i.gyro_frd, i.accel_frd);
-        w.data("t3_sensor_fp", t, &[g[0], g[1], g[2], a[0], a[1], a[2]]);
+        w.data("t3_sensor_fp", &[g[0], g[1], g[2], a[0], a[1], a[2]]);
     }
     if let Some(g) = s.tick.gnss {
         let v = g.velocity_ned;
         w.data(
             "vehicle_gps_position",
-            t,
             &[
                 g.position.lat_deg,
                 g.position.lon_deg,
@@ -283,33 +351,32 @@ pub(super) fn write_sample(w: &mut Writer, s: &LogSample) {
         );
     }
     if let Some(b) = s.tick.baro {
-        w.data("vehicle_air_data", t, &[b.altitude_m, b.pressure_pa]);
+        w.data("vehicle_air_data", &[b.altitude_m, b.pressure_pa]);
     }
     if let Some(m) = s.tick.mag {
         let f = m.field_frd;
-        w.data("vehicle_magnetometer", t, &[f[0], f[1], f[2]]);
+        w.data("vehicle_magnetometer", &[f[0], f[1], f[2]]);
     }
     if let Some(b) = s.tick.battery {
-        w.data("battery_status", t, &[b.voltage, b.current, s.failsafe.1]);
+        w.data("battery_status", &[b.voltage, b.current, s.failsafe.1]);
     }
     let sp = &s.setpoint;
     let (p, v, a) = (sp.position, sp.velocity, sp.acceleration);
     w.data(
         "vehicle_local_position_setpoint",
-        t,
         &[p[0], p[1], p[2], v[0], v[1], v[2], a[0], a[1], a[2], sp.yaw],
     );
     if let Some(f) = s.tick.servo {
-        w.data("t3_servo_feedback", t, &f.shaft_angle);
+        w.data("t3_servo_feedback", &f.shaft_angle);
     }
-    w.data("t3_core_input", t, &core_input_row(&s.tick, &s.core_input));
-    w.data("t3_core_output", t, &core_output_row(&s.snapshot.actuators));
+    w.data("t3_core_input", &core_input_row(&s.tick, &s.core_input));
+    w.data("t3_core_output", &core_output_row(&s.snapshot.actuators));
     if let Some(tr) = &s.truth {
         let mut v = tr.fp_position.to_vec();
         v.extend(tr.q_fp);
         v.extend(tr.q_tgp);
         v.extend(tr.joint);
-        w.data("t3_truth", t, &v);
+        w.data("t3_truth", &v);
     }
 }
 
