@@ -172,14 +172,15 @@ fn command_request(
                     _ => Err(denied),
                 }
             };
-            let yaw = match given(p[2])? {
-                None => None,
-                Some(y) if y == 0.0 => Some(OrbitYaw::FaceCentre),
-                Some(y) if y == 1.0 => Some(OrbitYaw::InitialHeading),
+            let behaviour = given(p[2])?
+                .map(|y| (y.fract() == 0.0 && (0.0..=5.0).contains(&y)).then_some(y as u8));
+            let yaw = match behaviour {
+                None | Some(Some(5)) => None,
+                Some(Some(0)) => Some(OrbitYaw::FaceCentre),
+                Some(Some(1)) => Some(OrbitYaw::InitialHeading),
                 // RC-controlled: no sticks steer an orbit here, so left alone.
-                Some(y) if y == 2.0 || y == 4.0 => Some(OrbitYaw::Uncontrolled),
-                Some(y) if y == 3.0 => Some(OrbitYaw::Tangent),
-                Some(y) if y == 5.0 => None,
+                Some(Some(2 | 4)) => Some(OrbitYaw::Uncontrolled),
+                Some(Some(3)) => Some(OrbitYaw::Tangent),
                 Some(_) => return Err(denied),
             };
             let turns = match given(p[3])? {
