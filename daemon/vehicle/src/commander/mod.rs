@@ -266,6 +266,9 @@ pub struct Commander {
     lifted: Option<(f64, bool)>,
     /// The orbit commanded last (flown in Orbit).
     orbit: Option<modes::Orbit>,
+    /// The climb rate the setpoint had when the landing that began at this time began (NED,
+    /// negative up; 0 unless it climbed).
+    land_climb: Option<(f64, f64)>,
 }
 
 fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
@@ -321,6 +324,7 @@ impl Commander {
             then_go: None,
             lifted: None,
             orbit: None,
+            land_climb: None,
         }
     }
 

@@ -1,5 +1,6 @@
-//! Land (PX4 Auto.Land): down at [`LAND_SPEED`] from where the setpoint is, the collective capped
-//! once the ground is touched, and the auto-disarm when the land detector says landed.
+//! Land (PX4 Auto.Land): down at [`LAND_SPEED`] from where the setpoint is (a climb braked first),
+//! the collective capped and the thrust part level once the ground is touched, and the
+//! auto-disarm when the land detector says landed.
 
 use t3_core::Estimate;
 use t3_core::position_control::PositionSetpoint;
@@ -8,6 +9,8 @@ use crate::commander::{Commander, FlightMode, Guidance, Outcome, V3};
 
 /// Descent rate of a landing, m/s.
 const LAND_SPEED: f64 = 0.7;
+/// How a landing begun in a climb brakes the setpoint's climb before it descends, m/s².
+const LAND_BRAKE: f64 = 1.0;
 
 impl Commander {
     /// Land where it is.
@@ -39,13 +42,44 @@ impl Commander {
         thrust: f64,
     ) -> Guidance {
         let (t0, from) = *self.land_from.get_or_insert((now, self.sp.position));
+        // A landing begun while the setpoint climbs (a failsafe in a climb) first brakes the
+        // climb: a setpoint that jumped to descending would run ahead of a vehicle still going
+        // up, and look like one resting on the ground.
+        let v0 = match self.land_climb {
+            Some((t, v)) if t == t0 => v,
+            _ => {
+                let v = if self.sp.velocity[2] < -0.05 {
+                    self.sp.velocity[2]
+                } else {
+                    0.0
+                };
+                self.land_climb = Some((t0, v));
+                v
+            }
+        };
+        let tau = now - t0;
+        let brake = -v0 / LAND_BRAKE;
+        let (dz, vz, az) = if tau < brake {
+            (
+                v0 * tau + 0.5 * LAND_BRAKE * tau * tau,
+                v0 + LAND_BRAKE * tau,
+                LAND_BRAKE,
+            )
+        } else {
+            (
+                0.5 * v0 * brake + LAND_SPEED * (tau - brake),
+                LAND_SPEED,
+                0.0,
+            )
+        };
         let sp = PositionSetpoint {
-            position: from + V3::new(0.0, 0.0, LAND_SPEED * (now - t0)),
-            velocity: V3::new(0.0, 0.0, LAND_SPEED),
-            acceleration: V3::zeros(),
+            position: from + V3::new(0.0, 0.0, dz),
+            velocity: V3::new(0.0, 0.0, vz),
+            acceleration: V3::new(0.0, 0.0, az),
             yaw: self.yaw,
         };
-        if sp.position[2] - est.position[2] > 0.3 && est.velocity[2] < 0.15 {
+        // On the ground: the setpoint below the vehicle and the vehicle not moving up or down.
+        if sp.position[2] - est.position[2] > 0.3 && est.velocity[2].abs() < 0.15 {
             self.ground_contact = true;
         }
         if self
@@ -60,6 +94,19 @@ impl Commander {
                 thrust_limit: None,
             };
         }
+        // On the ground the thrust part stays level: no horizontal correction (a tilted thrust
+        // part on the ground tips the vehicle over, and a touchdown with some drift — a landing
+        // without GNSS — would ask for one against the jolt the estimate feels).
+        let sp = if self.ground_contact {
+            PositionSetpoint {
+                position: V3::new(est.position[0], est.position[1], sp.position[2]),
+                velocity: V3::new(est.velocity[0], est.velocity[1], sp.velocity[2]),
+                acceleration: V3::new(0.0, 0.0, sp.acceleration[2]),
+                yaw: sp.yaw,
+            }
+        } else {
+            sp
+        };
         Guidance {
             setpoint: Some(sp),
             thrust_limit: self.ground_contact.then_some(0.3 * self.weight),
@@ -102,6 +149,39 @@ mod tests {
             .expect("ground contact caps the collective");
         assert_eq!(b.last.thrust_limit, Some(0.3 * WEIGHT));
         assert!(b.height() < 1e-9, "on the ground when capped");
+    }
+
+    #[test]
+    fn a_landing_begun_in_a_climb_brakes_the_climb_first() {
+        let mut b = Bench::hovering(3.0);
+        // Climbing to 20 m (a go-to), and a landing asked for on the way up.
+        b.ask(Request::Reposition {
+            target: crate::commander::V3::new(0.0, 0.0, -20.0),
+            speed: None,
+            yaw: None,
+        });
+        b.run_until(20.0, |b| b.c.setpoint().velocity[2] < -1.4)
+            .expect("climbing");
+        let v0 = b.c.setpoint().velocity[2];
+        assert_eq!(b.ask(Request::Land), Outcome::Accepted);
+        let mut last = v0;
+        for _ in 0..400 {
+            b.tick();
+            let v = b.c.setpoint().velocity[2];
+            // Braked at LAND_BRAKE (1 m/s² over 10 ms ticks) up to the hover; from there on
+            // to the land speed, as a landing from a hover does.
+            let from_hover = last >= -0.01 - 1e-9 && (v - LAND_SPEED).abs() < 1e-9;
+            assert!(
+                v - last <= 0.01 + 1e-9 || from_hover,
+                "{last} -> {v} m/s in one tick"
+            );
+            last = v;
+            if b.height() > 1.0 {
+                assert_eq!(b.last.thrust_limit, None, "no ground contact in the air");
+            }
+        }
+        assert!((last - LAND_SPEED).abs() < 1e-9, "descending at {last}");
+        assert!(v0 < -1.4);
     }
 
     #[test]
