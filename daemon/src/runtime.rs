@@ -193,7 +193,25 @@ impl<H: Hal> crate::flight_loop::TickEdges for ThreadEdges<'_, H> {
         }
         while let Ok(env) = self.ch.requests.try_recv() {
             log_param(&env.request);
-            let outcome = fl.request(env.request);
+            let outcome = match env.request {
+                // The HAL breaks it (the simulator) or refuses (real devices); the operator is
+                // told what broke.
+                Request::InjectFailure(f) => match self.hal.inject_failure(f) {
+                    Ok(text) => {
+                        tracing::warn!(?f, "{text}");
+                        fl.announce(text);
+                        crate::commander::Outcome::Accepted
+                    }
+                    Err(t3_hal::failure::FailureRefused::Unsupported) => {
+                        crate::commander::Outcome::Unsupported(format!(
+                            "Failure injection: the simulator cannot make the {:?} {:?}",
+                            f.unit, f.kind
+                        ))
+                    }
+                    Err(e) => crate::commander::Outcome::Denied(format!("Failure injection: {e}")),
+                },
+                r => fl.request(r),
+            };
             // The requester may have given up waiting: nothing to do then.
             let _ = env.reply.send(outcome);
         }

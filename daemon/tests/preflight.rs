@@ -40,6 +40,7 @@ impl Bench {
     fn denied(&mut self) -> String {
         match self.arm() {
             Outcome::Denied(why) => why,
+            Outcome::Unsupported(why) => panic!("unsupported: {why}"),
             Outcome::Accepted => panic!("armed"),
         }
     }

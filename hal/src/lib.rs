@@ -4,6 +4,7 @@
 //! - [`types`]: timestamped samples (IMU of each part, GNSS, baro, mag, servo feedback, battery,
 //!   RC) and actuator commands (four normalised motors, two servos by angle or torque, an explicit
 //!   disarmed state);
+//! - [`failure`]: a failure to inject (MAV_CMD_INJECT_FAILURE), which only the simulator does;
 //! - [`geo`]: WGS-84 geodetic positions and the local tangent-plane projection;
 //! - [`device`]: narrow device traits (IMU, GNSS, servo bus, motor output, battery, RC), null
 //!   devices for absent hardware, and [`device::DeviceHal`], which paces ticks on the IMU;
@@ -27,6 +28,7 @@
 //! ```
 
 pub mod device;
+pub mod failure;
 pub mod geo;
 pub mod realtime;
 #[cfg(feature = "serial")]
@@ -93,6 +95,18 @@ pub trait Hal {
     /// In simulation, the truth after the last tick (flight logs record it); `None` on hardware.
     fn truth(&self) -> Option<TruthSample> {
         None
+    }
+
+    /// Breaks what `failure` says from the next tick on (or mends it: [`FailureKind::Ok`]),
+    /// returning what to tell the operator. Only the simulator does; real devices refuse.
+    ///
+    /// [`FailureKind::Ok`]: failure::FailureKind::Ok
+    fn inject_failure(
+        &mut self,
+        failure: failure::Failure,
+    ) -> Result<&'static str, failure::FailureRefused> {
+        let _ = failure;
+        Err(failure::FailureRefused::NotSimulated)
     }
 }
 

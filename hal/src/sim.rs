@@ -203,6 +203,137 @@ impl SimHal {
         self.scheduled.push((at_s, fault));
     }
 
+    /// Clears the injected faults `which` picks.
+    pub fn clear_faults_where(&mut self, which: impl Fn(&SimFault) -> bool) {
+        self.faults.retain(|f| !which(f));
+        for (k, part) in [crate::types::Part::Tgp, crate::types::Part::Fp]
+            .into_iter()
+            .enumerate()
+        {
+            if !self.has(SimFault::ImuStuck(part)) {
+                self.frozen[k] = None;
+            }
+        }
+        if !self.has(SimFault::ServoStuck) {
+            self.jammed = None;
+        }
+    }
+
+    /// A failure as a ground station asks for it (MAV_CMD_INJECT_FAILURE), as faults of the
+    /// simulator: GNSS off (no fixes), wrong or garbage (degraded fixes); an IMU (gyro or accel:
+    /// the whole IMU here; instance 1 the thrust part's, 2 the fuselage's, 0 both) off (stale),
+    /// stuck, garbage or wrong (implausible); a motor (1–4) off; the servos stuck (jammed where
+    /// they are) or off (no feedback); the RC link off; the battery wrong (its charge drops to
+    /// 10 %, the battery failsafes' drill). `Ok` mends the unit. Anything else is unsupported.
+    fn failure_faults(
+        &mut self,
+        f: crate::failure::Failure,
+    ) -> Result<&'static str, crate::failure::FailureRefused> {
+        use crate::failure::{FailureKind as K, FailureRefused, FailureUnit as U};
+        use crate::types::Part;
+        let parts: &[Part] = match f.instance {
+            0 => &[Part::Tgp, Part::Fp],
+            1 => &[Part::Tgp],
+            2 => &[Part::Fp],
+            _ => &[],
+        };
+        let add = |hal: &mut Self, fault: SimFault| {
+            if !hal.faults.contains(&fault) {
+                hal.faults.push(fault);
+            }
+        };
+        Ok(match (f.unit, f.kind) {
+            (U::Gnss, K::Ok) if f.instance <= 1 => {
+                self.clear_faults_where(|x| {
+                    matches!(x, SimFault::GnssLoss | SimFault::GnssDegraded)
+                });
+                "Failure injection: GNSS mended"
+            }
+            (U::Gnss, K::Off) if f.instance <= 1 => {
+                self.clear_faults_where(|x| matches!(x, SimFault::GnssDegraded));
+                add(self, SimFault::GnssLoss);
+                "Failure injected: GNSS off"
+            }
+            (U::Gnss, K::Wrong | K::Garbage) if f.instance <= 1 => {
+                self.clear_faults_where(|x| matches!(x, SimFault::GnssLoss));
+                add(self, SimFault::GnssDegraded);
+                "Failure injected: GNSS degraded"
+            }
+            (U::Gyro | U::Accel, kind) if !parts.is_empty() => {
+                let imu = |x: &SimFault, p: &[Part]| match x {
+                    SimFault::ImuStale(q) | SimFault::ImuStuck(q) | SimFault::ImuImplausible(q) => {
+                        p.contains(q)
+                    }
+                    _ => false,
+                };
+                let make: fn(Part) -> SimFault = match kind {
+                    K::Ok => {
+                        self.clear_faults_where(|x| imu(x, parts));
+                        return Ok("Failure injection: IMU mended");
+                    }
+                    K::Off => SimFault::ImuStale,
+                    K::Stuck => SimFault::ImuStuck,
+                    K::Garbage | K::Wrong => SimFault::ImuImplausible,
+                    _ => return Err(FailureRefused::Unsupported),
+                };
+                self.clear_faults_where(|x| imu(x, parts));
+                for p in parts {
+                    add(self, make(*p));
+                }
+                match (kind, f.instance) {
+                    (K::Off, 0) => "Failure injected: both IMUs off",
+                    (K::Off, 1) => "Failure injected: thrust-part IMU off",
+                    (K::Off, _) => "Failure injected: fuselage IMU off",
+                    (K::Stuck, 0) => "Failure injected: both IMUs stuck",
+                    (K::Stuck, 1) => "Failure injected: thrust-part IMU stuck",
+                    (K::Stuck, _) => "Failure injected: fuselage IMU stuck",
+                    (_, 0) => "Failure injected: both IMUs implausible",
+                    (_, 1) => "Failure injected: thrust-part IMU implausible",
+                    _ => "Failure injected: fuselage IMU implausible",
+                }
+            }
+            (U::Motor, K::Ok) if f.instance <= 4 => {
+                let i = f.instance;
+                self.clear_faults_where(|x| {
+                    matches!(x, SimFault::MotorFailure(m) if i == 0 || *m + 1 == usize::from(i))
+                });
+                "Failure injection: motor mended"
+            }
+            (U::Motor, K::Off) if (1..=4).contains(&f.instance) => {
+                self.inject(SimFault::MotorFailure(usize::from(f.instance) - 1));
+                "Failure injected: motor off"
+            }
+            (U::Servo, K::Ok) => {
+                self.clear_faults_where(|x| {
+                    matches!(x, SimFault::ServoStuck | SimFault::ServoFeedbackLoss)
+                });
+                "Failure injection: servos mended"
+            }
+            (U::Servo, K::Stuck) => {
+                self.inject(SimFault::ServoStuck);
+                "Failure injected: servos stuck"
+            }
+            (U::Servo, K::Off) => {
+                self.inject(SimFault::ServoFeedbackLoss);
+                "Failure injected: servo feedback off"
+            }
+            (U::Rc, K::Ok) => {
+                self.clear_faults_where(|x| matches!(x, SimFault::RcLoss));
+                "Failure injection: RC mended"
+            }
+            (U::Rc, K::Off) => {
+                self.inject(SimFault::RcLoss);
+                "Failure injected: RC off"
+            }
+            (U::Battery, K::Wrong) => {
+                let b = self.world.battery_mut();
+                b.set_remaining(0.1);
+                "Failure injected: battery at 10 %"
+            }
+            _ => return Err(FailureRefused::Unsupported),
+        })
+    }
+
     /// Clears every injected fault.
     pub fn clear_faults(&mut self) {
         self.faults.clear();
@@ -386,6 +517,13 @@ fn v3(v: &t3_sim::math::Vec3) -> Vector3<f64> {
 }
 
 impl Hal for SimHal {
+    fn inject_failure(
+        &mut self,
+        failure: crate::failure::Failure,
+    ) -> Result<&'static str, crate::failure::FailureRefused> {
+        self.failure_faults(failure)
+    }
+
     fn wait_tick(&mut self) -> Result<Tick, HalError> {
         let now = self.world.time();
         while let Some(i) = self.scheduled.iter().position(|(at, _)| *at <= now) {

@@ -164,3 +164,62 @@ fn device_hal_paces_on_the_primary_imu_and_reports_its_absence() {
     );
     h.write_actuators(&ActuatorCommand::Disarmed).unwrap();
 }
+
+#[test]
+fn injected_failures_become_simulator_faults_and_real_devices_refuse() {
+    use t3_hal::failure::{Failure, FailureKind as K, FailureRefused, FailureUnit as U};
+    use t3_hal::sim::SimFault;
+    use t3_hal::types::Part;
+    let f = |unit, kind, instance| Failure {
+        unit,
+        kind,
+        instance,
+    };
+    let mut h = hal();
+    assert!(h.inject_failure(f(U::Gnss, K::Off, 0)).is_ok());
+    assert_eq!(h.faults(), &[SimFault::GnssLoss]);
+    // Wrong replaces off; OK mends.
+    h.inject_failure(f(U::Gnss, K::Wrong, 1)).unwrap();
+    assert_eq!(h.faults(), &[SimFault::GnssDegraded]);
+    h.inject_failure(f(U::Gnss, K::Ok, 0)).unwrap();
+    assert!(h.faults().is_empty());
+    // Instance 0 of an IMU is both, 2 the fuselage's.
+    h.inject_failure(f(U::Gyro, K::Stuck, 0)).unwrap();
+    assert_eq!(
+        h.faults(),
+        &[SimFault::ImuStuck(Part::Tgp), SimFault::ImuStuck(Part::Fp)]
+    );
+    h.inject_failure(f(U::Accel, K::Ok, 1)).unwrap();
+    assert_eq!(h.faults(), &[SimFault::ImuStuck(Part::Fp)]);
+    h.inject_failure(f(U::Accel, K::Garbage, 2)).unwrap();
+    assert_eq!(h.faults(), &[SimFault::ImuImplausible(Part::Fp)]);
+    // Motors are 1-based; a motor that does not exist, or all of them, is not injected.
+    h.inject_failure(f(U::Motor, K::Off, 3)).unwrap();
+    assert!(h.faults().contains(&SimFault::MotorFailure(2)));
+    for bad in [
+        f(U::Motor, K::Off, 0),
+        f(U::Motor, K::Off, 5),
+        f(U::Mag, K::Off, 0),
+        f(U::Baro, K::Stuck, 0),
+        f(U::Gnss, K::Slow, 0),
+        f(U::Other(5), K::Off, 0),
+        f(U::Gyro, K::Off, 3),
+    ] {
+        let before = h.faults().to_vec();
+        assert_eq!(
+            h.inject_failure(bad),
+            Err(FailureRefused::Unsupported),
+            "{bad:?}"
+        );
+        assert_eq!(h.faults(), &before[..], "refused {bad:?} changed nothing");
+    }
+    // The battery drill: the charge drops to a tenth.
+    h.inject_failure(f(U::Battery, K::Wrong, 0)).unwrap();
+    assert!((h.world_mut().battery_mut().truth().remaining - 0.1).abs() < 1e-9);
+    // Real devices break nothing.
+    let mut d = DeviceHal::new(Devices::default(), 1, 1000).unwrap();
+    assert_eq!(
+        d.inject_failure(f(U::Gnss, K::Off, 0)),
+        Err(FailureRefused::NotSimulated)
+    );
+}

@@ -33,6 +33,11 @@ Flows:
                  home) at 10 m radius, 2 m/s, facing the centre, 10 m up, for 60 s; then return.
                  On the circle, the radius, speed, heading and height are held and the fuselage
                  stays level.
+  failure_injection  examples/failure_injection.py: SYS_FAILURE_EN 1, arm, take off, goto 20 m up
+                 over home, inject a GPS failure; the vehicle says so, raises its GNSS-loss
+                 failsafe and comes down safely, never a termination. Before that: refused while
+                 SYS_FAILURE_EN is 0, and a magnetometer failure (the simulator has none to
+                 inject) UNSUPPORTED.
 Every offboard and stick flow also checks that no failsafe fired (no "failure" or "locked"
 STATUSTEXT) and that the vehicle ends armed in the mode the example left it in.
 """
@@ -50,6 +55,9 @@ from mavsdk.plugins.geofence import FenceType, GeofenceData, Point, Polygon
 from mavsdk.asyncio.plugins.offboard import (Attitude, OffboardAsync, OffboardError, PositionNedYaw,
     VelocityBodyYawspeed, VelocityNedYaw, AccelerationNed)
 from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
+from mavsdk.asyncio.plugins.failure import FailureAsync
+from mavsdk.asyncio.plugins.param import ParamAsync
+from mavsdk.plugins.failure import FailureError, FailureType, FailureUnit
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState
 
 from common import distance, fail, offset, wait_for
@@ -61,9 +69,10 @@ async def connect(mavsdk, port):
     if system is None:
         fail("no autopilot")
     telemetry, action = TelemetryAsync(system), ActionAsync(system)
-    global offboard, gimbal, geofence, manual
+    global offboard, gimbal, geofence, manual, failure, param
     offboard, gimbal = OffboardAsync(system), GimbalAsync(system)
     manual = ManualControlAsync(system)
+    failure, param = FailureAsync(system), ParamAsync(system)
     geofence = GeofenceAsync(system)
 
     async def armable():
@@ -583,10 +592,84 @@ async def do_orbit(telemetry, action, speed):
     await asyncio.wait_for(action.return_to_launch(), 10)
 
 
+async def failure_injection(telemetry, action, speed):
+    f = "failure_injection"
+    texts = []
+    listener = asyncio.ensure_future(status_texts(telemetry, texts))
+    # Refused while SYS_FAILURE_EN is 0 (its default, as PX4's).
+    try:
+        await asyncio.wait_for(failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0), 10)
+        fail(f"{f}: injected with SYS_FAILURE_EN 0")
+    except FailureError as e:
+        print(f"{f}: with SYS_FAILURE_EN 0: {e.result.name}", flush=True)
+    # The example from here.
+    await asyncio.wait_for(param.set_param_int("SYS_FAILURE_EN", 1), 10)
+    # MAVSDK's failure plugin learns the value from the vehicle's announcement of the change
+    # (a PARAM_VALUE after the one answering the set, as PX4 sends it), a moment later.
+    await asyncio.sleep(0.5)
+    try:
+        await asyncio.wait_for(failure.inject(FailureUnit.SENSOR_MAG, FailureType.OFF, 0), 10)
+        fail(f"{f}: a magnetometer failure was taken")
+    except FailureError as e:
+        print(f"{f}: a magnetometer failure: {e.result.name}", flush=True)
+        if e.result.name != "UNSUPPORTED":
+            fail(f"{f}: magnetometer: {e.result.name}, not UNSUPPORTED")
+    await asyncio.wait_for(action.arm(), 10)
+    await asyncio.wait_for(action.takeoff(), 10)
+    await asyncio.sleep(5 / speed)
+    home = await telemetry.home()
+    await asyncio.wait_for(action.goto_location(home.latitude_deg, home.longitude_deg,
+                                                home.absolute_altitude_m + 20.0, 0), 10)
+    await asyncio.sleep(5 / speed)
+    h0 = (await telemetry.position()).relative_altitude_m
+    await asyncio.wait_for(failure.inject(FailureUnit.SENSOR_GPS, FailureType.OFF, 0), 10)
+    print(f"{f}: GPS failure injected at {h0:.1f} m", flush=True)
+    fastest, lowest, seen = 0.0, h0, len(texts)
+    heard_at = []  # (text, the height when it came)
+    end = time.monotonic() + 20 / speed
+    while time.monotonic() < end:
+        v = await telemetry.velocity_ned()
+        lowest = min(lowest, (await telemetry.position()).relative_altitude_m)
+        if math.isfinite(v.down_m_s):
+            fastest = max(fastest, v.down_m_s)
+        heard_at += [(t, lowest) for t in texts[seen:]]
+        seen = len(texts)
+        await asyncio.sleep(0.05)
+    await asyncio.wait_for(param.set_param_int("SYS_FAILURE_EN", 0), 10)
+    await asyncio.sleep(0.5)
+    listener.cancel()
+    h1 = (await telemetry.position()).relative_altitude_m
+    said = [t for t in texts if "Failure injected" in t]
+    reacted = [t for t in texts if "Failsafe" in t or "GNSS" in t or "position" in t.lower()]
+    # Without GNSS the estimate dead-reckons and the vehicle drifts (0.8 m/s at the touchdown
+    # with this seed's sensors); a drifting touchdown can tip it over, which the attitude check
+    # then disarms, on the ground. In the air, nothing of the kind.
+    bad = [t for t, h in heard_at if ("terminat" in t.lower() or "attitude failure" in t.lower())
+           and h > 0.5]
+    print(f"{f}: texts with the height they came at: {heard_at}", flush=True)
+    print(f"{f}: {h0:.1f} m -> {h1:.1f} m in the 20 s after, descending at {fastest:.1f} m/s at "
+          f"most; texts {texts}", flush=True)
+    if not said:
+        fail(f"{f}: the operator was not told of the injected failure")
+    if not [t for t in reacted if t not in said]:
+        fail(f"{f}: no failsafe reaction to the GNSS loss in {texts}")
+    if bad or not fastest <= 1.5:
+        fail(f"{f}: {bad}, {fastest:.1f} m/s down")
+    # Down on the ground: landed (and disarmed by the landing, or by the attitude check after a
+    # tip-over on the ground).
+    async def down():
+        return LandedState(await telemetry.landed_state()) == LandedState.ON_GROUND
+    await wait_for(down, 10, "on the ground after the GNSS-loss landing")
+    tipped = [t for t in texts if "attitude failure" in t.lower()]
+    print(f"{f}: landed; {'tipped over on the ground' if tipped else 'stood'} after the drifting "
+          f"touchdown", flush=True)
+
+
 FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state,
          "offboard_velocity_ned": offboard_velocity_ned, "offboard_velocity_body": offboard_velocity_body,
          "offboard_position_ned": offboard_position_ned, "offboard_trajectory": offboard_trajectory,
-         "manual_position": manual_position, "do_orbit": do_orbit}
+         "manual_position": manual_position, "do_orbit": do_orbit,
+         "failure_injection": failure_injection}
 
 
 async def main(flow, port, speed):

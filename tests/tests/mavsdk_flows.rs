@@ -153,3 +153,11 @@ async fn do_orbit_flies_the_circle_asked_for() {
 async fn an_orbit_is_reported_and_absurd_ones_refused() {
     flow("pymavlink_flows.py", "orbit", 28).await;
 }
+
+/// MAVSDK's failure-injection example: refused while SYS_FAILURE_EN is 0, an unsupported unit
+/// UNSUPPORTED; the GPS failure is injected into the simulator, the operator told, and the
+/// GNSS-loss failsafe brings the vehicle down safely.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn failure_injection_breaks_the_gps_and_the_failsafe_acts() {
+    flow("mavsdk_flows.py", "failure_injection", 29).await;
+}

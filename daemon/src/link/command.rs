@@ -239,6 +239,64 @@ fn command_request(
     })
 }
 
+/// MAV_CMD_INJECT_FAILURE as a request, as PX4 answers it: DENIED unless SYS_FAILURE_EN is 1,
+/// UNSUPPORTED for a unit or a type MAVLink does not define (the flight thread's HAL answers
+/// the rest: the simulator breaks what it can, real devices refuse). Params 1–3: the unit
+/// (FAILURE_UNIT), the type (FAILURE_TYPE), the instance (0: all).
+fn failure_request(
+    shared: &Shared,
+    p: &[f32; 7],
+) -> Result<Request, (mav::MavResult, Option<String>)> {
+    use t3_hal::failure::{Failure, FailureKind as K, FailureUnit as U};
+    let enabled = {
+        let store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
+        store
+            .index_of("SYS_FAILURE_EN")
+            .and_then(|i| store.get(i))
+            .is_some_and(|(_, v)| v.as_f64() == 1.0)
+    };
+    if !enabled {
+        return Err((
+            mav::MavResult::MAV_RESULT_DENIED,
+            Some("Failure injection disabled (SYS_FAILURE_EN is 0)".into()),
+        ));
+    }
+    let whole =
+        |v: f32| (v.is_finite() && v >= 0.0 && v.fract() == 0.0 && v <= 255.0).then_some(v as u8);
+    let (Some(unit), Some(kind), Some(instance)) = (whole(p[0]), whole(p[1]), whole(p[2])) else {
+        return Err((mav::MavResult::MAV_RESULT_DENIED, None));
+    };
+    let unit = match unit {
+        0 => U::Gyro,
+        1 => U::Accel,
+        2 => U::Mag,
+        3 => U::Baro,
+        4 => U::Gnss,
+        5..=8 | 103 | 105 => U::Other(unit),
+        100 => U::Battery,
+        101 => U::Motor,
+        102 => U::Servo,
+        104 => U::Rc,
+        _ => return Err((mav::MavResult::MAV_RESULT_UNSUPPORTED, None)),
+    };
+    let kind = match kind {
+        0 => K::Ok,
+        1 => K::Off,
+        2 => K::Stuck,
+        3 => K::Garbage,
+        4 => K::Wrong,
+        5 => K::Slow,
+        6 => K::Delayed,
+        7 => K::Intermittent,
+        _ => return Err((mav::MavResult::MAV_RESULT_UNSUPPORTED, None)),
+    };
+    Ok(Request::InjectFailure(Failure {
+        unit,
+        kind,
+        instance,
+    }))
+}
+
 /// A message sent once on request (REQUEST_MESSAGE): `None` when we have no such message.
 fn requested_message(
     shared: &Shared,
@@ -408,6 +466,19 @@ pub(super) async fn handle_command(
         ack(link, header, command, result, from).await;
         return;
     }
+    if command == mav::MavCmd::MAV_CMD_INJECT_FAILURE {
+        let (result, reason) = match failure_request(shared, &p) {
+            Ok(r) => run_request(&shared.requests, r).await,
+            Err(e) => e,
+        };
+        ack(link, header, command, result, from).await;
+        if let Some(why) = reason {
+            for m in statustext(mav::MavSeverity::MAV_SEVERITY_WARNING, &why) {
+                link.broadcast(&m).await;
+            }
+        }
+        return;
+    }
     let snap = shared.snap();
     let (result, reason) = match command_request(shared, command, &args, &snap) {
         Err(r) => (r, None),
@@ -455,6 +526,10 @@ pub(super) async fn run_request(
         Ok(Ok(Outcome::Denied(why))) => {
             tracing::info!("{why}");
             (mav::MavResult::MAV_RESULT_DENIED, Some(why))
+        }
+        Ok(Ok(Outcome::Unsupported(why))) => {
+            tracing::info!("{why}");
+            (mav::MavResult::MAV_RESULT_UNSUPPORTED, Some(why))
         }
         _ => (mav::MavResult::MAV_RESULT_TEMPORARILY_REJECTED, None),
     }

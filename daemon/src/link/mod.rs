@@ -216,7 +216,15 @@ struct Shared {
     /// Offboard setpoints: when the last arrived, and when the stream it belongs to began (a
     /// setpoint after a silence of [`telemetry::SETPOINT_STREAM_GAP`] begins one).
     offboard_stream: Mutex<Option<(tokio::time::Instant, tokio::time::Instant)>>,
+    /// Parameters set lately (a counter and the last [`PARAM_CHANGES_KEPT`] indices): every
+    /// link sends each as PARAM_VALUE once more, as PX4 announces a changed parameter on every
+    /// link besides answering the PARAM_SET (MAVSDK's parameter subscriptions, and so its
+    /// failure plugin's view of SYS_FAILURE_EN, listen for that second one).
+    param_changes: Mutex<(u64, std::collections::VecDeque<usize>)>,
 }
+
+/// How many recent parameter changes are kept for the links to announce.
+const PARAM_CHANGES_KEPT: usize = 64;
 
 /// Signing, as the links use it: the shared signer, where a provisioned key is written, and
 /// where the timestamp persists.

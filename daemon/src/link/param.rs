@@ -113,6 +113,7 @@ pub(super) async fn handle_param(
             match set {
                 Ok((index, value)) => {
                     shared.save_params();
+                    shared.param_changed(index);
                     let _ = run_request(
                         &shared.requests,
                         Request::Param {

@@ -49,9 +49,27 @@ pub(in crate::link) fn shared_state(
         signing: setup.signing.clone(),
         flight_failure: Mutex::new(None),
         offboard_stream: Mutex::new(None),
+        param_changes: Mutex::new((0, std::collections::VecDeque::new())),
     })
 }
 impl Shared {
+    /// Notes that parameter `index` changed: every link announces it (see `param_changes`).
+    pub(in crate::link) fn param_changed(&self, index: usize) {
+        let mut c = self.param_changes.lock().unwrap_or_else(|e| e.into_inner());
+        c.0 += 1;
+        c.1.push_back(index);
+        if c.1.len() > super::PARAM_CHANGES_KEPT {
+            c.1.pop_front();
+        }
+    }
+
+    /// The parameters changed since `told` (at most the last kept), and the new count.
+    pub(in crate::link) fn param_changes_since(&self, told: u64) -> (Vec<usize>, u64) {
+        let c = self.param_changes.lock().unwrap_or_else(|e| e.into_inner());
+        let new = (c.0.saturating_sub(told) as usize).min(c.1.len());
+        (c.1.iter().skip(c.1.len() - new).copied().collect(), c.0)
+    }
+
     /// A message for us: our system (or all) and the autopilot (or all).
     pub(in crate::link) fn targets_us(&self, system: u8, component: u8) -> bool {
         (system == 0 || system == self.system_id) && (component == 0 || component == COMPONENT_ID)

@@ -449,6 +449,7 @@ pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: Cancell
     let mut told_event = first.events.count();
     let mut told_note = first.hal_note.seq;
     let mut told_reached = first.mission.reached_count;
+    let (_, mut told_params) = shared.param_changes_since(u64::MAX);
     loop {
         tokio::select! {
             _ = cancel.cancelled() => return,
@@ -513,6 +514,16 @@ pub(super) async fn stream(link: Arc<Link>, shared: Arc<Shared>, cancel: Cancell
             told_reached = m.reached_count;
             out.push(mission::current(&shared, &s));
         }
+        let (changed, count) = shared.param_changes_since(told_params);
+        if !changed.is_empty() {
+            let store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
+            out.extend(
+                changed
+                    .iter()
+                    .filter_map(|i| super::param::param_value(&store, *i)),
+            );
+        }
+        told_params = count;
         for m in out {
             link.broadcast(&m).await;
         }

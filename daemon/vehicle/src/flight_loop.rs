@@ -176,6 +176,12 @@ impl FlightLoop {
         &self.core
     }
 
+    /// Tells the operator `text` (a STATUSTEXT through the commander's events), as the flight
+    /// thread does when its HAL broke what a ground station asked it to.
+    pub fn announce(&mut self, text: &'static str) {
+        self.commander.announce(text);
+    }
+
     /// The commander.
     pub fn commander(&self) -> &Commander {
         &self.commander

@@ -81,6 +81,8 @@ pub enum Apply {
     Commander(fn(&mut CommanderParams, f64)),
     /// The failsafe monitor's thresholds and actions.
     Failsafe(fn(&mut FailsafeParams, f64)),
+    /// The links: they read it from their own store (SYS_FAILURE_EN).
+    Link,
     /// Nowhere: a read-only value reported as PX4 reports it (identity, calibration ids).
     Nothing,
 }
@@ -423,6 +425,16 @@ pub const PARAMS: &[ParamDef] = &[
         apply: Apply::Nothing,
     },
     ParamDef {
+        name: "SYS_FAILURE_EN",
+        default: ParamValue::Int(0),
+        min: 0.0,
+        max: 1.0,
+        unit: "",
+        description: "Failure injection (MAV_CMD_INJECT_FAILURE) allowed: 1 yes, 0 no (PX4's default); only the simulator injects failures",
+        reboot_required: false,
+        apply: Apply::Link,
+    },
+    ParamDef {
         name: "SYS_HITL",
         default: ParamValue::Int(0),
         min: 0.0,
@@ -685,7 +697,8 @@ mod tests {
                     f(&mut c, v);
                     before != (*c.position_params_mut(), c.fuselage_mode(), c.servo_mode())
                 }
-                Apply::Nothing => true,
+                // The links read it (the failure-injection flow tests it).
+                Apply::Link | Apply::Nothing => true,
             };
             assert!(moved, "{} = {v} changed nothing", d.name);
         }

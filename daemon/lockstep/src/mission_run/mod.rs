@@ -219,7 +219,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
                 let refused: Vec<String> = [set, armed]
                     .into_iter()
                     .filter_map(|o| match o {
-                        Outcome::Denied(why) => Some(why),
+                        Outcome::Denied(why) | Outcome::Unsupported(why) => Some(why),
                         Outcome::Accepted => None,
                     })
                     .collect();

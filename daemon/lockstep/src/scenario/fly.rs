@@ -133,7 +133,8 @@ where
                 });
                 match (armed, took_off) {
                     (Outcome::Accepted, Outcome::Accepted) => armed_at = Some(t),
-                    (Outcome::Denied(why), _) | (_, Outcome::Denied(why)) => {
+                    (Outcome::Denied(why) | Outcome::Unsupported(why), _)
+                    | (_, Outcome::Denied(why) | Outcome::Unsupported(why)) => {
                         refused = Some(why);
                     }
                 }

@@ -157,6 +157,9 @@ pub enum Request {
     ChangeSpeed(SpeedChange),
     /// Orbit a centre (DO_ORBIT).
     Orbit(crate::commander::OrbitRequest),
+    /// Break (or mend) a unit (MAV_CMD_INJECT_FAILURE, SYS_FAILURE_EN allowing it): the flight
+    /// thread hands it to the HAL, which alone can (the simulator does).
+    InjectFailure(t3_hal::failure::Failure),
     /// A new mission (validated).
     Mission(Arc<[MissionItem]>),
     /// Make an item current (MISSION_SET_CURRENT, DO_SET_MISSION_CURRENT).
@@ -185,6 +188,8 @@ pub enum Outcome {
     Accepted,
     /// Refused, with the reason.
     Denied(String),
+    /// Not something this vehicle does, with the reason (MAV_RESULT_UNSUPPORTED).
+    Unsupported(String),
 }
 
 impl Commander {

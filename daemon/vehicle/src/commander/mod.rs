@@ -493,6 +493,10 @@ impl Commander {
             Request::Reposition { target, speed, yaw } => self.reposition(target, speed, yaw, est),
             Request::ChangeSpeed(change) => self.change_speed(change),
             Request::Orbit(r) => self.orbit(r, est),
+            // The flight thread gives these to its HAL; a loop without one has none to break.
+            Request::InjectFailure(_) => {
+                Outcome::Denied("Failure injection: no simulator to inject into".into())
+            }
             Request::Mission(items) => self.set_mission(items, est),
             Request::MissionSetCurrent(seq) => self.set_mission_current(seq),
             Request::Offboard(sp) => {
