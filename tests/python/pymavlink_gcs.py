@@ -52,14 +52,27 @@ while time.time() < deadline and (count is None or len(params) < count):
 if count is None or len(params) != count:
     fail(f"parameter list incomplete: {len(params)} of {count}")
 print(f"parameter list: {count} parameters", flush=True)
+
+
+def param_value(name, timeout=1.0):
+    """The next PARAM_VALUE of `name`, as QGroundControl matches them: a set is answered and
+    then announced once more (as PX4 does), and another parameter's may come in between."""
+    end = time.time() + timeout
+    while time.time() < end:
+        m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=max(0.0, end - time.time()))
+        if m is not None and m.param_id == name:
+            return m
+    return None
+
+
 gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 1.8, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
-p = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+p = param_value("MPC_XY_P")
 if p is None or p.param_id != "MPC_XY_P" or abs(p.param_value - 1.8) > 1e-6:
     fail(f"float set not echoed: {p}")
 import struct
 as_float = struct.unpack("<f", struct.pack("<i", 1))[0]
 gcs.mav.param_set_send(1, 1, b"T3_SERVO_MODE", as_float, mavutil.mavlink.MAV_PARAM_TYPE_INT32)
-p = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+p = param_value("T3_SERVO_MODE")
 if p is None or struct.unpack("<i", struct.pack("<f", p.param_value))[0] != 1 or p.param_type != mavutil.mavlink.MAV_PARAM_TYPE_INT32:
     fail(f"int set not echoed bytewise: {p}")
 gcs.mav.param_set_send(1, 1, b"MPC_XY_P", 99.0, mavutil.mavlink.MAV_PARAM_TYPE_REAL32)
@@ -69,7 +82,7 @@ if hasattr(mavutil.mavlink, "MAVLINK_MSG_ID_PARAM_ERROR"):
     e = gcs.recv_match(type="PARAM_ERROR", blocking=True, timeout=1)
     if e is None:
         fail("out-of-range set without PARAM_ERROR")
-p = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=1)
+p = param_value("MPC_XY_P")
 if p is None or abs(p.param_value - 1.8) > 1e-6:
     fail("the standing value was not re-sent after a refused set")
 gcs.mav.param_set_send(1, 1, b"T3_SERVO_MODE", struct.unpack("<f", struct.pack("<i", 0))[0], mavutil.mavlink.MAV_PARAM_TYPE_INT32)

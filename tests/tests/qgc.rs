@@ -8,7 +8,7 @@ async fn qgroundcontrol_connects_and_flies_t3d() {
     let out = support::fly_client("qgc_connect.py", 4.0, 6).await;
     for step in [
         "1 AUTOPILOT_VERSION",
-        "2 AVAILABLE_MODES: 10 modes",
+        "2 AVAILABLE_MODES: 11 modes",
         "3 COMPONENT_METADATA and COMPONENT_INFORMATION: UNSUPPORTED",
         "4 parameters:",
         "5-7 mission, fence and rally downloaded",
