@@ -533,9 +533,10 @@ impl FlightCore {
     }
 }
 
-/// Margin a thrust-part attitude setpoint keeps from the joint's hard stops, rad (3°: the
-/// attitude loops' tracking error stays off the stop).
-const JOINT_TILT_MARGIN: f64 = 3.0 * std::f64::consts::PI / 180.0;
+/// Margin a thrust-part attitude setpoint keeps from the joint's hard stops, rad: the same as a
+/// fuselage posture's ([`POSTURE_MARGIN`], 2°), so that under a posture at the edge of its range
+/// the thrust part can still hover level.
+const JOINT_TILT_MARGIN: f64 = POSTURE_MARGIN;
 
 /// `q_tgp` with its thrust axis brought within `limits` (roll, pitch, rad) of the joint, seen
 /// from the fuselage attitude `q_fp`: the joint's outer axis pitches on the fuselage, its inner
