@@ -38,6 +38,8 @@ Flows:
                  failsafe and comes down safely, never a termination. Before that: refused while
                  SYS_FAILURE_EN is 0, and a magnetometer failure (the simulator has none to
                  inject) UNSUPPORTED.
+  gimbal_roi     examples/gimbal.py's set_roi_location: 10 m up, a point on the ground 20 m East:
+                 the vehicle faces it and the fuselage (the gimbal) looks 26.6 deg down at it.
 Every offboard and stick flow also checks that no failsafe fired (no "failure" or "locked"
 STATUSTEXT) and that the vehicle ends armed in the mode the example left it in.
 """
@@ -665,11 +667,46 @@ async def failure_injection(telemetry, action, speed):
           f"touchdown", flush=True)
 
 
+async def gimbal_roi(telemetry, action, speed):
+    f = "gimbal_roi"
+    from mavsdk.plugins.gimbal import ControlMode
+    await fly_up(telemetry, action, speed, 10.0)
+    home = await telemetry.home()
+    lat, lon = offset(home.latitude_deg, home.longitude_deg, 0.0, 20.0)
+
+    async def listed():
+        async for gl in gimbal.subscribe_gimbal_list():
+            return gl.gimbals
+    g = (await asyncio.wait_for(listed(), 10))[0]
+    await asyncio.wait_for(gimbal.take_control(g.gimbal_id, ControlMode.PRIMARY), 10)
+    await asyncio.wait_for(gimbal.set_roi_location(g.gimbal_id, lat, lon, home.absolute_altitude_m), 10)
+    # Pitching the fuselage 27 degrees moves the centre of gravity: the vehicle strays a couple
+    # of metres and comes back; judged once settled.
+    await asyncio.sleep(20 / speed)
+    heads, pitches = [], []
+    end = time.monotonic() + 3 / speed
+    while time.monotonic() < end:
+        p = await telemetry.position()
+        e = await telemetry.attitude_euler()
+        n = math.radians(lat - p.latitude_deg) * 6378137.0
+        ea = math.radians(lon - p.longitude_deg) * 6378137.0 * math.cos(math.radians(lat))
+        bearing = math.degrees(math.atan2(ea, n))
+        heads.append(angle_off((await telemetry.heading()).heading_deg, bearing))
+        want = -math.degrees(math.atan2(p.relative_altitude_m, math.hypot(n, ea)))
+        pitches.append(e.pitch_deg - want)
+        await asyncio.sleep(0.05)
+    print(f"{f}: facing the point within {max(heads):.1f} deg, the fuselage pitched within "
+          f"{max(map(abs, pitches)):.1f} deg of looking at it", flush=True)
+    if not (max(heads) <= 5.0 and max(map(abs, pitches)) <= 3.0):
+        fail(f"{f}: heading off {max(heads):.1f}, pitch off {max(map(abs, pitches)):.1f}")
+    await asyncio.wait_for(gimbal.release_control(g.gimbal_id), 10)
+
+
 FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state,
          "offboard_velocity_ned": offboard_velocity_ned, "offboard_velocity_body": offboard_velocity_body,
          "offboard_position_ned": offboard_position_ned, "offboard_trajectory": offboard_trajectory,
          "manual_position": manual_position, "do_orbit": do_orbit,
-         "failure_injection": failure_injection}
+         "failure_injection": failure_injection, "gimbal_roi": gimbal_roi}
 
 
 async def main(flow, port, speed):

@@ -15,6 +15,9 @@ Flows:
                 centre as degrees·1e7, AMSL, NaN speed). ORBIT_EXECUTION_STATUS reports it
                 (PX4's encoding), the mode is PX4's Orbit (Posctl/Orbit); absurd orbits are
                 refused and change nothing.
+  roi           DO_SET_ROI_LOCATION then DO_SET_ROI_NONE (COMMAND_LONG, as a mission's items or
+                a ground station send them): the fuselage pitches to look at the point, then
+                back to level; a point off the earth is DENIED.
 """
 import math
 import os
@@ -243,6 +246,47 @@ elif flow == "orbit":
     recv_orbit(0.5)
     if recv_orbit(1.5) is not None:
         fail("ORBIT_EXECUTION_STATUS after the orbit ended")
+elif flow == "roi":
+    arm()
+    if command(M.MAV_CMD_NAV_TAKEOFF, p7=home_amsl + 8.0) != M.MAV_RESULT_ACCEPTED:
+        fail("takeoff refused")
+    deadline = time.time() + 30
+    while height() < 7.7:
+        if time.time() > deadline:
+            fail("did not climb")
+
+    def roi(lat, lon, alt):
+        # What queued while this script slept is read past first.
+        while gcs.recv_match(blocking=False) is not None:
+            pass
+        gcs.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_ROI_LOCATION, 0, 0, NAN, NAN, NAN,
+                                  lat, lon, alt)
+        return wait_ack(gcs, M.MAV_CMD_DO_SET_ROI_LOCATION, 1.5)
+
+    def pitch_after(secs):
+        time.sleep(secs / speed)
+        while gcs.recv_match(blocking=False) is not None:
+            pass
+        a = recv("ATTITUDE", 2)
+        return math.degrees(a.pitch)
+    # 8 m below, 8 m North: 45 degrees down.
+    lat = home.latitude / 1e7 + math.degrees(8.0 / 6378137.0)
+    if roi(lat, home.longitude / 1e7, home_amsl) != M.MAV_RESULT_ACCEPTED:
+        fail("DO_SET_ROI_LOCATION refused")
+    looking = pitch_after(6.0)
+    r = roi(95.0, 0.0, home_amsl)
+    if r != M.MAV_RESULT_DENIED:
+        fail(f"an ROI at latitude 95: {r}, not DENIED")
+    while gcs.recv_match(blocking=False) is not None:
+        pass
+    gcs.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_ROI_NONE, 0, 0, NAN, NAN, NAN, NAN, NAN, NAN)
+    if wait_ack(gcs, M.MAV_CMD_DO_SET_ROI_NONE, 1.5) != M.MAV_RESULT_ACCEPTED:
+        fail("DO_SET_ROI_NONE refused")
+    level = pitch_after(6.0)
+    print(f"roi: the fuselage pitched {looking:.1f} deg looking at the point (45 deg down, "
+          f"within the joint's travel less 2 deg), {level:.1f} deg once released", flush=True)
+    if not (-29.0 <= looking <= -26.0 and abs(level) < 1.5):
+        fail(f"pitch {looking:.1f} looking, {level:.1f} released")
 else:
     fail(f"no flow {flow}")
 print(f"{flow}: done", flush=True)

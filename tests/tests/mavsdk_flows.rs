@@ -161,3 +161,15 @@ async fn an_orbit_is_reported_and_absurd_ones_refused() {
 async fn failure_injection_breaks_the_gps_and_the_failsafe_acts() {
     flow("mavsdk_flows.py", "failure_injection", 29).await;
 }
+
+/// MAVSDK's Gimbal.set_roi_location: the vehicle faces the point and the fuselage looks at it.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_gimbal_region_of_interest_points_the_vehicle_and_the_fuselage() {
+    flow("mavsdk_flows.py", "gimbal_roi", 30).await;
+}
+
+/// DO_SET_ROI_LOCATION then DO_SET_ROI_NONE: the fuselage looks at the point, then level again.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_region_of_interest_is_released_by_roi_none() {
+    flow("pymavlink_flows.py", "roi", 31).await;
+}

@@ -205,6 +205,24 @@ fn command_request(
                 turns,
             })
         }
+        // Param 1 the gimbal device (0: all, 1: the fuselage; any other is not ours), 5–7 the
+        // point; z AMSL with the PX4 identity whatever the frame, as PX4 reads it. The vehicle
+        // faces it and the fuselage looks at it (commander::roi).
+        C::MAV_CMD_DO_SET_ROI_LOCATION => {
+            if !(p[0].is_nan() || p[0] == 0.0 || p[0] == 1.0) {
+                return Err(denied);
+            }
+            let frame = match shared.identity {
+                t3_config::daemon::Identity::Px4 => mav::MavFrame::MAV_FRAME_GLOBAL,
+                t3_config::daemon::Identity::Generic => a.frame,
+            };
+            let at = local_target(s, a.lat, a.lon, f64::from(p[6]), frame).ok_or(denied)?;
+            if !at.iter().all(|c| c.is_finite()) {
+                return Err(denied);
+            }
+            Request::Roi(Some(at))
+        }
+        C::MAV_CMD_DO_SET_ROI_NONE => Request::Roi(None),
         C::MAV_CMD_DO_CHANGE_SPEED => {
             // Param 2: -1 no change, -2 back to the default (the spec's values, as PX4 reads
             // them); otherwise a speed, which the commander checks. Anything else is refused.

@@ -157,6 +157,9 @@ pub enum Request {
     ChangeSpeed(SpeedChange),
     /// Orbit a centre (DO_ORBIT).
     Orbit(crate::commander::OrbitRequest),
+    /// Look at a region of interest, local NED (DO_SET_ROI_LOCATION), or at nothing
+    /// (DO_SET_ROI_NONE).
+    Roi(Option<V3>),
     /// Break (or mend) a unit (MAV_CMD_INJECT_FAILURE, SYS_FAILURE_EN allowing it): the flight
     /// thread hands it to the HAL, which alone can (the simulator does).
     InjectFailure(t3_hal::failure::Failure),

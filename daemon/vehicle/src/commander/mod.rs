@@ -35,6 +35,7 @@ mod fence;
 mod input;
 mod leg;
 mod modes;
+mod roi;
 #[cfg(test)]
 mod test_support;
 
@@ -269,6 +270,10 @@ pub struct Commander {
     /// The climb rate the setpoint had when the landing that began at this time began (NED,
     /// negative up; 0 unless it climbed).
     land_climb: Option<(f64, f64)>,
+    /// The region of interest commanded (DO_SET_ROI_LOCATION), local NED.
+    roi: Option<V3>,
+    /// The fuselage pitch last asked for to look at a region of interest, rad.
+    roi_pitch: Option<f64>,
 }
 
 fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
@@ -325,6 +330,8 @@ impl Commander {
             lifted: None,
             orbit: None,
             land_climb: None,
+            roi: None,
+            roi_pitch: None,
         }
     }
 
@@ -493,6 +500,7 @@ impl Commander {
             Request::Reposition { target, speed, yaw } => self.reposition(target, speed, yaw, est),
             Request::ChangeSpeed(change) => self.change_speed(change),
             Request::Orbit(r) => self.orbit(r, est),
+            Request::Roi(r) => self.set_roi(r),
             // The flight thread gives these to its HAL; a loop without one has none to break.
             Request::InjectFailure(_) => {
                 Outcome::Denied("Failure injection: no simulator to inject into".into())
@@ -618,6 +626,7 @@ impl Commander {
         };
         let mut g = g;
         if let Some(sp) = g.setpoint.as_mut() {
+            self.look_at_roi(est, sp);
             // Heading changes are slewed (a step would saturate the yaw loop of both parts):
             // the automatic modes at MPC_YAWRAUTO_MAX, offboard setpoints and the sticks at
             // MC_YAWRATE_MAX, as PX4 limits them.
