@@ -96,6 +96,22 @@ fn ready_snapshot() -> t3_daemon::runtime::Snapshot {
     panic!("never ready in 30 s of simulated time");
 }
 
+/// The links' setup of these tests: PX4's identity, the default parameters, nothing stored.
+fn link_setup() -> LinkSetup {
+    LinkSetup {
+        watchdog: None,
+        joint_travel: [0.5, 0.5],
+        identity: t3_config::daemon::Identity::Px4,
+        system_id: 1,
+        params: t3_daemon::params::defaults(),
+        state_dir: None,
+        lists: Vec::new(),
+        log_dir: None,
+        tlog: None,
+        signing: None,
+    }
+}
+
 /// The link's streams on a paused tokio clock: the link served in-process over a fixed
 /// snapshot, time advancing only when every task waits, so the counts are the scheduler's and
 /// not the machine's (a loaded machine once made this a wall-clock flake).
@@ -107,18 +123,7 @@ async fn every_stream_runs_at_its_rate() {
     // The watch starts at the ready snapshot (no flight thread: the channels' end is kept so
     // the requests have somewhere to go).
     let (requests, snapshot, _flight_end) = t3_daemon::runtime::channels(ready_snapshot());
-    let setup = LinkSetup {
-        watchdog: None,
-        joint_travel: [0.5, 0.5],
-        identity: t3_config::daemon::Identity::Px4,
-        system_id: 1,
-        params: t3_daemon::params::defaults(),
-        state_dir: None,
-        lists: Vec::new(),
-        log_dir: None,
-        tlog: None,
-        signing: None,
-    };
+    let setup = link_setup();
     let bound = serve(
         two_links(&gcs, &onboard),
         vec![],
@@ -301,18 +306,7 @@ async fn a_heartbeat_due_as_an_offboard_stream_begins_waits_for_the_switch() {
     let onboard = UdpSocket::bind("127.0.0.1:0").await.unwrap();
     let cancel = CancellationToken::new();
     let (requests, snapshot, _flight_end) = t3_daemon::runtime::channels(ready_snapshot());
-    let setup = LinkSetup {
-        watchdog: None,
-        joint_travel: [0.5, 0.5],
-        identity: t3_config::daemon::Identity::Px4,
-        system_id: 1,
-        params: t3_daemon::params::defaults(),
-        state_dir: None,
-        lists: Vec::new(),
-        log_dir: None,
-        tlog: None,
-        signing: None,
-    };
+    let setup = link_setup();
     let links = vec![UdpLinkConfig {
         bind: "127.0.0.1:0".parse().unwrap(),
         peer: Some(onboard.local_addr().unwrap()),

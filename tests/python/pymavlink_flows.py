@@ -78,6 +78,17 @@ def height():
     return p.relative_alt / 1000.0
 
 
+def take_off_to(h):
+    """Arms, takes off to `h` m above home (NAV_TAKEOFF, AMSL) and waits until nearly there."""
+    arm()
+    if command(M.MAV_CMD_NAV_TAKEOFF, p7=home_amsl + h) != M.MAV_RESULT_ACCEPTED:
+        fail("takeoff refused")
+    deadline = time.time() + 30
+    while height() < h - 0.3:
+        if time.time() > deadline:
+            fail(f"did not climb to {h} m")
+
+
 if flow == "takeoff_low":
     arm()
     r = command(M.MAV_CMD_NAV_TAKEOFF, p7=5.0)
@@ -165,13 +176,7 @@ elif flow == "battery_msgs":
     if not (b2.current_consumed > 0 and b2.battery_remaining <= b.battery_remaining):
         fail("no charge drawn in flight")
 elif flow == "orbit":
-    arm()
-    if command(M.MAV_CMD_NAV_TAKEOFF, p7=home_amsl + 5.0) != M.MAV_RESULT_ACCEPTED:
-        fail("takeoff refused")
-    deadline = time.time() + 30
-    while height() < 4.7:
-        if time.time() > deadline:
-            fail("did not climb")
+    take_off_to(5.0)
     lat, lon = home.latitude + 200, home.longitude + 300  # about 22 m north, 22 m east
 
     # pymavlink's definitions lack DO_ORBIT (34) and ORBIT_EXECUTION_STATUS (360): sent by
@@ -247,13 +252,7 @@ elif flow == "orbit":
     if recv_orbit(1.5) is not None:
         fail("ORBIT_EXECUTION_STATUS after the orbit ended")
 elif flow == "roi":
-    arm()
-    if command(M.MAV_CMD_NAV_TAKEOFF, p7=home_amsl + 8.0) != M.MAV_RESULT_ACCEPTED:
-        fail("takeoff refused")
-    deadline = time.time() + 30
-    while height() < 7.7:
-        if time.time() > deadline:
-            fail("did not climb")
+    take_off_to(8.0)
 
     def roi(lat, lon, alt):
         # What queued while this script slept is read past first.
