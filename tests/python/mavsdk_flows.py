@@ -40,6 +40,10 @@ Flows:
                  inject) UNSUPPORTED.
   gimbal_roi     examples/gimbal.py's set_roi_location: 10 m up, a point on the ground 20 m East:
                  the vehicle faces it and the fuselage (the gimbal) looks 26.6 deg down at it.
+  shell          examples/shell.py's commands through MAVSDK's Shell (SERIAL_CONTROL): help, ver,
+                 status, param show/set (the set seen through the parameter protocol), log list,
+                 failsafe status, sensors; a command outside the console is not found, a long
+                 line is taken in 70-byte chunks.
 Every offboard and stick flow also checks that no failsafe fired (no "failure" or "locked"
 STATUSTEXT) and that the vehicle ends armed in the mode the example left it in.
 """
@@ -59,6 +63,8 @@ from mavsdk.asyncio.plugins.offboard import (Attitude, OffboardAsync, OffboardEr
 from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
 from mavsdk.asyncio.plugins.failure import FailureAsync
 from mavsdk.asyncio.plugins.param import ParamAsync
+from mavsdk.asyncio.plugins.shell import ShellAsync
+from mavsdk.plugins.shell import Device as ShellDevice
 from mavsdk.plugins.failure import FailureError, FailureType, FailureUnit
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState
 
@@ -75,6 +81,8 @@ async def connect(mavsdk, port):
     offboard, gimbal = OffboardAsync(system), GimbalAsync(system)
     manual = ManualControlAsync(system)
     failure, param = FailureAsync(system), ParamAsync(system)
+    global shell
+    shell = ShellAsync(system)
     geofence = GeofenceAsync(system)
 
     async def armable():
@@ -364,16 +372,20 @@ def mean_velocity(samples, last=1.0):
             sum(s[1].down_m_s for s in tail) / n)
 
 
-async def start_offboard(set_first):
+async def begin_offboard(telemetry, action, speed, set_first):
+    """Arms, sends the first setpoint (`set_first`, a coroutine) and starts Offboard, as every
+    MAVSDK offboard example begins; returns the flow's Track."""
+    tr = Track(telemetry, speed)
+    await asyncio.wait_for(action.arm(), 10)
     await set_first
     await asyncio.wait_for(offboard.start(), 10)
+    return tr
 
 
 async def offboard_velocity_ned(telemetry, action, speed):
     f = "offboard_velocity_ned"
-    tr = Track(telemetry, speed)
-    await asyncio.wait_for(action.arm(), 10)
-    await start_offboard(offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0)))
+    tr = await begin_offboard(telemetry, action, speed,
+                              offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, 0.0, 0.0)))
     await offboard.set_velocity_ned(VelocityNedYaw(0.0, 0.0, -2.0, 0.0))
     s = await tr.hold_for(4.0)
     h = -s[-1][0].down_m
@@ -408,9 +420,8 @@ async def offboard_velocity_ned(telemetry, action, speed):
 
 async def offboard_velocity_body(telemetry, action, speed):
     f = "offboard_velocity_body"
-    tr = Track(telemetry, speed)
-    await asyncio.wait_for(action.arm(), 10)
-    await start_offboard(offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0)))
+    tr = await begin_offboard(telemetry, action, speed,
+                              offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0)))
     legs = [("turn clockwise and climb", VelocityBodyYawspeed(0.0, 0.0, -1.0, 60.0), 5.0),
             ("turn back anti-clockwise", VelocityBodyYawspeed(0.0, 0.0, 0.0, -60.0), 5.0),
             ("wait", VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0), 2.0),
@@ -443,9 +454,8 @@ async def offboard_velocity_body(telemetry, action, speed):
 
 async def offboard_position_ned(telemetry, action, speed):
     f = "offboard_position_ned"
-    tr = Track(telemetry, speed)
-    await asyncio.wait_for(action.arm(), 10)
-    await start_offboard(offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
+    tr = await begin_offboard(telemetry, action, speed,
+                              offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
     p0, _, _ = await tr.sample()
     legs = [("up 5 m", PositionNedYaw(0.0, 0.0, -5.0, 0.0), 10.0),
             ("5 m North, facing East", PositionNedYaw(5.0, 0.0, -5.0, 90.0), 10.0),
@@ -468,9 +478,8 @@ async def offboard_position_ned(telemetry, action, speed):
 
 async def offboard_trajectory(telemetry, action, speed):
     f = "offboard_trajectory"
-    tr = Track(telemetry, speed)
-    await asyncio.wait_for(action.arm(), 10)
-    await start_offboard(offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
+    tr = await begin_offboard(telemetry, action, speed,
+                              offboard.set_position_ned(PositionNedYaw(0.0, 0.0, 0.0, 0.0)))
     await offboard.set_position_ned(PositionNedYaw(0.0, 0.0, -5.0, 0.0))
     await tr.hold_for(8.0)
     # A 4 m circle at 2 m/s centred 4 m West of the start, at 5 m: what the CSV example reads
@@ -702,11 +711,61 @@ async def gimbal_roi(telemetry, action, speed):
     await asyncio.wait_for(gimbal.release_control(g.gimbal_id), 10)
 
 
+async def shell_flow(telemetry, action, speed):
+    f = "shell"
+    got = []
+
+    async def listen():
+        async for r in shell.subscribe_receive():
+            got.append(r.data)
+    listener = asyncio.ensure_future(listen())
+    await asyncio.sleep(0.2)
+
+    async def run(line):
+        got.clear()
+        await asyncio.wait_for(shell.send(line, ShellDevice.SHELL), 10)
+
+        async def prompted():
+            return "t3d> " in "".join(got)
+        await wait_for(prompted, 5, f"the prompt after {line[:30]!r}")
+        return "".join(got).replace("t3d> ", "")
+    out = await run("help")
+    for c in ("ver", "status", "param show", "param set", "log list", "failsafe status", "sensors"):
+        if c not in out:
+            fail(f"{f}: help does not list {c}: {out!r}")
+    checks = {
+        "ver": "t3d ",
+        "status": "disarmed",
+        "param show MPC_XY_P": "MPC_XY_P = 1.5",
+        "param show MPC_*": "MPC_THR_HOVER = 0.5",
+        "param set MIS_TAKEOFF_ALT 4.5": "MIS_TAKEOFF_ALT = 4.5",
+        "param set MIS_TAKEOFF_ALT 1e9": "out of range",
+        "param set NO_SUCH 1": "no parameter NO_SUCH",
+        "log list": "log",
+        "failsafe status": "active: none",
+        "sensors": "gnss ok",
+        "rm -rf /": "rm: command not found",
+        "reboot": "reboot: command not found",
+        "param show " + "X" * 200: "no parameter",
+    }
+    for line, want in checks.items():
+        out = await run(line)
+        print(f"{f}: {line[:40]!r} -> {out.strip()[:100]!r}", flush=True)
+        if want not in out:
+            fail(f"{f}: {line!r}: {want!r} not in {out!r}")
+    v = await asyncio.wait_for(param.get_param_float("MIS_TAKEOFF_ALT"), 10)
+    print(f"{f}: MIS_TAKEOFF_ALT read back through the parameter protocol: {v}", flush=True)
+    if abs(v - 4.5) > 1e-6:
+        fail(f"{f}: the console's set did not take: {v}")
+    listener.cancel()
+
+
 FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state,
          "offboard_velocity_ned": offboard_velocity_ned, "offboard_velocity_body": offboard_velocity_body,
          "offboard_position_ned": offboard_position_ned, "offboard_trajectory": offboard_trajectory,
          "manual_position": manual_position, "do_orbit": do_orbit,
-         "failure_injection": failure_injection, "gimbal_roi": gimbal_roi}
+         "failure_injection": failure_injection, "gimbal_roi": gimbal_roi,
+         "shell": shell_flow}
 
 
 async def main(flow, port, speed):

@@ -173,3 +173,10 @@ async fn a_gimbal_region_of_interest_points_the_vehicle_and_the_fuselage() {
 async fn a_region_of_interest_is_released_by_roi_none() {
     flow("pymavlink_flows.py", "roi", 31).await;
 }
+
+/// MAVSDK's Shell: the console's commands answer, a parameter set through it is the vehicle's,
+/// nothing outside the console runs.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn the_console_answers_its_commands_over_serial_control() {
+    flow("mavsdk_flows.py", "shell", 32).await;
+}

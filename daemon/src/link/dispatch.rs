@@ -150,6 +150,9 @@ pub(in crate::link) async fn handle(
         | MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_)
         | MavMessage::SET_ATTITUDE_TARGET(_)
         | MavMessage::MANUAL_CONTROL(_)) => setpoint::handle(shared, m).await,
+        MavMessage::SERIAL_CONTROL(m) if shared.targets_us(m.target_system, m.target_component) => {
+            shell::handle(link, shared, &m, from).await
+        }
         MavMessage::GIMBAL_MANAGER_SET_ATTITUDE(m)
             if shared.targets_us(m.target_system, m.target_component) =>
         {

@@ -26,6 +26,7 @@ mod px4;
 mod router;
 mod setpoint;
 mod shared;
+mod shell;
 pub mod signing;
 mod telemetry;
 pub mod tlog;
@@ -221,6 +222,8 @@ struct Shared {
     /// link besides answering the PARAM_SET (MAVSDK's parameter subscriptions, and so its
     /// failure plugin's view of SYS_FAILURE_EN, listen for that second one).
     param_changes: Mutex<(u64, std::collections::VecDeque<usize>)>,
+    /// The console's input not yet ended by a newline, per sender (SERIAL_CONTROL).
+    shell: Mutex<shell::ShellInput>,
 }
 
 /// How many recent parameter changes are kept for the links to announce.

@@ -50,6 +50,7 @@ pub(in crate::link) fn shared_state(
         flight_failure: Mutex::new(None),
         offboard_stream: Mutex::new(None),
         param_changes: Mutex::new((0, std::collections::VecDeque::new())),
+        shell: Mutex::new(shell::ShellInput::default()),
     })
 }
 impl Shared {

@@ -440,6 +440,7 @@ impl FlightLoop {
             },
             phase: commander.phase(),
             orbit: commander.orbit_status(),
+            failsafe: self.failsafe(),
             gnss: self.gnss,
             throttle: if commander.armed() {
                 core.status().thrust / self.max_collective

@@ -40,6 +40,8 @@ pub struct Snapshot {
     pub phase: crate::commander::FlightPhase,
     /// The orbit in progress (ORBIT_EXECUTION_STATUS), if it orbits.
     pub orbit: Option<crate::commander::OrbitStatus>,
+    /// The failsafe monitor's decision of the tick (the console's `failsafe status`).
+    pub failsafe: crate::failsafe::Decision,
     /// The last GNSS fix.
     pub gnss: Option<t3_hal::types::GnssSample>,
     /// Collective thrust asked for, as a fraction of the maximum.
@@ -182,6 +184,7 @@ pub fn initial_snapshot() -> Snapshot {
         battery_warning: 0,
         phase: crate::commander::FlightPhase::OnGround,
         orbit: None,
+        failsafe: crate::failsafe::Decision::default(),
         gnss: None,
         throttle: 0.0,
         sensors: SensorHealth::default(),
