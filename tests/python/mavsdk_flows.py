@@ -44,6 +44,10 @@ Flows:
                  status, param show/set (the set seen through the parameter protocol), log list,
                  failsafe status, sensors; a command outside the console is not found, a long
                  line is taken in 70-byte chunks.
+  calibration    examples/calibration.py: gyro and level-horizon calibration with progress, their
+                 parameters written (small: the simulated IMUs' turn-on biases), the
+                 accelerometer's six-side step failing as PX4's does when nobody turns the
+                 vehicle; refused armed; the vehicle then arms and flies.
 Every offboard and stick flow also checks that no failsafe fired (no "failure" or "locked"
 STATUSTEXT) and that the vehicle ends armed in the mode the example left it in.
 """
@@ -64,6 +68,8 @@ from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
 from mavsdk.asyncio.plugins.failure import FailureAsync
 from mavsdk.asyncio.plugins.param import ParamAsync
 from mavsdk.asyncio.plugins.shell import ShellAsync
+from mavsdk.asyncio.plugins.calibration import CalibrationAsync
+from mavsdk.plugins.calibration import CalibrationError
 from mavsdk.plugins.shell import Device as ShellDevice
 from mavsdk.plugins.failure import FailureError, FailureType, FailureUnit
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync, LandedState
@@ -81,8 +87,9 @@ async def connect(mavsdk, port):
     offboard, gimbal = OffboardAsync(system), GimbalAsync(system)
     manual = ManualControlAsync(system)
     failure, param = FailureAsync(system), ParamAsync(system)
-    global shell
+    global shell, calibration
     shell = ShellAsync(system)
+    calibration = CalibrationAsync(system)
     geofence = GeofenceAsync(system)
 
     async def armable():
@@ -760,12 +767,55 @@ async def shell_flow(telemetry, action, speed):
     listener.cancel()
 
 
+async def calibration_flow(telemetry, action, speed):
+    f = "calibration"
+
+    async def run(name, calibrate):
+        progress = []
+        async for _, data in calibrate():
+            if data.has_progress:
+                progress.append(round(data.progress * 100))
+        print(f"{f}: {name}: done, progress {progress}", flush=True)
+        if not progress or progress[-1] < 90:
+            fail(f"{f}: {name}: progress {progress}")
+    await asyncio.wait_for(run("gyro", calibration.calibrate_gyro), 30)
+    offs = [await param.get_param_float(f"CAL_GYRO{i}_{a}OFF") for i in (0, 1) for a in "XYZ"]
+    print(f"{f}: gyro offsets (rad/s) {['%.4f' % o for o in offs]}", flush=True)
+    if not (all(abs(o) < 0.05 for o in offs) and any(o != 0.0 for o in offs)):
+        fail(f"{f}: gyro offsets {offs}")
+    await asyncio.wait_for(run("level horizon", calibration.calibrate_level_horizon), 30)
+    level = [await param.get_param_float(f"SENS_BOARD_{a}_OFF") for a in "XY"]
+    print(f"{f}: level offsets (deg) {['%.3f' % o for o in level]}", flush=True)
+    if not all(abs(o) < 1.0 for o in level):
+        fail(f"{f}: level offsets {level}")
+    try:
+        async for _, data in calibration.calibrate_accelerometer():
+            pass
+        fail(f"{f}: the accelerometer calibration succeeded without the vehicle turned")
+    except CalibrationError as e:
+        print(f"{f}: accelerometer: {e.result.name}", flush=True)
+    # Calibrated, it flies; armed, no calibration.
+    await fly_up(telemetry, action, speed, 3.0)
+    try:
+        async for _ in calibration.calibrate_gyro():
+            pass
+        fail(f"{f}: a gyro calibration ran armed")
+    except CalibrationError as e:
+        print(f"{f}: armed: {e.result.name}", flush=True)
+    await asyncio.sleep(3 / speed)
+    e = await telemetry.attitude_euler()
+    h = (await telemetry.position()).relative_altitude_m
+    print(f"{f}: flying calibrated: {h:.2f} m, fuselage {e.roll_deg:.2f} / {e.pitch_deg:.2f} deg", flush=True)
+    if not (2.5 < h < 3.5 and abs(e.roll_deg) < 2 and abs(e.pitch_deg) < 2):
+        fail(f"{f}: not hovering level after the calibration")
+
+
 FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state,
          "offboard_velocity_ned": offboard_velocity_ned, "offboard_velocity_body": offboard_velocity_body,
          "offboard_position_ned": offboard_position_ned, "offboard_trajectory": offboard_trajectory,
          "manual_position": manual_position, "do_orbit": do_orbit,
          "failure_injection": failure_injection, "gimbal_roi": gimbal_roi,
-         "shell": shell_flow}
+         "shell": shell_flow, "calibration": calibration_flow}
 
 
 async def main(flow, port, speed):

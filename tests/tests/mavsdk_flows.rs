@@ -180,3 +180,10 @@ async fn a_region_of_interest_is_released_by_roi_none() {
 async fn the_console_answers_its_commands_over_serial_control() {
     flow("mavsdk_flows.py", "shell", 32).await;
 }
+
+/// MAVSDK's calibration example: gyro and level horizon complete and write their parameters, the
+/// six-side accelerometer step fails as PX4's does untouched, none runs armed.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn gyro_and_level_calibration_complete_and_the_vehicle_flies() {
+    flow("mavsdk_flows.py", "calibration", 33).await;
+}

@@ -484,6 +484,11 @@ pub(super) async fn handle_command(
         ack(link, header, command, result, from).await;
         return;
     }
+    if command == mav::MavCmd::MAV_CMD_PREFLIGHT_CALIBRATION {
+        let result = calibration::start(shared, &p).await;
+        ack(link, header, command, result, from).await;
+        return;
+    }
     if command == mav::MavCmd::MAV_CMD_INJECT_FAILURE {
         let (result, reason) = match failure_request(shared, &p) {
             Ok(r) => run_request(&shared.requests, r).await,

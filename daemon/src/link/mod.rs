@@ -13,6 +13,7 @@
 //! watchdog, failed saves). This file: the link and shared types, the stream intervals, and
 //! [`serve`], which starts it all.
 
+mod calibration;
 mod command;
 mod dispatch;
 mod framing;
@@ -182,6 +183,8 @@ type Route = (usize, SocketAddr);
 /// State shared by every link. The mutexes are plain ones, held only to read or change a value,
 /// never across an await; the flight thread has its own copy of what it needs.
 struct Shared {
+    /// Itself, for the tasks that outlive a message's handling.
+    me: std::sync::Weak<Shared>,
     params: Mutex<ParamStore>,
     /// The parameters' text to save (the saver task writes the newest), with a state dir.
     param_saver: Option<crate::persist::Saver>,
@@ -224,6 +227,8 @@ struct Shared {
     param_changes: Mutex<(u64, std::collections::VecDeque<usize>)>,
     /// The console's input not yet ended by a newline, per sender (SERIAL_CONTROL).
     shell: Mutex<shell::ShellInput>,
+    /// A sensor calibration is running (one at a time).
+    calibrating: std::sync::atomic::AtomicBool,
 }
 
 /// How many recent parameter changes are kept for the links to announce.

@@ -28,7 +28,8 @@ pub(in crate::link) fn shared_state(
         }
     }
     let _ = missions.take_changed(); // the flight thread has them already
-    Arc::new(Shared {
+    Arc::new_cyclic(|me| Shared {
+        me: me.clone(),
         params: Mutex::new(store),
         param_saver,
         mission_saver,
@@ -51,9 +52,57 @@ pub(in crate::link) fn shared_state(
         offboard_stream: Mutex::new(None),
         param_changes: Mutex::new((0, std::collections::VecDeque::new())),
         shell: Mutex::new(shell::ShellInput::default()),
+        calibrating: std::sync::atomic::AtomicBool::new(false),
     })
 }
 impl Shared {
+    /// This state as the tasks that outlive a message's handling hold it (a calibration).
+    pub(in crate::link) fn arc(&self) -> Option<Arc<Shared>> {
+        self.me.upgrade()
+    }
+
+    /// Sets parameter `name` to `value` as a PARAM_SET does (validated by the table, saved,
+    /// announced on every link, handed to the flight thread); its index and value, or why not.
+    pub(in crate::link) async fn set_param(
+        &self,
+        name: &str,
+        value: f64,
+    ) -> Result<(usize, ParamValue), ParamRefusal> {
+        let is_int = {
+            let store = self.params.lock().unwrap_or_else(|e| e.into_inner());
+            store
+                .index_of(name)
+                .and_then(|i| store.get(i))
+                .map(|(_, v)| v.is_int())
+                .ok_or(ParamRefusal::DoesNotExist)?
+        };
+        // As the wire carries it: an INT32 bytewise in the float, a REAL32 as is.
+        let wire = if is_int {
+            if value.fract() != 0.0 || value < f64::from(i32::MIN) || value > f64::from(i32::MAX) {
+                return Err(ParamRefusal::OutOfRange);
+            }
+            f32::from_bits((value as i32) as u32)
+        } else {
+            value as f32
+        };
+        let (index, v) = self
+            .params
+            .lock()
+            .unwrap_or_else(|e| e.into_inner())
+            .set(name, wire, is_int)?;
+        self.save_params();
+        self.param_changed(index);
+        let _ = command::run_request(
+            &self.requests,
+            Request::Param {
+                index,
+                value: v.as_f64(),
+            },
+        )
+        .await;
+        Ok((index, v))
+    }
+
     /// Notes that parameter `index` changed: every link announces it (see `param_changes`).
     pub(in crate::link) fn param_changed(&self, index: usize) {
         let mut c = self.param_changes.lock().unwrap_or_else(|e| e.into_inner());

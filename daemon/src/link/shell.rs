@@ -242,44 +242,12 @@ async fn run(shared: &Shared, line: &str) -> String {
 /// `param set NAME VALUE`: as a PARAM_SET of the parameter's own type.
 async fn param_set(shared: &Shared, name: &str, value: &str) -> String {
     let name = name.to_ascii_uppercase();
-    let is_int = {
-        let store = shared.params.lock().unwrap_or_else(|e| e.into_inner());
-        match store.index_of(&name).and_then(|i| store.get(i)) {
-            Some((_, v)) => v.is_int(),
-            None => return format!("no parameter {name}\n"),
-        }
-    };
     let Ok(v) = value.parse::<f64>() else {
         return format!("{value}: not a number\n");
     };
-    // As the wire carries it: an INT32 bytewise in the float, a REAL32 as is.
-    let wire = if is_int {
-        if v.fract() != 0.0 || v < f64::from(i32::MIN) || v > f64::from(i32::MAX) {
-            return format!("{name} takes an integer\n");
-        }
-        f32::from_bits((v as i32) as u32)
-    } else {
-        v as f32
-    };
-    let set = shared
-        .params
-        .lock()
-        .unwrap_or_else(|e| e.into_inner())
-        .set(&name, wire, is_int);
-    match set {
-        Ok((index, value)) => {
-            shared.save_params();
-            shared.param_changed(index);
-            let _ = command::run_request(
-                &shared.requests,
-                Request::Param {
-                    index,
-                    value: value.as_f64(),
-                },
-            )
-            .await;
-            format!("{name} = {}\n", value.as_f64())
-        }
+    match shared.set_param(&name, v).await {
+        Ok((_, value)) => format!("{name} = {}\n", value.as_f64()),
+        Err(ParamRefusal::DoesNotExist) => format!("no parameter {name}\n"),
         Err(ParamRefusal::OutOfRange) => format!("{name}: {v} is out of range\n"),
         Err(e) => format!("{name}: refused ({e:?})\n"),
     }

@@ -69,6 +69,7 @@ pub struct FlightLoop {
     core: FlightCore,
     commander: Commander,
     imu_fp: Option<t3_hal::types::ImuSample>,
+    imu_tgp: Option<t3_hal::types::ImuSample>,
     baro: Option<t3_hal::types::BaroSample>,
     mag: Option<t3_hal::types::MagSample>,
     battery: (f64, f64),
@@ -105,6 +106,7 @@ impl FlightLoop {
                 4.0 * vehicle.rotors.max_thrust,
             ),
             imu_fp: None,
+            imu_tgp: None,
             baro: None,
             mag: None,
             battery: (f64::NAN, f64::NAN),
@@ -292,6 +294,9 @@ impl FlightLoop {
         if tick.imu_fp.is_some() {
             self.imu_fp = tick.imu_fp;
         }
+        if tick.imu_tgp.is_some() {
+            self.imu_tgp = tick.imu_tgp;
+        }
         if tick.servo.is_some() {
             self.last_servo = now;
         }
@@ -454,6 +459,7 @@ impl FlightLoop {
             fuselage: core.fuselage_mode(),
             actuators: cmd,
             imu_fp: self.imu_fp,
+            imu_tgp: self.imu_tgp,
             baro: self.baro,
             mag: self.mag,
             gcs_connected: commander.gcs_connected(),

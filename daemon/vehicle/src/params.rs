@@ -425,6 +425,86 @@ pub const PARAMS: &[ParamDef] = &[
         apply: Apply::Nothing,
     },
     ParamDef {
+        name: "CAL_GYRO0_XOFF",
+        default: ParamValue::Real(0.0),
+        min: -1.0,
+        max: 1.0,
+        unit: "rad/s",
+        description: "Gyro offset of the thrust part's IMU, x axis (FRD), subtracted from its samples (the gyro calibration writes it)",
+        reboot_required: false,
+        apply: Apply::Core(|c, v| c.imu_calibration_mut().gyro_offset[0][0] = v),
+    },
+    ParamDef {
+        name: "CAL_GYRO0_YOFF",
+        default: ParamValue::Real(0.0),
+        min: -1.0,
+        max: 1.0,
+        unit: "rad/s",
+        description: "Gyro offset of the thrust part's IMU, y axis (FRD), subtracted from its samples (the gyro calibration writes it)",
+        reboot_required: false,
+        apply: Apply::Core(|c, v| c.imu_calibration_mut().gyro_offset[0][1] = v),
+    },
+    ParamDef {
+        name: "CAL_GYRO0_ZOFF",
+        default: ParamValue::Real(0.0),
+        min: -1.0,
+        max: 1.0,
+        unit: "rad/s",
+        description: "Gyro offset of the thrust part's IMU, z axis (FRD), subtracted from its samples (the gyro calibration writes it)",
+        reboot_required: false,
+        apply: Apply::Core(|c, v| c.imu_calibration_mut().gyro_offset[0][2] = v),
+    },
+    ParamDef {
+        name: "CAL_GYRO1_XOFF",
+        default: ParamValue::Real(0.0),
+        min: -1.0,
+        max: 1.0,
+        unit: "rad/s",
+        description: "Gyro offset of the fuselage's IMU, x axis (FRD), subtracted from its samples (the gyro calibration writes it)",
+        reboot_required: false,
+        apply: Apply::Core(|c, v| c.imu_calibration_mut().gyro_offset[1][0] = v),
+    },
+    ParamDef {
+        name: "CAL_GYRO1_YOFF",
+        default: ParamValue::Real(0.0),
+        min: -1.0,
+        max: 1.0,
+        unit: "rad/s",
+        description: "Gyro offset of the fuselage's IMU, y axis (FRD), subtracted from its samples (the gyro calibration writes it)",
+        reboot_required: false,
+        apply: Apply::Core(|c, v| c.imu_calibration_mut().gyro_offset[1][1] = v),
+    },
+    ParamDef {
+        name: "CAL_GYRO1_ZOFF",
+        default: ParamValue::Real(0.0),
+        min: -1.0,
+        max: 1.0,
+        unit: "rad/s",
+        description: "Gyro offset of the fuselage's IMU, z axis (FRD), subtracted from its samples (the gyro calibration writes it)",
+        reboot_required: false,
+        apply: Apply::Core(|c, v| c.imu_calibration_mut().gyro_offset[1][2] = v),
+    },
+    ParamDef {
+        name: "SENS_BOARD_X_OFF",
+        default: ParamValue::Real(0.0),
+        min: -20.0,
+        max: 20.0,
+        unit: "deg",
+        description: "The fuselage IMU's mounting roll in the fuselage (the level-horizon calibration writes it)",
+        reboot_required: false,
+        apply: Apply::Core(|c, v| c.imu_calibration_mut().fp_level[0] = v.to_radians()),
+    },
+    ParamDef {
+        name: "SENS_BOARD_Y_OFF",
+        default: ParamValue::Real(0.0),
+        min: -20.0,
+        max: 20.0,
+        unit: "deg",
+        description: "The fuselage IMU's mounting pitch in the fuselage (the level-horizon calibration writes it)",
+        reboot_required: false,
+        apply: Apply::Core(|c, v| c.imu_calibration_mut().fp_level[1] = v.to_radians()),
+    },
+    ParamDef {
         name: "SYS_FAILURE_EN",
         default: ParamValue::Int(0),
         min: 0.0,
@@ -693,9 +773,17 @@ mod tests {
                 }
                 Apply::Core(f) => {
                     let mut c = FlightCore::new(&vehicle, FuselageMode::Level, ServoMode::Torque);
-                    let before = (*c.position_params_mut(), c.fuselage_mode(), c.servo_mode());
+                    let now = |c: &mut FlightCore| {
+                        (
+                            *c.position_params_mut(),
+                            c.fuselage_mode(),
+                            c.servo_mode(),
+                            *c.imu_calibration_mut(),
+                        )
+                    };
+                    let before = now(&mut c);
                     f(&mut c, v);
-                    before != (*c.position_params_mut(), c.fuselage_mode(), c.servo_mode())
+                    before != now(&mut c)
                 }
                 // The links read it (the failure-injection flow tests it).
                 Apply::Link | Apply::Nothing => true,

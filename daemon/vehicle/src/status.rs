@@ -65,6 +65,8 @@ pub struct Snapshot {
     pub actuators: t3_hal::types::ActuatorCommand,
     /// The last fuselage IMU sample.
     pub imu_fp: Option<t3_hal::types::ImuSample>,
+    /// The last thrust-part IMU sample (the gyro calibration's).
+    pub imu_tgp: Option<t3_hal::types::ImuSample>,
     /// The last barometer sample.
     pub baro: Option<t3_hal::types::BaroSample>,
     /// The last magnetometer sample.
@@ -202,6 +204,7 @@ pub fn initial_snapshot() -> Snapshot {
         fuselage: FuselageMode::Level,
         actuators: t3_hal::types::ActuatorCommand::Disarmed,
         imu_fp: None,
+        imu_tgp: None,
         baro: None,
         mag: None,
         gcs_connected: None,

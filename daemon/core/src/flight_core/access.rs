@@ -20,6 +20,11 @@ impl FlightCore {
         self.pos_ctrl.params_mut()
     }
 
+    /// The IMUs' calibration (parameters change it between ticks).
+    pub fn imu_calibration_mut(&mut self) -> &mut ImuCalibration {
+        &mut self.imu_cal
+    }
+
     /// The servo mode.
     pub fn servo_mode(&self) -> ServoMode {
         self.servo_mode

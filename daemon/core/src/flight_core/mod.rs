@@ -18,7 +18,9 @@ mod access;
 mod servo;
 mod types;
 
-pub use types::{CoreStatus, Estimate, FuselageMode, JointTracking, POSTURE_MARGIN, ServoMode};
+pub use types::{
+    CoreStatus, Estimate, FuselageMode, ImuCalibration, JointTracking, POSTURE_MARGIN, ServoMode,
+};
 
 type V3 = Vector3<f64>;
 type M3 = Matrix3<f64>;
@@ -64,6 +66,8 @@ pub struct FlightCore {
     status: CoreStatus,
     /// An IMU the failsafe monitor found failed: the other stands in for it through the joint.
     failed_imu: Option<t3_hal::types::Part>,
+    /// The IMUs' calibration (parameters).
+    imu_cal: ImuCalibration,
     /// The servos failed: no joint angles are trusted.
     servo_failed: bool,
     /// The servo and fuselage modes before a servo failure (restored when it is cleared).
@@ -216,6 +220,7 @@ impl FlightCore {
             thrust_saturated: false,
             thrust_limit: None,
             failed_imu: None,
+            imu_cal: ImuCalibration::default(),
             servo_failed: false,
             before_servo_failure: None,
             joint_travel: Vector2::new(
@@ -285,6 +290,8 @@ impl FlightCore {
 
     fn estimate_tick(&mut self, tick: &Tick, dt: f64) {
         let t = tick.now.as_secs_f64();
+        let calibrated = self.imu_cal.apply(tick);
+        let tick = calibrated.as_ref().unwrap_or(tick);
         let substituted;
         let tick = if self.failed_imu.is_some() || tick_has_wild_imu(tick) {
             substituted = self.substitute_imu(tick);

@@ -127,3 +127,82 @@ pub struct JointTracking {
     /// [`TILT_RATE_TAU`](super::TILT_RATE_TAU), rad/s.
     pub tgp_rate: f64,
 }
+
+/// The IMUs' calibration (parameters): each part's gyro offsets, subtracted from its samples
+/// (CAL_GYRO0_* the thrust part's, CAL_GYRO1_* the fuselage's), and the fuselage IMU's mounting
+/// tilt, roll and pitch (SENS_BOARD_X_OFF / _Y_OFF: the level-horizon calibration), by which its
+/// samples are turned into the fuselage's frame. All zero: the samples are used as they come.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ImuCalibration {
+    /// Gyro offsets, rad/s, FRD: the thrust part's, the fuselage's.
+    pub gyro_offset: [[f64; 3]; 2],
+    /// The fuselage IMU's tilt in the fuselage (roll, pitch), rad.
+    pub fp_level: [f64; 2],
+}
+
+impl ImuCalibration {
+    /// The tick's IMU samples as calibrated (`None`: nothing to change).
+    pub fn apply(&self, tick: &t3_hal::types::Tick) -> Option<t3_hal::types::Tick> {
+        if *self == Self::default() {
+            return None;
+        }
+        let mut t = *tick;
+        let off = |o: &[f64; 3]| nalgebra::Vector3::new(o[0], o[1], o[2]);
+        if let Some(s) = t.imu_tgp.as_mut() {
+            s.gyro_frd -= off(&self.gyro_offset[0]);
+        }
+        if let Some(s) = t.imu_fp.as_mut() {
+            s.gyro_frd -= off(&self.gyro_offset[1]);
+            if self.fp_level != [0.0, 0.0] {
+                let r = nalgebra::UnitQuaternion::from_euler_angles(
+                    self.fp_level[0],
+                    self.fp_level[1],
+                    0.0,
+                );
+                s.gyro_frd = r * s.gyro_frd;
+                s.accel_frd = r * s.accel_frd;
+            }
+        }
+        Some(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::ImuCalibration;
+    use nalgebra::Vector3;
+    use t3_hal::types::{ImuSample, Tick, Timestamp};
+
+    #[test]
+    fn calibration_subtracts_the_gyro_offsets_and_levels_the_fuselage_imu() {
+        let imu = |g: [f64; 3], a: [f64; 3]| ImuSample {
+            t: Timestamp::from_micros(0),
+            gyro_frd: Vector3::from(g),
+            accel_frd: Vector3::from(a),
+            count: 1,
+        };
+        // The fuselage IMU mounted 2° rolled, 1° pitched: level, it reads gravity tilted.
+        let (r, p) = (2f64.to_radians(), 1f64.to_radians());
+        let g = 9.80665;
+        let tilted = [g * p.sin(), -g * p.cos() * r.sin(), -g * p.cos() * r.cos()];
+        let tick = Tick {
+            imu_tgp: Some(imu([0.01, -0.02, 0.03], [0.0, 0.0, -g])),
+            imu_fp: Some(imu([0.0, 0.0, 0.0], tilted)),
+            ..Tick::default()
+        };
+        assert_eq!(
+            ImuCalibration::default().apply(&tick),
+            None,
+            "nothing to do"
+        );
+        let cal = ImuCalibration {
+            gyro_offset: [[0.01, -0.02, 0.03], [0.0; 3]],
+            fp_level: [r, p],
+        };
+        let out = cal.apply(&tick).unwrap_or_default();
+        let tgp = out.imu_tgp.map(|s| s.gyro_frd.norm());
+        assert!(tgp.is_some_and(|n| n < 1e-15), "{tgp:?}");
+        let a = out.imu_fp.map(|s| s.accel_frd).unwrap_or_default();
+        assert!((a - Vector3::new(0.0, 0.0, -g)).norm() < 1e-9, "{a}");
+    }
+}
