@@ -72,11 +72,15 @@ async fn a_flood_of_messages_does_not_stop_commands_or_telemetry() {
             target_component: 1,
             param_id: "".into(),
         });
+        // Paced by the count due so far (2,400/s), not by the sleeps: on a loaded machine a
+        // 10 ms sleep lasts longer, and the flood would thin out (a test of the test's own speed).
         let start = Instant::now();
         let mut sent = 0u64;
         while start.elapsed() < Duration::from_secs(3) {
-            for k in 0..24u8 {
-                let m = if k % 2 == 0 { &hb } else { &read };
+            let due = (start.elapsed().as_secs_f64() * 2400.0) as u64;
+            while sent < due {
+                let k = (sent % 24) as u8;
+                let m = if k.is_multiple_of(2) { &hb } else { &read };
                 let _ = flooder.send_to(&frame(m, k), to).await;
                 sent += 1;
             }
