@@ -414,17 +414,20 @@ impl FlightCore {
         // as far as the joint goes: a tilt asked for beyond the travel would put the joint on
         // its stop, where the two bodies' attitude loops fight and the yaw is lost (and the
         // jam detector, comparing with the setpoint, would see a joint that does not follow).
-        let q_tgp_sp = match self.fuselage {
-            FuselageMode::Follow => q_tgp_sp,
-            FuselageMode::Level | FuselageMode::Hold { .. } => {
-                let (roll, pitch) = match self.fuselage {
-                    FuselageMode::Hold { roll, pitch } => (roll, pitch),
-                    _ => (0.0, 0.0),
-                };
-                let q_fp_sp =
-                    UnitQuaternion::from_euler_angles(roll, pitch, est.q_fp.euler_angles().2);
+        // The fuselage's setpoint (none in follow): level or the posture, at its own heading.
+        let q_fp_target = match self.fuselage {
+            FuselageMode::Follow => None,
+            FuselageMode::Level => Some((0.0, 0.0)),
+            FuselageMode::Hold { roll, pitch } => Some((roll, pitch)),
+        }
+        .map(|(roll, pitch)| {
+            UnitQuaternion::from_euler_angles(roll, pitch, est.q_fp.euler_angles().2)
+        });
+        let q_tgp_sp = match &q_fp_target {
+            None => q_tgp_sp,
+            Some(q_fp_sp) => {
                 let limits = self.joint_travel.map(|t| (t - JOINT_TILT_MARGIN).max(0.0));
-                within_joint_travel(&q_fp_sp, &q_tgp_sp, &limits)
+                within_joint_travel(q_fp_sp, &q_tgp_sp, &limits)
             }
         };
         let tgp_sp = AttitudeSetpoint {
@@ -433,8 +436,8 @@ impl FlightCore {
         };
         let forces = estimate_forces(self.m_f, &self.accel_fp, &r_f, &r_t);
 
-        let (alloc, tau_t_tot, tau_f_tot, q_fp_sp, servo, rates_sp) = match self.fuselage {
-            FuselageMode::Follow => {
+        let (alloc, tau_t_tot, tau_f_tot, q_fp_sp, servo, rates_sp) = match q_fp_target {
+            None => {
                 let tau = self.tgp_follow_ctrl.update(
                     &tgp_sp,
                     &est.q_tgp,
@@ -451,13 +454,7 @@ impl FlightCore {
                 let rates = (tau.rate_sp, V3::zeros());
                 (alloc, tau.torque_frd, V3::zeros(), None, servo, rates)
             }
-            FuselageMode::Level | FuselageMode::Hold { .. } => {
-                let (roll, pitch) = match self.fuselage {
-                    FuselageMode::Hold { roll, pitch } => (roll, pitch),
-                    _ => (0.0, 0.0),
-                };
-                let yaw_fp = est.q_fp.euler_angles().2;
-                let q_fp_sp = UnitQuaternion::from_euler_angles(roll, pitch, yaw_fp);
+            Some(q_fp_sp) => {
                 // Position servo mode on the ground (the spool-up's thrust limit): the servos set
                 // the thrust part's tilt (see `servo_output`); the rotors keep the yaw only, and
                 // the roll and pitch integrators wait, or the two would fight, the mixer
