@@ -68,6 +68,17 @@ pub(super) fn local_target(
     Some(V3::new(n, e, origin.alt_m - amsl))
 }
 
+/// The frame a DO_ORBIT or DO_SET_ROI_LOCATION altitude is read in. PX4 reads COMMAND_INT's z as
+/// AMSL whatever its frame (its receiver copies z to param 7, which the orbit and the ROI take
+/// as AMSL), and MAVSDK 4.1 relies on it: its do_orbit sends the AMSL altitude in the
+/// RELATIVE_ALT frame. With the generic identity the frame is honoured.
+fn amsl_frame(shared: &Shared, a: &Args) -> mav::MavFrame {
+    match shared.identity {
+        t3_config::daemon::Identity::Px4 => mav::MavFrame::MAV_FRAME_GLOBAL,
+        t3_config::daemon::Identity::Generic => a.frame,
+    }
+}
+
 /// The request a command asks for: `Err` with the immediate answer when it is not one.
 fn command_request(
     shared: &Shared,
@@ -187,15 +198,8 @@ fn command_request(
                 Some(t) if t < 0.0 => return Err(denied),
                 t => t,
             };
-            // PX4 reads COMMAND_INT's z as AMSL whatever its frame (its receiver copies z to
-            // param 7 and the orbit takes it as AMSL), and MAVSDK 4.1 relies on it: its
-            // do_orbit sends the AMSL altitude in the RELATIVE_ALT frame. With the generic
-            // identity the frame is honoured.
-            let frame = match shared.identity {
-                t3_config::daemon::Identity::Px4 => mav::MavFrame::MAV_FRAME_GLOBAL,
-                t3_config::daemon::Identity::Generic => a.frame,
-            };
-            let at = local_target(s, a.lat, a.lon, f64::from(p[6]), frame).ok_or(denied)?;
+            let at = local_target(s, a.lat, a.lon, f64::from(p[6]), amsl_frame(shared, a))
+                .ok_or(denied)?;
             Request::Orbit(OrbitRequest {
                 radius: given(p[0])?,
                 speed: given(p[1])?,
@@ -206,17 +210,14 @@ fn command_request(
             })
         }
         // Param 1 the gimbal device (0: all, 1: the fuselage; any other is not ours), 5–7 the
-        // point; z AMSL with the PX4 identity whatever the frame, as PX4 reads it. The vehicle
+        // point (see `amsl_frame`). The vehicle
         // faces it and the fuselage looks at it (commander::roi).
         C::MAV_CMD_DO_SET_ROI_LOCATION => {
             if !(p[0].is_nan() || p[0] == 0.0 || p[0] == 1.0) {
                 return Err(denied);
             }
-            let frame = match shared.identity {
-                t3_config::daemon::Identity::Px4 => mav::MavFrame::MAV_FRAME_GLOBAL,
-                t3_config::daemon::Identity::Generic => a.frame,
-            };
-            let at = local_target(s, a.lat, a.lon, f64::from(p[6]), frame).ok_or(denied)?;
+            let at = local_target(s, a.lat, a.lon, f64::from(p[6]), amsl_frame(shared, a))
+                .ok_or(denied)?;
             if !at.iter().all(|c| c.is_finite()) {
                 return Err(denied);
             }

@@ -112,16 +112,7 @@ pub(super) async fn handle_param(
             });
             match set {
                 Ok((index, value)) => {
-                    shared.save_params();
-                    shared.param_changed(index);
-                    let _ = run_request(
-                        &shared.requests,
-                        Request::Param {
-                            index,
-                            value: value.as_f64(),
-                        },
-                    )
-                    .await;
+                    shared.param_set(index, value).await;
                     let m = param_value(
                         &shared.params.lock().unwrap_or_else(|e| e.into_inner()),
                         index,

@@ -90,17 +90,23 @@ impl Shared {
             .lock()
             .unwrap_or_else(|e| e.into_inner())
             .set(name, wire, is_int)?;
+        self.param_set(index, v).await;
+        Ok((index, v))
+    }
+
+    /// What follows a parameter's change in the store, whoever made it (PARAM_SET, the console,
+    /// a calibration): saved, announced on every link, handed to the flight thread.
+    pub(in crate::link) async fn param_set(&self, index: usize, value: ParamValue) {
         self.save_params();
         self.param_changed(index);
         let _ = command::run_request(
             &self.requests,
             Request::Param {
                 index,
-                value: v.as_f64(),
+                value: value.as_f64(),
             },
         )
         .await;
-        Ok((index, v))
     }
 
     /// Notes that parameter `index` changed: every link announces it (see `param_changes`).
