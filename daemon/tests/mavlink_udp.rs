@@ -339,10 +339,10 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
     );
     let mut names = Vec::new();
     let deadline = tokio::time::Instant::now() + Duration::from_secs(1);
-    while names.len() < 11 && tokio::time::Instant::now() < deadline {
+    while names.len() < 12 && tokio::time::Instant::now() < deadline {
         for m in gcs.recv().await {
             if let MavMessage::AVAILABLE_MODES(a) = m {
-                assert_eq!(a.number_modes, 11);
+                assert_eq!(a.number_modes, 12);
                 names.push(
                     a.mode_name
                         .to_str()
@@ -366,7 +366,8 @@ async fn arm_take_off_land_and_auto_disarm_over_udp() {
             "Return",
             "Mission",
             "Offboard",
-            "Orbit"
+            "Orbit",
+            "Follow Me"
         ]
     );
     assert_eq!(

@@ -48,6 +48,10 @@ Flows:
                  parameters written (small: the simulated IMUs' turn-on biases), the
                  accelerometer's six-side step failing as PX4's does when nobody turns the
                  vehicle; refused armed; the vehicle then arms and flies.
+  follow_me      examples/follow_me_example.py: its configuration (8 m up, 2 m behind), take off,
+                 start, its three fake positions; then a target walking East at 1.5 m/s: kept 2 m
+                 behind it, 8 m up, facing it, the fuselage looking down at it; fixes stop: the
+                 target lost, the vehicle holds; stop() is Hold.
 Every offboard and stick flow also checks that no failsafe fired (no "failure" or "locked"
 STATUSTEXT) and that the vehicle ends armed in the mode the example left it in.
 """
@@ -87,7 +91,8 @@ async def connect(mavsdk, port):
     offboard, gimbal = OffboardAsync(system), GimbalAsync(system)
     manual = ManualControlAsync(system)
     failure, param = FailureAsync(system), ParamAsync(system)
-    global shell, calibration
+    global shell, calibration, action_system
+    action_system = system
     shell = ShellAsync(system)
     calibration = CalibrationAsync(system)
     geofence = GeofenceAsync(system)
@@ -810,12 +815,105 @@ async def calibration_flow(telemetry, action, speed):
         fail(f"{f}: not hovering level after the calibration")
 
 
+async def follow_me_flow(telemetry, action, speed):
+    f = "follow_me"
+    from mavsdk.asyncio.plugins.follow_me import FollowMeAsync
+    from mavsdk.plugins.follow_me import Config as FollowConfig, TargetLocation
+    follow_me = FollowMeAsync(action_system)
+    tr = Track(telemetry, speed)
+    # The example: its configuration (8 m up, 2 m behind, responsiveness 0.02), take off, start,
+    # three fake target positions 2 s apart, stop, land.
+    await asyncio.wait_for(action.arm(), 10)
+    conf = FollowConfig(follow_height_m=8.0, follow_distance_m=2.0, responsiveness=0.02,
+                        follow_angle_deg=180.0)
+    await asyncio.wait_for(follow_me.set_config(conf), 10)
+    got = await asyncio.wait_for(follow_me.get_config(), 10)
+    print(f"{f}: config set: height {got.follow_height_m}, distance {got.follow_distance_m}, "
+          f"responsiveness {got.responsiveness:.2f}", flush=True)
+    read = [await param.get_param_float(n) for n in ("FLW_TGT_HT", "FLW_TGT_DST", "FLW_TGT_RS")]
+    if [round(v, 3) for v in read] != [8.0, 2.0, 0.02]:
+        fail(f"{f}: FLW_TGT_HT/DST/RS read back {read}")
+    await asyncio.wait_for(action.takeoff(), 10)
+    await asyncio.sleep(8 / speed)
+    await asyncio.wait_for(follow_me.start(), 10)
+    await asyncio.sleep(8 / speed)
+    if not await follow_me.is_active():
+        fail(f"{f}: FollowMe not active after start()")
+    fake = [[47.398039859999997, 8.5455725400000002],
+            [47.398036222362471, 8.5450146439425509],
+            [47.397825620791885, 8.5450092830163271]]
+    for lat, lon in fake:
+        await asyncio.wait_for(follow_me.set_target_location(TargetLocation(lat, lon, 0, 0, 0, 0)), 10)
+        await asyncio.sleep(2 / speed)
+    # Beyond the example (its targets jump 40 m in 2 s): a target walking East at 1.5 m/s from
+    # 10 m North of home, a fix a second, for 40 s; judged over the last 15.
+    home = await telemetry.home()
+    lat0, lon0 = offset(home.latitude_deg, home.longitude_deg, 10.0, 0.0)
+    walk, seen, tilt = 1.5, [], 0.0
+    for k in range(40):
+        lat, lon = offset(lat0, lon0, 0.0, walk * k)
+        await asyncio.wait_for(follow_me.set_target_location(TargetLocation(lat, lon, 0, 0, 0, 0)), 10)
+        end = time.monotonic() + 1 / speed
+        while time.monotonic() < end:
+            if k >= 25:
+                p = await telemetry.position()
+                v = await telemetry.velocity_ned()
+                h = (await telemetry.heading()).heading_deg
+                e = await telemetry.attitude_euler()
+                # Where the target is now (moving on since its fix).
+                t_lat, t_lon = offset(lat0, lon0, 0.0, walk * (k + (time.monotonic() - end) * speed + 1))
+                n = math.radians(t_lat - p.latitude_deg) * 6378137.0
+                ea = math.radians(t_lon - p.longitude_deg) * 6378137.0 * math.cos(math.radians(t_lat))
+                seen.append((math.hypot(n, ea), ea, n, p.relative_altitude_m,
+                             angle_off(h, math.degrees(math.atan2(ea, n))), v.east_m_s, e.pitch_deg))
+            await asyncio.sleep(0.05)
+    dist = [x[0] for x in seen]
+    behind = [x[1] for x in seen]
+    heights = [x[3] for x in seen]
+    facing = [x[4] for x in seen]
+    ve = [x[5] for x in seen]
+    pitch = [x[6] for x in seen]
+    print(f"{f}: following a target walking East at {walk} m/s: {min(dist):.2f}-{max(dist):.2f} m "
+          f"from it, {min(behind):.2f}-{max(behind):.2f} m behind, height "
+          f"{min(heights):.2f}-{max(heights):.2f} m, heading within {max(facing):.1f} deg of it, "
+          f"East speed {min(ve):.2f}-{max(ve):.2f} m/s, fuselage pitch "
+          f"{min(pitch):.1f}..{max(pitch):.1f} deg", flush=True)
+    if not (1.0 <= min(dist) and max(dist) <= 3.5 and min(behind) > 0.5):
+        fail(f"{f}: not 2 m behind the target: {min(dist):.2f}-{max(dist):.2f} m")
+    if not (7.5 <= min(heights) and max(heights) <= 8.5):
+        fail(f"{f}: height {min(heights):.2f}-{max(heights):.2f}")
+    if not max(facing) <= 20.0:
+        fail(f"{f}: heading {max(facing):.1f} deg off the target")
+    if not (1.0 <= sum(ve) / len(ve) <= 2.0):
+        fail(f"{f}: mean East speed {sum(ve) / len(ve):.2f}")
+    # The fuselage (the camera's gimbal) looks down at the target, as far as its travel goes
+    # (it is 8 m below and 2 m ahead: 76 deg down).
+    if not max(pitch) <= -20.0:
+        fail(f"{f}: the fuselage does not look down at the target: pitch up to {max(pitch):.1f}")
+    # The target stops coming: lost, the vehicle holds, in Follow Me.
+    p0 = await telemetry.position()
+    await asyncio.sleep(8 / speed)
+    p1 = await telemetry.position()
+    moved = distance(p0.latitude_deg, p0.longitude_deg, p1.latitude_deg, p1.longitude_deg)
+    lost = [t for t in tr.texts if "target lost" in t]
+    print(f"{f}: no more fixes: {lost}, moved {moved:.1f} m in 8 s", flush=True)
+    if not lost or moved > 6.0:
+        fail(f"{f}: target loss: {lost}, moved {moved:.1f} m")
+    await tr.finish(f, "FOLLOW_ME")
+    await asyncio.wait_for(follow_me.stop(), 10)
+    await asyncio.sleep(2 / speed)
+    fm = await telemetry.flight_mode()
+    if fm.name != "HOLD":
+        fail(f"{f}: after stop(): {fm.name}")
+    await asyncio.wait_for(action.land(), 10)
+
+
 FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state,
          "offboard_velocity_ned": offboard_velocity_ned, "offboard_velocity_body": offboard_velocity_body,
          "offboard_position_ned": offboard_position_ned, "offboard_trajectory": offboard_trajectory,
          "manual_position": manual_position, "do_orbit": do_orbit,
          "failure_injection": failure_injection, "gimbal_roi": gimbal_roi,
-         "shell": shell_flow, "calibration": calibration_flow}
+         "shell": shell_flow, "calibration": calibration_flow, "follow_me": follow_me_flow}
 
 
 async def main(flow, port, speed):

@@ -187,3 +187,11 @@ async fn the_console_answers_its_commands_over_serial_control() {
 async fn gyro_and_level_calibration_complete_and_the_vehicle_flies() {
     flow("mavsdk_flows.py", "calibration", 33).await;
 }
+
+/// MAVSDK's Follow Me example: the FLW_TGT_* configuration is taken, the mode starts, and a
+/// walking target is followed behind, at the height, faced and looked at by the fuselage; lost
+/// target: the vehicle holds.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn follow_me_keeps_behind_a_walking_target() {
+    flow("mavsdk_flows.py", "follow_me", 34).await;
+}

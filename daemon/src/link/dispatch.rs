@@ -149,7 +149,8 @@ pub(in crate::link) async fn handle(
         m @ (MavMessage::SET_POSITION_TARGET_LOCAL_NED(_)
         | MavMessage::SET_POSITION_TARGET_GLOBAL_INT(_)
         | MavMessage::SET_ATTITUDE_TARGET(_)
-        | MavMessage::MANUAL_CONTROL(_)) => setpoint::handle(shared, m).await,
+        | MavMessage::MANUAL_CONTROL(_)
+        | MavMessage::FOLLOW_TARGET(_)) => setpoint::handle(shared, m).await,
         MavMessage::SERIAL_CONTROL(m) if shared.targets_us(m.target_system, m.target_component) => {
             shell::handle(link, shared, &m, from).await
         }

@@ -19,6 +19,7 @@ pub(super) fn main_sub(m: FlightMode) -> (u8, u8) {
         FlightMode::Mission => (4, 4),
         FlightMode::Return => (4, 5),
         FlightMode::Land => (4, 6),
+        FlightMode::FollowTarget => (4, 8),
         FlightMode::Offboard => (6, 0),
         FlightMode::Stabilized => (7, 0),
     }
@@ -52,9 +53,11 @@ pub(super) fn standard_mode(m: FlightMode) -> mav::MavStandardMode {
         FlightMode::Return => S::MAV_STANDARD_MODE_SAFE_RECOVERY,
         FlightMode::Mission => S::MAV_STANDARD_MODE_MISSION,
         FlightMode::Orbit => S::MAV_STANDARD_MODE_ORBIT,
-        FlightMode::Manual | FlightMode::Stabilized | FlightMode::Hold | FlightMode::Offboard => {
-            S::MAV_STANDARD_MODE_NON_STANDARD
-        }
+        FlightMode::Manual
+        | FlightMode::Stabilized
+        | FlightMode::Hold
+        | FlightMode::Offboard
+        | FlightMode::FollowTarget => S::MAV_STANDARD_MODE_NON_STANDARD,
     }
 }
 
@@ -87,7 +90,9 @@ mod tests {
         assert_eq!(custom_mode(FlightMode::Position), 3 << 16);
         assert_eq!(custom_mode(FlightMode::Offboard), 6 << 16);
         assert_eq!(mode_of(4, 1), Some(FlightMode::Hold), "Auto.Ready");
-        assert_eq!(mode_of(4, 7), None, "Auto.Follow is not ours");
+        assert_eq!(custom_mode(FlightMode::FollowTarget), (4 << 16) | (8 << 24));
+        assert_eq!(mode_of(4, 7), None, "Auto.RTGS is not ours");
+        assert_eq!(mode_of(4, 9), None, "Auto.Precland is not ours");
     }
 
     #[test]

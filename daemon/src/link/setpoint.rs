@@ -1,6 +1,6 @@
-//! Offboard setpoints (SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT, SET_ATTITUDE_TARGET) and
-//! stick input (MANUAL_CONTROL), handed to the commander without waiting: they stream at tens of
-//! hertz and the next one replaces a lost one.
+//! Offboard setpoints (SET_POSITION_TARGET_LOCAL_NED and _GLOBAL_INT, SET_ATTITUDE_TARGET), stick
+//! input (MANUAL_CONTROL) and Follow Me's target (FOLLOW_TARGET), handed to the commander
+//! without waiting: they stream, and the next one replaces a lost one.
 
 // The BODY_NED and _INT frame names are superseded but still sent (MAVSDK, QGroundControl).
 #![allow(deprecated)]
@@ -163,6 +163,35 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
                     ..OffboardSetpoint::default()
                 },
             );
+        }
+        // Follow Me's target (MAVSDK's FollowMe: its phone's position about once a second). The
+        // position must be a place (est_capabilities bit 0, in range); the altitude (AMSL) and
+        // the velocity (bit 1, finite) only when given. Kept by the commander whatever the
+        // mode.
+        MavMessage::FOLLOW_TARGET(m) if m.est_capabilities & 1 != 0 => {
+            let alt = f64::from(m.alt);
+            let Some(mut p) = command::local_target(
+                &s,
+                f64::from(m.lat) * 1e-7,
+                f64::from(m.lon) * 1e-7,
+                if alt.is_finite() { alt } else { f64::NAN },
+                mav::MavFrame::MAV_FRAME_GLOBAL,
+            )
+            .filter(|p| p[0].is_finite() && p[1].is_finite()) else {
+                return;
+            };
+            if !alt.is_finite() {
+                p[2] = f64::NAN;
+            }
+            let velocity = (m.est_capabilities & 2 != 0)
+                .then(|| v3(m.vel[0], m.vel[1], m.vel[2]))
+                .flatten()
+                .filter(|v| v.norm() <= validate::SPEED_LIMIT_M_S);
+            let fix = crate::commander::TargetFix {
+                position: p,
+                velocity,
+            };
+            let _ = shared.requests.send(Request::FollowTarget(fix));
         }
         MavMessage::MANUAL_CONTROL(m) if m.target == shared.system_id => {
             // INT16_MAX marks an axis as not given.

@@ -248,6 +248,7 @@ fn nav_state(m: t3_vehicle::commander::FlightMode) -> f64 {
         F::Takeoff => 17,
         F::Land => 18,
         F::Orbit => 21,
+        F::FollowTarget => 19,
     })
 }
 

@@ -157,6 +157,8 @@ pub enum Request {
     ChangeSpeed(SpeedChange),
     /// Orbit a centre (DO_ORBIT).
     Orbit(crate::commander::OrbitRequest),
+    /// Where the Follow Me target is (FOLLOW_TARGET).
+    FollowTarget(crate::commander::TargetFix),
     /// Look at a region of interest, local NED (DO_SET_ROI_LOCATION), or at nothing
     /// (DO_SET_ROI_NONE).
     Roi(Option<V3>),

@@ -17,7 +17,7 @@
 //! and RC, and how long each stays fresh), `arming`, `fence` (geofence, height limit, rally
 //! points), `leg` (the straight move with a trapezoidal profile that the automatic modes fly),
 //! and `modes` — the switch between modes and one file per mode (`takeoff`, `land`, `hold`,
-//! `goto`, `rtl`, `mission`, `offboard`, `stick`). This file holds the commander's state, the
+//! `goto`, `rtl`, `mission`, `offboard`, `orbit`, `follow`, `stick`). This file holds the commander's state, the
 //! request dispatch, the tick and the failsafe reactions.
 
 use std::sync::Arc;
@@ -41,8 +41,9 @@ mod test_support;
 
 pub use input::{ManualInput, OffboardSetpoint, Outcome, RcSticks, Request, SpeedChange};
 pub use modes::{
-    FlightMode, ORBIT_ACC_MAX, ORBIT_DEFAULT_RADIUS, ORBIT_DEFAULT_SPEED, ORBIT_RADIUS,
-    ORBIT_SPEED_MAX, OrbitRequest, OrbitStatus, OrbitYaw,
+    COURSE_SPEED, FlightMode, FollowParams, ORBIT_ACC_MAX, ORBIT_DEFAULT_RADIUS,
+    ORBIT_DEFAULT_SPEED, ORBIT_RADIUS, ORBIT_SPEED_MAX, OrbitRequest, OrbitStatus, OrbitYaw,
+    TARGET_LOST, TargetFix,
 };
 
 use leg::Leg;
@@ -137,6 +138,8 @@ pub struct CommanderParams {
     pub yaw_rate_auto: f64,
     /// Largest heading rate of offboard setpoints and the sticks, rad/s (MC_YAWRATE_MAX).
     pub yaw_rate_max: f64,
+    /// Follow Me (FLW_TGT_*).
+    pub follow: FollowParams,
 }
 
 impl Default for CommanderParams {
@@ -157,6 +160,14 @@ impl Default for CommanderParams {
             hover_thrust: 0.5,
             yaw_rate_auto: 0.8,
             yaw_rate_max: 0.8,
+            follow: FollowParams {
+                height: 8.0,
+                distance: 8.0,
+                angle: std::f64::consts::PI,
+                altitude_mode: 0,
+                max_tangential_speed: 5.0,
+                responsiveness: 0.1,
+            },
         };
         for d in crate::params::PARAMS {
             if let crate::params::Apply::Commander(f) = d.apply {
@@ -274,6 +285,10 @@ pub struct Commander {
     roi: Option<V3>,
     /// The fuselage pitch last asked for to look at a region of interest, rad.
     roi_pitch: Option<f64>,
+    /// The Follow Me target's track (FOLLOW_TARGET), kept whatever the mode.
+    target: Option<modes::Track>,
+    /// Where Follow Me is about the target.
+    follow: modes::Follow,
 }
 
 fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
@@ -332,6 +347,8 @@ impl Commander {
             land_climb: None,
             roi: None,
             roi_pitch: None,
+            target: None,
+            follow: modes::Follow::default(),
         }
     }
 
@@ -501,6 +518,7 @@ impl Commander {
             Request::ChangeSpeed(change) => self.change_speed(change),
             Request::Orbit(r) => self.orbit(r, est),
             Request::Roi(r) => self.set_roi(r),
+            Request::FollowTarget(fix) => self.target_fix(fix),
             // The flight thread gives these to its HAL; a loop without one has none to break.
             Request::InjectFailure(_) => {
                 Outcome::Denied("Failure injection: no simulator to inject into".into())
@@ -619,6 +637,7 @@ impl Commander {
             FlightMode::Mission => self.fly_mission(now, est, thrust),
             FlightMode::Offboard => self.fly_offboard(dt, est),
             FlightMode::Orbit => self.fly_orbit(now, dt, est),
+            FlightMode::FollowTarget => self.fly_follow(now, dt, est),
             FlightMode::Position => self.fly_position(dt, est),
             FlightMode::Altitude | FlightMode::Manual | FlightMode::Stabilized => {
                 self.fly_sticks(dt, est)

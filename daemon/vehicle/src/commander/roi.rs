@@ -22,13 +22,13 @@ impl Commander {
         Outcome::Accepted
     }
 
-    /// The region of interest the vehicle looks at now: the commanded one, or in Mission the
-    /// mission's own.
+    /// The region of interest the vehicle looks at now: the commanded one, in Mission the
+    /// mission's own, in Follow Me the target.
     pub fn region_of_interest(&self) -> Option<V3> {
         let mission = (self.mode == FlightMode::Mission)
             .then(|| self.mission.as_ref().and_then(|m| m.roi()))
             .flatten();
-        mission.or(self.roi)
+        mission.or(self.follow_target()).or(self.roi)
     }
 
     /// Turns `sp` towards the region of interest (in Hold and Mission, the modes whose heading

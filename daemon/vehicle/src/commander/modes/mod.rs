@@ -2,7 +2,7 @@
 //! commander has them) and what all of them share — idling on the ground, following a leg,
 //! flying a velocity as a moving position. Each mode's navigation is a file of its own, as PX4's
 //! navigator has them: `takeoff`, `land`, `hold`, `goto` (DO_REPOSITION, DO_CHANGE_SPEED),
-//! `rtl`, `mission`, `offboard`, `orbit` (DO_ORBIT) and `stick` (Position, Altitude,
+//! `rtl`, `mission`, `offboard`, `orbit` (DO_ORBIT), `follow` (Follow Me) and `stick` (Position, Altitude,
 //! Stabilized, Manual).
 
 use t3_core::Estimate;
@@ -11,6 +11,7 @@ use t3_mission::Progress;
 
 use super::{Commander, Guidance, Outcome, Request, V3, hold_at};
 
+mod follow;
 mod goto;
 mod hold;
 mod land;
@@ -21,6 +22,8 @@ mod rtl;
 mod stick;
 mod takeoff;
 
+pub use follow::{COURSE_SPEED, FollowParams, TARGET_LOST, TargetFix};
+pub(super) use follow::{Follow, Track};
 pub(super) use orbit::Orbit;
 pub use orbit::{
     ORBIT_ACC_MAX, ORBIT_DEFAULT_RADIUS, ORBIT_DEFAULT_SPEED, ORBIT_RADIUS, ORBIT_SPEED_MAX,
@@ -54,11 +57,13 @@ pub enum FlightMode {
     Offboard,
     /// Orbit (PX4 Orbit): a circle about a centre (DO_ORBIT).
     Orbit,
+    /// Follow Me (PX4 Auto.FollowTarget): behind (or beside) a moving target (FOLLOW_TARGET).
+    FollowTarget,
 }
 
 impl FlightMode {
     /// Every mode, in the order AVAILABLE_MODES lists them.
-    pub const ALL: [FlightMode; 11] = [
+    pub const ALL: [FlightMode; 12] = [
         FlightMode::Manual,
         FlightMode::Stabilized,
         FlightMode::Altitude,
@@ -70,6 +75,7 @@ impl FlightMode {
         FlightMode::Mission,
         FlightMode::Offboard,
         FlightMode::Orbit,
+        FlightMode::FollowTarget,
     ];
 
     /// The name a ground station shows (PX4's, so QGroundControl keeps its own labels).
@@ -86,6 +92,7 @@ impl FlightMode {
             FlightMode::Mission => "Mission",
             FlightMode::Offboard => "Offboard",
             FlightMode::Orbit => "Orbit",
+            FlightMode::FollowTarget => "Follow Me",
         }
     }
 
@@ -111,6 +118,7 @@ impl Commander {
             }
             // Orbit as a mode: about where it is, at the defaults (or as it orbits already).
             FlightMode::Orbit => return self.orbit(OrbitRequest::default(), est),
+            FlightMode::FollowTarget => return self.start_follow(),
             FlightMode::Hold => {
                 self.takeoff_from = None;
                 self.leg = Some(self.stop_at(self.sp.position, self.sp.position, self.now));
