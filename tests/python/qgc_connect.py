@@ -1,18 +1,20 @@
 """QGroundControl's connection sequence and fly-view actions, emulated with pymavlink against t3d
 (run by tests/tests/qgc.rs), after mavlink-clients.md section 3: AUTOPILOT_VERSION, AVAILABLE_MODES,
-COMPONENT_METADATA/INFORMATION answered UNSUPPORTED, the full parameter download with index
+COMPONENT_METADATA and the metadata files over MAVLink FTP (QGC's FTPManager), the full parameter download with index
 re-reads of lost values, SYSTEM_TIME, mission/fence/rally download, the gimbal manager; then a
 plan upload (mission, fence, rally) read back, take-off asked before arming, DO_REPOSITION goto and
 pause, the mission by SET_MODE to its end, Return, landing and auto-disarm.
 
 argv: the UDP port this ground station listens on, t3d's port, the simulator's speed factor.
 """
+import json
 import math
 import struct
 import sys
 import time
 
 from common import R, offset
+from qgc_ftp import QgcFtp, crc32
 from gcs import Gcs, M, NAN, fail
 
 listen_port, daemon_port, speed = int(sys.argv[1]), int(sys.argv[2]), float(sys.argv[3])
@@ -65,12 +67,37 @@ if modes["Hold"] != PX4["hold"] or modes["Mission"] != PX4["mission"]:
     fail("AVAILABLE_MODES custom_mode not PX4-encoded")
 print(f"2 AVAILABLE_MODES: {number} modes, PX4 custom modes", flush=True)
 
-# 3. Component information: UNSUPPORTED, quickly.
-for mid in (397, 395):
-    r = command(M.MAV_CMD_REQUEST_MESSAGE, mid)
-    if r != M.MAV_RESULT_UNSUPPORTED:
-        fail(f"REQUEST_MESSAGE({mid}) answered {r}")
-print("3 COMPONENT_METADATA and COMPONENT_INFORMATION: UNSUPPORTED", flush=True)
+# 3. Component information (RequestMetaDataTypeStateMachine): REQUEST_MESSAGE(COMPONENT_METADATA)
+# gives the general metadata file's MAVLink FTP address and CRC (this pymavlink predates the
+# message: decoded here); QGC downloads it by FTP (FTPManager), checks it, and downloads the
+# parameter metadata file it names.
+if command(M.MAV_CMD_REQUEST_MESSAGE, 397) != M.MAV_RESULT_ACCEPTED:
+    fail("REQUEST_MESSAGE(COMPONENT_METADATA) not accepted")
+cm = recv("UNKNOWN_397", 2)
+if cm is None:
+    fail("no COMPONENT_METADATA")
+raw = bytes(cm.data)
+payload = raw[10:10 + raw[1]] if raw[0] == 0xFD else raw
+payload = payload + bytes(108 - min(len(payload), 108))
+_, general_crc = struct.unpack("<II", payload[:8])
+uri = payload[8:108].split(b"\0")[0].decode()
+if not uri.startswith("mftp://[;comp=1]"):
+    fail(f"COMPONENT_METADATA uri {uri!r}")
+ftp = QgcFtp(gcs)
+general, n_general = ftp.download(uri[len("mftp://[;comp=1]"):])
+if crc32(general) != general_crc:
+    fail(f"general metadata CRC {crc32(general):#x}, announced {general_crc:#x}")
+types = {t["type"]: t for t in json.loads(general)["metadataTypes"]}
+if 1 not in types:
+    fail(f"no parameter metadata in {types}")
+param_uri = types[1]["uri"]
+param_json, n_params = ftp.download(param_uri[len("mftp://[;comp=1]"):])
+if crc32(param_json) != types[1]["fileCrc"]:
+    fail("parameter metadata CRC does not match the general file's")
+meta = {p["name"]: p for p in json.loads(param_json)["parameters"]}
+print(f"3 COMPONENT_METADATA: {uri}; general metadata {len(general)} B in {n_general} requests, "
+      f"parameter metadata {len(param_json)} B ({len(meta)} parameters) in {n_params} requests, "
+      f"CRCs match", flush=True)
 
 # 4. Parameters: the list (target component 0), every third value "lost" and re-read by index.
 gcs.mav.param_request_list_send(1, 0)
@@ -99,6 +126,24 @@ for n in ["SYS_AUTOSTART", "CAL_GYRO0_ID", "CAL_ACC0_ID", "CAL_MAG0_ID", "SYS_HA
     if n not in names:
         fail(f"parameter {n} missing (QGroundControl reports it)")
 print(f"4 parameters: {count}, {len(missing)} re-read by index", flush=True)
+# The parameter editor: every parameter has its metadata (description, range, default; the T3_*
+# ones too), and the defaults are the values of an untouched vehicle.
+undescribed = [n for n in names if n not in meta or not meta[n].get("shortDesc")]
+if undescribed:
+    fail(f"parameters without metadata: {sorted(undescribed)}")
+for p in got.values():
+    m = meta[p.param_id]
+    if not ("min" in m and "max" in m and "default" in m and m["type"] in ("Float", "Int32")):
+        fail(f"metadata of {p.param_id}: {m}")
+    value = p.param_value
+    if m["type"] == "Int32":
+        value = struct.unpack("<i", struct.pack("<f", p.param_value))[0]
+    if not m["min"] - 1e-6 <= value <= m["max"] + 1e-6:
+        fail(f"{p.param_id} = {value} outside its metadata's [{m['min']}, {m['max']}]")
+t3 = sorted(n for n in meta if n.startswith("T3_"))
+print(f"4 parameter metadata: all {len(names)} described, each value within its range; "
+      f"{len(t3)} T3_*, e.g. {t3[0]}: {meta[t3[0]]['shortDesc']!r} [{meta[t3[0]]['min']}, "
+      f"{meta[t3[0]]['max']}] {meta[t3[0]].get('units', '')}", flush=True)
 for _ in range(2):
     gcs.mav.system_time_send(int(time.time() * 1e6), 0)
 

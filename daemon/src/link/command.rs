@@ -333,6 +333,22 @@ fn requested_message(
         283 => one(Some(gimbal::device_information(shared, s))),
         281 => one(Some(gimbal::manager_status(shared, s))),
         2 => one(Some(system_time(shared, s))),
+        // The component-information protocol: where the general metadata file is (MAVLink FTP).
+        397 => one(Some(MavMessage::COMPONENT_METADATA(
+            mav::COMPONENT_METADATA_DATA {
+                time_boot_ms: shared.started.elapsed().as_millis() as u32,
+                file_crc: shared.metadata.general_crc,
+                uri: shared.metadata.general_uri.as_str().into(),
+            },
+        ))),
+        395 => one(Some(MavMessage::COMPONENT_INFORMATION(
+            mav::COMPONENT_INFORMATION_DATA {
+                time_boot_ms: shared.started.elapsed().as_millis() as u32,
+                general_metadata_file_crc: shared.metadata.general_crc,
+                general_metadata_uri: shared.metadata.general_uri.as_str().into(),
+                ..mav::COMPONENT_INFORMATION_DATA::DEFAULT
+            },
+        ))),
         _ => {
             // Anything we stream: one now.
             let streamed = link

@@ -154,6 +154,11 @@ pub(in crate::link) async fn handle(
         MavMessage::SERIAL_CONTROL(m) if shared.targets_us(m.target_system, m.target_component) => {
             shell::handle(link, shared, &m, from).await
         }
+        MavMessage::FILE_TRANSFER_PROTOCOL(m)
+            if shared.targets_us(m.target_system, m.target_component) =>
+        {
+            ftp::handle_message(link, shared, &header, &m, from).await
+        }
         MavMessage::GIMBAL_MANAGER_SET_ATTITUDE(m)
             if shared.targets_us(m.target_system, m.target_component) =>
         {

@@ -17,9 +17,11 @@ mod calibration;
 mod command;
 mod dispatch;
 mod framing;
+pub mod ftp;
 pub mod fuzzing;
 mod gimbal;
 mod logs;
+mod metadata;
 mod mission;
 mod monitors;
 mod param;
@@ -227,6 +229,9 @@ struct Shared {
     param_changes: Mutex<(u64, std::collections::VecDeque<usize>)>,
     /// The console's input not yet ended by a newline, per sender (SERIAL_CONTROL).
     shell: Mutex<shell::ShellInput>,
+    /// The MAVLink FTP server and the component-information files it serves.
+    ftp: Mutex<ftp::FtpServer>,
+    metadata: metadata::Metadata,
     /// A sensor calibration is running (one at a time).
     calibrating: std::sync::atomic::AtomicBool,
 }

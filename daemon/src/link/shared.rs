@@ -28,6 +28,19 @@ pub(in crate::link) fn shared_state(
         }
     }
     let _ = missions.take_changed(); // the flight thread has them already
+    let metadata = metadata::Metadata::build();
+    let mut ftp = ftp::FtpServer::new();
+    ftp.mount_memory(metadata::MOUNT, metadata.files.clone());
+    if let Some(dir) = &setup.log_dir {
+        ftp.mount_logs("log", dir.clone());
+    }
+    if let Some(dir) = &setup.state_dir {
+        let files = dir.join("files");
+        match std::fs::create_dir_all(&files) {
+            Ok(()) => ftp.mount_writable("files", files),
+            Err(e) => tracing::error!("MAVLink FTP: {}: {e} (no /files)", files.display()),
+        }
+    }
     Arc::new_cyclic(|me| Shared {
         me: me.clone(),
         params: Mutex::new(store),
@@ -53,6 +66,8 @@ pub(in crate::link) fn shared_state(
         param_changes: Mutex::new((0, std::collections::VecDeque::new())),
         shell: Mutex::new(shell::ShellInput::default()),
         calibrating: std::sync::atomic::AtomicBool::new(false),
+        ftp: Mutex::new(ftp),
+        metadata,
     })
 }
 impl Shared {

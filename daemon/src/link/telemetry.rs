@@ -123,6 +123,7 @@ pub(super) fn autopilot_version() -> MavMessage {
             | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
             | C::MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
             | C::MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+            | C::MAV_PROTOCOL_CAPABILITY_FTP
             | C::MAV_PROTOCOL_CAPABILITY_COMPONENT_IMPLEMENTS_GIMBAL_MANAGER,
         flight_sw_version: (1 << 24) | (15 << 16),
         vendor_id: 0x7433,
