@@ -52,6 +52,9 @@ Flows:
                  start, its three fake positions; then a target walking East at 1.5 m/s: kept 2 m
                  behind it, 8 m up, facing it, the fuselage looking down at it; fixes stop: the
                  target lost, the vehicle holds; stop() is Hold.
+  ftp            MAVSDK's Ftp: list, download (burst and read by read), CRC compare, upload,
+                 mkdir, rename, remove into /files; a flight's log fetched from /log and read by
+                 pyulog, then removed; refusals outside the served tree and while armed.
 Every offboard and stick flow also checks that no failsafe fired (no "failure" or "locked"
 STATUSTEXT) and that the vehicle ends armed in the mode the example left it in.
 """
@@ -908,12 +911,135 @@ async def follow_me_flow(telemetry, action, speed):
     await asyncio.wait_for(action.land(), 10)
 
 
+async def ftp_flow(telemetry, action, speed):
+    """MAVSDK's Ftp plugin (examples/ftp_*.py): list, download (burst and not), upload, directories,
+    rename, remove, CRC comparison; a flight log fetched over FTP and read by pyulog; refusals
+    while armed and outside the served tree."""
+    f = "ftp"
+    import json
+    import os
+    import tempfile
+    from mavsdk.asyncio.plugins.ftp import FtpAsync
+    from mavsdk.plugins.ftp import FilesystemEntry, FtpError
+    ftp = FtpAsync(action_system)
+
+    class Listing:
+        def __init__(self, d):
+            kind = FilesystemEntry.EntryType
+            self.dirs = sorted(e.name for e in d.entries if e.entry_type == kind.DIRECTORY)
+            self.files = sorted(e.name for e in d.entries if e.entry_type == kind.FILE)
+            self.sizes = {e.name: e.size_bytes for e in d.entries}
+
+    async def ls(path):
+        return Listing(await ftp.list_directory(path))
+    local = tempfile.mkdtemp(prefix="t3-ftp-flow-")
+
+    async def download(path, burst):
+        async for _ in ftp.download(path, local, burst):
+            pass
+        return os.path.join(local, os.path.basename(path))
+
+    async def refused(what, coro):
+        try:
+            await asyncio.wait_for(coro, 15)
+        except FtpError as e:
+            return e.result.name
+        fail(f"{f}: {what} was not refused")
+
+    root = await asyncio.wait_for(ls("/"), 15)
+    print(f"{f}: / has {sorted(root.dirs)} {sorted(root.files)}", flush=True)
+    if sorted(root.dirs) != ["component", "files", "log"]:
+        fail(f"{f}: / lists {root.dirs}")
+    comp = await asyncio.wait_for(ls("/component"), 15)
+    if sorted(comp.files) != ["general.json", "parameters.json"]:
+        fail(f"{f}: /component lists {comp.files}")
+    t0 = time.monotonic()
+    burst = await asyncio.wait_for(download("/component/parameters.json", True), 30)
+    t_burst = time.monotonic() - t0
+    data = open(burst, "rb").read()
+    os.rename(burst, burst + ".burst")
+    t0 = time.monotonic()
+    plain = await asyncio.wait_for(download("/component/parameters.json", False), 60)
+    t_plain = time.monotonic() - t0
+    if open(plain, "rb").read() != data:
+        fail(f"{f}: the burst and the plain download differ")
+    params = json.loads(data)["parameters"]
+    same = await asyncio.wait_for(ftp.are_files_identical(plain, "/component/parameters.json"), 15)
+    print(f"{f}: parameters.json {len(data)} B ({len(params)} parameters): burst {t_burst:.2f} s, "
+          f"read by read {t_plain:.2f} s, identical by CRC32: {same}", flush=True)
+    if not same or len(params) < 50:
+        fail(f"{f}: parameters.json")
+    # Upload, directories, rename, remove, all disarmed.
+    src = os.path.join(local, "mission-notes.txt")
+    body = bytes(range(256)) * 20 + b"end"
+    open(src, "wb").write(body)
+    async for _ in ftp.upload(src, "/files"):
+        pass
+    same = await asyncio.wait_for(ftp.are_files_identical(src, "/files/mission-notes.txt"), 15)
+    await asyncio.wait_for(ftp.create_directory("/files/sub"), 15)
+    await asyncio.wait_for(ftp.rename("/files/mission-notes.txt", "/files/sub/notes.txt"), 15)
+    sub = await asyncio.wait_for(ls("/files/sub"), 15)
+    back = await asyncio.wait_for(download("/files/sub/notes.txt", True), 30)
+    ok = open(back, "rb").read() == body
+    await asyncio.wait_for(ftp.remove_file("/files/sub/notes.txt"), 15)
+    await asyncio.wait_for(ftp.remove_directory("/files/sub"), 15)
+    left = await asyncio.wait_for(ls("/files"), 15)
+    print(f"{f}: uploaded {len(body)} B (identical {same}), renamed into /files/sub "
+          f"({sub.files}), read back {'whole' if ok else 'DIFFERENT'}, removed: /files has "
+          f"{left.dirs + left.files}", flush=True)
+    if not (same and ok and sub.files == ["notes.txt"] and not left.dirs + left.files):
+        fail(f"{f}: upload/rename/remove")
+    # Outside the tree: refused.
+    outside = [await refused("a download through ..", download("/log/../../../etc/passwd", True)),
+               await refused("a listing of /etc", ls("/etc")),
+               await refused("an upload outside", ftp.upload(src, "/files/../..").__anext__())]
+    print(f"{f}: outside the served tree: {outside}", flush=True)
+    # A flight: its log, listed and fetched over FTP, is a ULog pyulog reads.
+    await asyncio.wait_for(action.arm(), 10)
+    # Armed: nothing written, no log removed.
+    armed = [await refused("an upload while armed", ftp.upload(src, "/files").__anext__()),
+             await refused("a directory while armed", ftp.create_directory("/files/x"))]
+    logs = await asyncio.wait_for(ls("/log"), 15)
+    if logs.files:
+        armed.append(await refused("a log removed while armed",
+                                   ftp.remove_file("/log/" + logs.files[0])))
+    print(f"{f}: armed: {armed}", flush=True)
+    if any(a != "FILE_PROTECTED" for a in armed):
+        fail(f"{f}: armed refusals {armed}")
+    await asyncio.sleep(3 / speed)
+    await asyncio.wait_for(action.disarm(), 10)
+    await asyncio.sleep(1.0)
+    logs = await asyncio.wait_for(ls("/log"), 15)
+    ulg = sorted(n for n in logs.files if n.endswith(".ulg"))
+    if not ulg:
+        fail(f"{f}: no log in /log: {logs.files}")
+    t0 = time.monotonic()
+    got = await asyncio.wait_for(download("/log/" + ulg[-1], True), 120)
+    t_log = time.monotonic() - t0
+    size = os.path.getsize(got)
+    from pyulog import ULog
+    u = ULog(got)
+    topics = sorted({d.name for d in u.data_list})
+    print(f"{f}: /log/{ulg[-1]}: {size} B over FTP in {t_log:.2f} s ({size / 1e6 / t_log:.2f} MB/s); "
+          f"pyulog reads {len(topics)} topics, {(u.last_timestamp - u.start_timestamp) / 1e6:.1f} s",
+          flush=True)
+    if len(topics) < 5:
+        fail(f"{f}: the log has {topics}")
+    if logs.sizes[ulg[-1]] != size:
+        fail(f"{f}: listed {logs.sizes[ulg[-1]]} B, fetched {size} B")
+    await asyncio.wait_for(ftp.remove_file("/log/" + ulg[-1]), 15)
+    logs = await asyncio.wait_for(ls("/log"), 15)
+    if ulg[-1] in logs.files:
+        fail(f"{f}: the log was not removed disarmed")
+
+
 FLOWS = {"offboard_attitude": offboard_attitude, "geofence": geofence_flow, "gimbal_info": gimbal_info, "offboard_start": offboard_start, "goto": goto, "preflight": preflight, "battery": battery, "landed_state": landed_state,
          "offboard_velocity_ned": offboard_velocity_ned, "offboard_velocity_body": offboard_velocity_body,
          "offboard_position_ned": offboard_position_ned, "offboard_trajectory": offboard_trajectory,
          "manual_position": manual_position, "do_orbit": do_orbit,
          "failure_injection": failure_injection, "gimbal_roi": gimbal_roi,
-         "shell": shell_flow, "calibration": calibration_flow, "follow_me": follow_me_flow}
+         "shell": shell_flow, "calibration": calibration_flow, "follow_me": follow_me_flow,
+         "ftp": ftp_flow}
 
 
 async def main(flow, port, speed):

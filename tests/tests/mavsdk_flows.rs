@@ -195,3 +195,27 @@ async fn gyro_and_level_calibration_complete_and_the_vehicle_flies() {
 async fn follow_me_keeps_behind_a_walking_target() {
     flow("mavsdk_flows.py", "follow_me", 34).await;
 }
+
+/// MAVSDK's Ftp plugin against the MAVLink FTP server: every call it has, a flight log fetched
+/// over FTP, the refusals (outside the served tree, armed). With a state and a log directory.
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn mavlink_ftp_serves_metadata_logs_and_files() {
+    let dir = std::env::temp_dir().join(format!("t3-ftp-flow-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let (state, log) = (dir.clone(), dir.join("log"));
+    let (out, _) = support::fly_client_full(
+        "mavsdk_flows.py",
+        4.0,
+        35,
+        LinkKind::Onboard,
+        |cfg| {
+            cfg.state_dir = Some(state);
+            cfg.log = Some(t3_daemon::flight_log::LogConfig::with_defaults(log));
+        },
+        |peer, d| vec!["ftp".into(), peer.to_string(), "4".into(), d.to_string()],
+    )
+    .await;
+    let _ = std::fs::remove_dir_all(&dir);
+    assert!(out.contains("done"), "{out}");
+}
