@@ -184,6 +184,45 @@ $GPRMC,123519,A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W*6A\r\n"
         mavlink::write_v2_msg(&mut raw, mavlink::MavHeader::default(), m).unwrap();
     }
     put("mavlink_raw", "session", raw);
+    // MAVLink FTP: a client's session (list, open, read, burst, write, rename, CRC, traversal).
+    let ftp_step = |flags: u8, opcode: u8, session: u8, offset: u32, data: &[u8]| {
+        let mut p = t3_daemon::link::ftp::Payload {
+            seq: 0,
+            session,
+            opcode,
+            size: data.len() as u8,
+            req_opcode: 0,
+            burst_complete: 0,
+            offset,
+            data: [0; t3_daemon::link::ftp::DATA_LEN],
+        };
+        p.data[..data.len()].copy_from_slice(data);
+        let mut v = vec![flags];
+        v.extend_from_slice(&p.encode());
+        v
+    };
+    use t3_daemon::link::ftp::op;
+    let mut ftp = Vec::new();
+    for (k, step) in [
+        ftp_step(0, op::LIST_DIRECTORY, 0, 0, b"/"),
+        ftp_step(0, op::OPEN_FILE_RO, 0, 0, b"/log/a.ulg"),
+        ftp_step(0, op::READ_FILE, 0, 239, &[]),
+        ftp_step(0, op::BURST_READ_FILE, 0, 0, &[]),
+        ftp_step(0, op::CREATE_FILE, 0, 0, b"/files/x"),
+        ftp_step(0, op::WRITE_FILE, 1, 0, b"data"),
+        ftp_step(0, op::RENAME, 0, 0, b"/files/x\0/files/../y"),
+        ftp_step(0, op::CALC_FILE_CRC32, 0, 0, b"/component/general.json"),
+        ftp_step(1, op::REMOVE_FILE, 0, 0, b"/log/a.ulg"),
+        ftp_step(0, op::RESET_SESSIONS, 0, 0, &[]),
+    ]
+    .into_iter()
+    .enumerate()
+    {
+        let mut step = step;
+        step[1..3].copy_from_slice(&(k as u16 * 2).to_le_bytes());
+        ftp.extend(step);
+    }
+    put("ftp_server", "session", ftp);
     s
 }
 
@@ -237,5 +276,14 @@ fn every_mavlink_input_is_handled_without_a_panic() {
     }
     for (_, bytes) in inputs("mavlink_raw") {
         Harness::new().feed_raw(&bytes);
+    }
+}
+
+#[test]
+fn every_ftp_input_is_served_without_a_panic_or_an_escape() {
+    let all = inputs("ftp_server");
+    assert!(!all.is_empty(), "no corpus for ftp_server");
+    for (_, bytes) in all {
+        t3_daemon::fuzzing::ftp(&bytes);
     }
 }
