@@ -193,8 +193,10 @@ impl Contacts {
 
     /// Total normal force and the number of points touching, in `kin`.
     pub fn load(&self, kin: &Kinematics) -> (f64, usize) {
+        let clear = [Part::Tgp, Part::Fp].map(|part| self.clear(kin, part));
         self.points
             .iter()
+            .filter(|c| !clear[Self::slot(c.part)])
             .filter_map(|c| self.point_force(kin, c))
             .fold((0.0, 0), |(f, n), pf| (f + pf.normal_force, n + 1))
     }
@@ -204,8 +206,15 @@ impl Contacts {
     pub fn update_anchors(&mut self, kin: &Kinematics) {
         let n = self.normal;
         let (kt, mu) = (self.params.tangential_stiffness, self.params.friction);
+        // A part clear of the ground has no point in contact: no anchors (as each point's own
+        // test would find, without computing it).
+        let clear = [Part::Tgp, Part::Fp].map(|part| self.clear(kin, part));
         for i in 0..self.points.len() {
             let c = self.points[i];
+            if clear[Self::slot(c.part)] {
+                self.points[i].anchor = None;
+                continue;
+            }
             let b = kin.part(c.part);
             let p = b.point(&c.r);
             let d = self.ground.height(&p, &n);

@@ -126,24 +126,34 @@ struct ImuModel {
     rng: Rng,
     gyro_bias: Vec3,
     accel_bias: Vec3,
+    /// The noise and bias-walk scales of one sample (gyro noise, accel noise, gyro walk, accel
+    /// walk), from the densities and the sample interval: made once.
+    scale: [f64; 4],
 }
 
 impl ImuModel {
     fn new(cfg: &t3_config::Imu, dt: f64, mut rng: Rng) -> Self {
         let gyro_bias = Vec3::from_fn(|_, _| cfg.gyro_bias_initial * rng.normal());
         let accel_bias = Vec3::from_fn(|_, _| cfg.accel_bias_initial * rng.normal());
+        let sched = Schedule::new(cfg.rate_hz, dt);
+        let ts = sched.interval(dt);
         Self {
             cfg: cfg.clone(),
-            sched: Schedule::new(cfg.rate_hz, dt),
+            sched,
             rng,
             gyro_bias,
             accel_bias,
+            scale: [
+                cfg.gyro_noise_density / ts.sqrt(),
+                cfg.accel_noise_density / ts.sqrt(),
+                cfg.gyro_bias_walk * ts.sqrt(),
+                cfg.accel_bias_walk * ts.sqrt(),
+            ],
         }
     }
 
-    fn sample(&mut self, t: f64, body: &BodyTruth, gravity: f64, dt: f64) -> ImuSample {
+    fn sample(&mut self, t: f64, body: &BodyTruth, gravity: f64) -> ImuSample {
         let c = &self.cfg;
-        let ts = self.sched.interval(dt);
         let r = Vec3::from(c.position);
         // Acceleration of the mount point; specific force f = Rᵀ·(a − g).
         let a_point = body.acceleration_ned
@@ -151,16 +161,12 @@ impl ImuModel {
                 * (body.angular_acceleration_frd.cross(&r)
                     + body.rates_frd.cross(&body.rates_frd.cross(&r)));
         let f = body.rotation.transpose() * (a_point - Vec3::new(0.0, 0.0, gravity));
-        let (gn, an) = (
-            c.gyro_noise_density / ts.sqrt(),
-            c.accel_noise_density / ts.sqrt(),
-        );
+        let [gn, an, gw, aw] = self.scale;
         let rng = &mut self.rng;
         let gyro = (body.rates_frd + self.gyro_bias + Vec3::from_fn(|_, _| gn * rng.normal()))
             .map(|x| x.clamp(-c.gyro_range, c.gyro_range));
         let accel = (f + self.accel_bias + Vec3::from_fn(|_, _| an * rng.normal()))
             .map(|x| x.clamp(-c.accel_range, c.accel_range));
-        let (gw, aw) = (c.gyro_bias_walk * ts.sqrt(), c.accel_bias_walk * ts.sqrt());
         self.gyro_bias += Vec3::from_fn(|_, _| gw * rng.normal());
         self.accel_bias += Vec3::from_fn(|_, _| aw * rng.normal());
         ImuSample {
@@ -246,10 +252,10 @@ impl SensorSuite {
         let dt = self.dt;
         let mut out = SensorOutputs::default();
         if self.imu_tgp.sched.due(step) {
-            out.imu_tgp = Some(self.imu_tgp.sample(t, &truth.tgp, self.gravity, dt));
+            out.imu_tgp = Some(self.imu_tgp.sample(t, &truth.tgp, self.gravity));
         }
         if self.imu_fp.sched.due(step) {
-            out.imu_fp = Some(self.imu_fp.sample(t, &truth.fp, self.gravity, dt));
+            out.imu_fp = Some(self.imu_fp.sample(t, &truth.fp, self.gravity));
         }
         if self.gps_sched.due(step) {
             let g = &self.gps;

@@ -10,7 +10,7 @@
 
 use crate::dynamics::{Accelerations, JointModel, Model, UkSolver, Wrenches};
 use crate::environment::{ContactParams, Contacts, GroundPlane, Wind, WindParams};
-use crate::integrator::{evaluate, rk4_step, rk4_step_from};
+use crate::integrator::{rk4_step, rk4_step_from};
 use crate::linkage::{Linkage, Pair};
 use crate::math::{Mat3, Vec3, euler_zyx};
 use crate::power::Battery;
@@ -376,13 +376,15 @@ impl World {
         self.step += 1;
         self.t = self.step as f64 * dt;
         self.check()?;
+        // One kinematics of the new state serves the contacts' anchors and the truth's
+        // evaluation (they were computed twice).
         let kin = Kinematics::new(&self.state);
         if let Some(c) = self.contacts.as_mut() {
             c.update_anchors(&kin);
         }
         self.wind.step(dt);
         self.battery.step(&self.thrust, dt);
-        (self.truth, self.k1) = self.compute_truth(input);
+        (self.truth, self.k1) = self.compute_truth_at(input, &kin);
         self.outputs = self.sensors.sample(self.step, &self.truth);
         Ok(&self.outputs)
     }
@@ -420,21 +422,22 @@ impl World {
     }
 
     fn compute_truth(&self, input: &Input) -> (Truth, Option<(ServoCommand, Accelerations)>) {
+        self.compute_truth_at(input, &Kinematics::new(&self.state))
+    }
+
+    /// [`compute_truth`](Self::compute_truth) with the kinematics of the present state.
+    fn compute_truth_at(
+        &self,
+        input: &Input,
+        kin: &Kinematics,
+    ) -> (Truth, Option<(ServoCommand, Accelerations)>) {
         let plant = &self.plant;
         let wind = self.wind.velocity();
         let contacts = self.contacts.as_ref();
-        let mut report = ForceReport::default();
         let thrust = self.thrust;
-        let (kin, acc) = evaluate(
-            &plant.model,
-            &self.state,
-            0.0,
-            &mut |_, _, kin: &Kinematics| {
-                let (w, rep) = plant.wrenches(kin, &thrust, input, &wind, contacts);
-                report = rep;
-                w
-            },
-        );
+        let (wrenches, report) = plant.wrenches(kin, &thrust, input, &wind, contacts);
+        let acc = plant.model.accelerations(&self.state, kin, &wrenches);
+        let kin = *kin;
         let body = |part: Part| {
             let b = kin.part(part);
             let o = part.offset();
