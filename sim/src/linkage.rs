@@ -71,6 +71,12 @@ impl JointTrig {
     fn new(joint: &Pair) -> Self {
         let (sr, cr) = joint[0].sin_cos();
         let (sp, cp) = joint[1].sin_cos();
+        Self::from_sin_cos([sr, cr], [sp, cp])
+    }
+
+    /// From the sines and cosines of roll and pitch.
+    #[inline]
+    fn from_sin_cos([sr, cr]: [f64; 2], [sp, cp]: [f64; 2]) -> Self {
         Self {
             ry: Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp),
             rx: Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr),
@@ -80,12 +86,32 @@ impl JointTrig {
     }
 }
 
-/// A horn angle with its sine and cosine.
+/// A horn's angle, as its sine and cosine (the angle itself is one `atan2` away, taken only
+/// where it is needed).
 #[derive(Debug, Clone, Copy, Default)]
 struct Horn {
-    beta: f64,
     sin: f64,
     cos: f64,
+}
+
+impl Horn {
+    #[inline]
+    fn beta(&self) -> f64 {
+        self.sin.atan2(self.cos)
+    }
+}
+
+/// The servo horns' angles where the linkage was solved (as sines and cosines: see
+/// [`Linkage::solve_at`]).
+#[derive(Debug, Clone, Copy, Default)]
+pub struct HornAngles([Horn; 2]);
+
+impl HornAngles {
+    /// The servo angles (β_roll, β_pitch), rad.
+    #[inline]
+    pub fn beta(&self) -> Pair {
+        Pair::new(self.0[0].beta(), self.0[1].beta())
+    }
 }
 
 impl Linkage {
@@ -145,7 +171,7 @@ impl Linkage {
     /// lies on a circle that meets the sphere of radius `l` about its attach point.
     pub fn inverse(&self, joint: &Pair) -> Result<Pair, LinkageError> {
         let horns = self.solve(&JointTrig::new(joint), joint)?;
-        Ok(Pair::new(horns[0].beta, horns[1].beta))
+        Ok(HornAngles(horns).beta())
     }
 
     /// [`inverse`](Self::inverse) and [`jacobian`](Self::jacobian) at once, as the simulator
@@ -156,11 +182,28 @@ impl Linkage {
         let horns = self.solve(&trig, joint)?;
         let (_, dg_dbeta, dg_dx) = self.residual_at(&trig, &horns);
         let jac = -(dg_dx.try_inverse().unwrap_or_else(Matrix2::zeros)) * dg_dbeta;
-        Ok((Pair::new(horns[0].beta, horns[1].beta), jac))
+        Ok((HornAngles(horns).beta(), jac))
+    }
+
+    /// The horns' angles and the Jacobian `∂(roll, pitch)/∂(β_roll, β_pitch)` at the joint angles
+    /// given by their sines and cosines (`[sin, cos]` of roll, then of pitch) — what the simulator
+    /// needs at every evaluation, without one trigonometric call: the joint's from the relative
+    /// rotation, the horns' from the closed form. `joint` only names the configuration in an
+    /// error.
+    pub fn solve_at(
+        &self,
+        roll: [f64; 2],
+        pitch: [f64; 2],
+        joint: &Pair,
+    ) -> Result<(HornAngles, Matrix2<f64>), LinkageError> {
+        let trig = JointTrig::from_sin_cos(roll, pitch);
+        let horns = self.solve(&trig, joint)?;
+        let (_, dg_dbeta, dg_dx) = self.residual_at(&trig, &horns);
+        let jac = -(dg_dx.try_inverse().unwrap_or_else(Matrix2::zeros)) * dg_dbeta;
+        Ok((HornAngles(horns), jac))
     }
 
     fn solve(&self, trig: &JointTrig, joint: &Pair) -> Result<[Horn; 2], LinkageError> {
-        use std::f64::consts::{PI, TAU};
         let rot = trig.ry * trig.rx;
         let mut horns = [Horn::default(); 2];
         for (servo, horn) in horns.iter_mut().enumerate() {
@@ -176,35 +219,20 @@ impl Linkage {
                     pitch: joint[1],
                 });
             }
-            let gamma = q.atan2(p);
-            let delta = (k / r).acos();
-            // γ ∈ [−π, π] and δ ∈ [0, π]: one turn at most brings γ ± δ into (−π, π].
-            let wrap = |x: f64| {
-                if x > PI {
-                    x - TAU
-                } else if x <= -PI {
-                    x + TAU
-                } else {
-                    x
-                }
-            };
-            let (b1, b2) = (wrap(gamma + delta), wrap(gamma - delta));
-            // cos γ = p/r, sin γ = q/r, cos δ = k/r, sin δ ≥ 0.
+            // The solutions are β = γ ± δ with γ = atan2(q, p) and δ = acos(k/r); the one nearer
+            // zero (the larger cosine) is the mechanism's. Only their sines and cosines are
+            // needed: cos γ = p/r, sin γ = q/r, cos δ = k/r, sin δ ≥ 0.
             let (cg, sg, cd) = (p / r, q / r, k / r);
             let sd = (1.0 - cd * cd).max(0.0).sqrt();
-            *horn = if b1.abs() <= b2.abs() {
-                Horn {
-                    beta: b1,
-                    sin: sg * cd + cg * sd,
-                    cos: cg * cd - sg * sd,
-                }
-            } else {
-                Horn {
-                    beta: b2,
-                    sin: sg * cd - cg * sd,
-                    cos: cg * cd + sg * sd,
-                }
+            let plus = Horn {
+                sin: sg * cd + cg * sd,
+                cos: cg * cd - sg * sd,
             };
+            let minus = Horn {
+                sin: sg * cd - cg * sd,
+                cos: cg * cd + sg * sd,
+            };
+            *horn = if plus.cos >= minus.cos { plus } else { minus };
         }
         Ok(horns)
     }
@@ -217,11 +245,7 @@ impl Linkage {
     fn horns(beta: &Pair) -> [Horn; 2] {
         [0, 1].map(|i| {
             let (sin, cos) = beta[i].sin_cos();
-            Horn {
-                beta: beta[i],
-                sin,
-                cos,
-            }
+            Horn { sin, cos }
         })
     }
 

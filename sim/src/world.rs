@@ -148,6 +148,8 @@ struct Plant {
     linkage: Linkage,
     servo: ServoActuator,
     travel: Pair,
+    /// The sines of the travel.
+    travel_sin: Pair,
     drag: bool,
 }
 
@@ -168,6 +170,7 @@ impl Plant {
         input: &Input,
         wind: &Vec3,
         contacts: Option<&Contacts>,
+        report: bool,
     ) -> (Wrenches, ForceReport) {
         let v = &self.vehicle;
         let mut w = Wrenches::default();
@@ -186,16 +189,32 @@ impl Plant {
         }
 
         // Joint: hard stops and servos act as generalised torques Q on the Cardan angles; the
-        // torque on the FP about each axis is −Q, the TGP receives +Q.
-        let j = kin.joint_angles();
+        // torque on the FP about each axis is −Q, the TGP receives +Q. The angles' sines and
+        // cosines come from the relative rotation `R_fᵀ·R_t = Ry(pitch)·Rx(roll)` (what
+        // `cardan_angles` takes the angles of); an angle itself is taken only where a stop may
+        // act, or for the truth.
+        let rel = kin.fp.r.transpose() * kin.tgp.r;
+        let unit = |s: f64, c: f64| {
+            let n = s.hypot(c);
+            [s / n, c / n]
+        };
+        let sc = [
+            unit(-rel[(1, 2)], rel[(1, 1)]),
+            unit(-rel[(2, 0)], rel[(0, 0)]),
+        ];
+        let angle = |i: usize| sc[i][0].atan2(sc[i][1]);
         let jr = kin.joint_rates();
-        let x = Pair::new(j.roll, j.pitch);
         let xd = Pair::new(jr.roll, jr.pitch);
         let (k, c) = (v.joint.stop_stiffness, v.joint.stop_damping);
         let stop = Pair::from_fn(|i, _| {
-            let over = x[i].abs() - self.travel[i];
+            // |x| > travel (< 90°) only where |sin x| > sin(travel) or cos x < 0.
+            if sc[i][1] >= 0.0 && sc[i][0].abs() <= self.travel_sin[i] {
+                return 0.0;
+            }
+            let x = angle(i);
+            let over = x.abs() - self.travel[i];
             if over > 0.0 {
-                let s = x[i].signum();
+                let s = x.signum();
                 // spring–damper pushing back, never pulling toward the stop
                 (-(k * over + c * xd[i] * s)).min(0.0) * s
             } else {
@@ -204,26 +223,39 @@ impl Plant {
         });
         let servo_q = match input.servo {
             ServoCommand::JointTorque(tau_on_fp) => -tau_on_fp,
-            ref cmd => match self.linkage.inverse_and_jacobian(&x) {
-                Ok((beta, jac)) => {
-                    let beta_dot = jac
-                        .try_inverse()
-                        .map(|m| m * xd)
-                        .unwrap_or_else(Pair::zeros);
-                    let tau = self
-                        .servo
-                        .shaft_torque(cmd, &beta, &beta_dot)
-                        .unwrap_or_else(Pair::zeros);
-                    rep.servo = ServoTruth {
-                        shaft_angle: beta,
-                        shaft_rate: beta_dot,
-                        shaft_torque: tau,
-                    };
-                    self.linkage.joint_torque(&jac, &tau)
+            ref cmd => {
+                // (The joint angles would only name the configuration in the error, which is
+                // not kept.)
+                match self.linkage.solve_at(sc[0], sc[1], &Pair::zeros()) {
+                    Ok((horns, jac)) => {
+                        let jac_inv = jac.try_inverse();
+                        let beta_dot = jac_inv.map(|m| m * xd).unwrap_or_else(Pair::zeros);
+                        // The shaft angles only where they are used: a position command, the
+                        // truth.
+                        let beta = if report || matches!(cmd, ServoCommand::ShaftAngle(_)) {
+                            horns.beta()
+                        } else {
+                            Pair::zeros()
+                        };
+                        let tau = self
+                            .servo
+                            .shaft_torque(cmd, &beta, &beta_dot)
+                            .unwrap_or_else(Pair::zeros);
+                        rep.servo = ServoTruth {
+                            shaft_angle: beta,
+                            shaft_rate: beta_dot,
+                            shaft_torque: tau,
+                        };
+                        // Q = J⁻ᵀ·τ (the inverse of the transpose is the transpose of the
+                        // inverse, to the bit, for a 2×2).
+                        jac_inv
+                            .map(|m| m.transpose() * tau)
+                            .unwrap_or_else(Pair::zeros)
+                    }
+                    // Beyond the linkage's reach the tie rods bind: no servo torque.
+                    Err(_) => Pair::zeros(),
                 }
-                // Beyond the linkage's reach the tie rods bind: no servo torque.
-                Err(_) => Pair::zeros(),
-            },
+            }
         };
         rep.servo_on_fp = -servo_q;
         rep.stop_on_fp = -stop;
@@ -285,6 +317,10 @@ impl World {
             travel: Pair::new(
                 vehicle.joint.roll_travel_deg.to_radians(),
                 vehicle.joint.pitch_travel_deg.to_radians(),
+            ),
+            travel_sin: Pair::new(
+                vehicle.joint.roll_travel_deg.to_radians().sin(),
+                vehicle.joint.pitch_travel_deg.to_radians().sin(),
             ),
             drag: params.drag,
             vehicle: vehicle.clone(),
@@ -362,7 +398,7 @@ impl World {
         let contacts = self.contacts.as_ref();
         let forces = |tau, _: &State, kin: &Kinematics| {
             plant
-                .wrenches(kin, &thrust_at(tau), input, &wind, contacts)
+                .wrenches(kin, &thrust_at(tau), input, &wind, contacts, false)
                 .0
         };
         let next = match self.k1.take() {
@@ -435,7 +471,7 @@ impl World {
         let wind = self.wind.velocity();
         let contacts = self.contacts.as_ref();
         let thrust = self.thrust;
-        let (wrenches, report) = plant.wrenches(kin, &thrust, input, &wind, contacts);
+        let (wrenches, report) = plant.wrenches(kin, &thrust, input, &wind, contacts, true);
         let acc = plant.model.accelerations(&self.state, kin, &wrenches);
         let kin = *kin;
         let body = |part: Part| {
