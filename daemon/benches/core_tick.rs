@@ -1,5 +1,8 @@
-//! One flight-core tick (estimation + both attitude loops + allocation + mixer), and one whole
-//! lockstep tick (2 physics steps + sensors + core), on ticks recorded from a hover.
+//! One flight-core tick (estimation + both attitude loops + allocation + mixer), one lockstep tick
+//! of the HAL and the core (2 physics steps + sensors + core), and one full lockstep step as the
+//! scenarios and missions fly it (`FlightLoop::step`: the HAL's tick, the requests, the failsafe
+//! monitor, the commander, the core, the write), on a hover. Beside them, `t3-sim`'s `step`
+//! bench is the bare U-K step.
 //!
 //! Run: `cargo bench -p t3-daemon --bench core_tick`.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
@@ -84,5 +87,45 @@ fn lockstep_tick(c: &mut Criterion) {
     });
 }
 
-criterion_group!(benches, core_tick, lockstep_tick);
+/// A FlightLoop armed and hovering 3 m up by the commander's take-off, on its SimHal.
+fn hovering_loop() -> (t3_daemon::runtime::FlightLoop, SimHal) {
+    use t3_daemon::commander::{Outcome, Request};
+    let v = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
+    let mut hal = SimHal::new(&v, SimHalConfig::default()).unwrap();
+    let mut fl = t3_daemon::runtime::FlightLoop::new(&v);
+    let mut armed = false;
+    for _ in 0..6000 {
+        let tick = hal.wait_tick().unwrap();
+        fl.step_with(&tick, &mut hal, |fl, _| {
+            if !armed && tick.now.as_secs_f64() > 3.5 {
+                armed = fl.request(Request::Arm { force: false }) == Outcome::Accepted;
+                fl.request(Request::Takeoff { altitude: 3.0 });
+            }
+        })
+        .unwrap();
+    }
+    assert!(armed && !fl.commander().landed(), "hovering");
+    (fl, hal)
+}
+
+fn lockstep_step(c: &mut Criterion) {
+    let (mut fl, mut hal) = hovering_loop();
+    let mut n = 0u32;
+    c.bench_function("lockstep_step_full", |b| {
+        b.iter(|| {
+            let tick = hal.wait_tick().unwrap();
+            let cmd = fl.step_with(&tick, &mut hal, |_, _| {}).unwrap();
+            black_box(cmd);
+            n += 1;
+            if n == 20_000 {
+                // Start over from a hover, so every sample is one of a hovering flight (40 s of
+                // it, then 12 s of setting up, rarely enough not to show).
+                (fl, hal) = hovering_loop();
+                n = 0;
+            }
+        })
+    });
+}
+
+criterion_group!(benches, core_tick, lockstep_tick, lockstep_step);
 criterion_main!(benches);

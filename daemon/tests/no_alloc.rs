@@ -45,3 +45,31 @@ fn flying_allocates_nothing_per_tick() {
     let (n, ()) = counting(|| fly(3000, &mut hal, &mut core, &mut sp));
     assert_eq!(n, 0, "a tick allocated");
 }
+
+/// The full lockstep step — the HAL's tick, the requests, the failsafe monitor, the pre-arm
+/// state, the commander, the core, the write — as the scenarios and missions fly it.
+#[test]
+fn a_full_lockstep_step_allocates_nothing() {
+    use t3_daemon::commander::{Outcome, Request};
+    assert_installed();
+    let v = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
+    let mut hal = SimHal::new(&v, SimHalConfig::default()).unwrap();
+    let mut fl = t3_daemon::runtime::FlightLoop::new(&v);
+    let mut armed = false;
+    let mut fly = |n: u32, hal: &mut SimHal, fl: &mut t3_daemon::runtime::FlightLoop| {
+        for _ in 0..n {
+            let tick = hal.wait_tick().unwrap();
+            fl.step_with(&tick, hal, |fl, _| {
+                if !armed && tick.now.as_secs_f64() > 3.5 {
+                    armed = fl.request(Request::Arm { force: false }) == Outcome::Accepted;
+                    fl.request(Request::Takeoff { altitude: 3.0 });
+                }
+            })
+            .unwrap();
+        }
+    };
+    fly(4000, &mut hal, &mut fl); // armed, taking off
+    assert!(!fl.commander().landed(), "flying");
+    let (n, ()) = counting(|| fly(3000, &mut hal, &mut fl));
+    assert_eq!(n, 0, "a lockstep step allocated");
+}

@@ -11,7 +11,7 @@
 use crate::dynamics::{Accelerations, JointModel, Model, UkSolver, Wrenches};
 use crate::environment::{ContactParams, Contacts, GroundPlane, Wind, WindParams};
 use crate::integrator::{rk4_step, rk4_step_from};
-use crate::linkage::{Linkage, Pair};
+use crate::linkage::{HornAngles, Linkage, Pair};
 use crate::math::{Mat3, Vec3, euler_zyx};
 use crate::power::Battery;
 use crate::rng::Rng;
@@ -19,6 +19,7 @@ use crate::sensors::{SensorOutputs, SensorSuite};
 use crate::servo::{ServoActuator, ServoCommand};
 use crate::state::{Kinematics, Part, State};
 use crate::truth::{BodyTruth, JointTruth, ServoTruth, Truth};
+use nalgebra::Matrix2;
 
 /// Where the vehicle starts.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -161,6 +162,20 @@ struct ForceReport {
     stop_on_fp: Pair,
 }
 
+/// What an evaluation's joint torques depend on besides the servo command: the joint's state
+/// and the linkage solved there. Kept from the truth's evaluation, it makes the next step's
+/// first stage under a new servo command without a second kinematics, linkage or force model.
+#[derive(Debug, Clone, Copy)]
+struct JointState {
+    /// Joint rates, rad/s.
+    xd: Pair,
+    /// The hard stops' generalised torques.
+    stop: Pair,
+    /// The linkage's solution: horn angles and `J⁻¹` (`None` where `J` is singular); `None`
+    /// beyond the linkage's reach.
+    linkage: Option<(HornAngles, Option<Matrix2<f64>>)>,
+}
+
 impl Plant {
     /// Every applied wrench at one evaluation.
     fn wrenches(
@@ -172,9 +187,21 @@ impl Plant {
         contacts: Option<&Contacts>,
         report: bool,
     ) -> (Wrenches, ForceReport) {
+        let base = self.base_wrenches(kin, thrust, wind, contacts);
+        let joint = self.joint_state(kin);
+        self.with_joint(kin, base, &joint, input, report)
+    }
+
+    /// The wrenches of everything but the joint's torques: gravity, rotors, drag, contacts.
+    fn base_wrenches(
+        &self,
+        kin: &Kinematics,
+        thrust: &[f64; 4],
+        wind: &Vec3,
+        contacts: Option<&Contacts>,
+    ) -> Wrenches {
         let v = &self.vehicle;
         let mut w = Wrenches::default();
-        let mut rep = ForceReport::default();
         w.add_gravity(&self.model);
         w.add_rotors(kin, v.rotors.arm, v.rotors.yaw_moment_coeff, thrust);
         if self.drag {
@@ -187,12 +214,15 @@ impl Plant {
         if let Some(c) = contacts {
             c.add_forces(kin, &mut w);
         }
+        w
+    }
 
-        // Joint: hard stops and servos act as generalised torques Q on the Cardan angles; the
-        // torque on the FP about each axis is −Q, the TGP receives +Q. The angles' sines and
-        // cosines come from the relative rotation `R_fᵀ·R_t = Ry(pitch)·Rx(roll)` (what
-        // `cardan_angles` takes the angles of); an angle itself is taken only where a stop may
-        // act, or for the truth.
+    /// The joint's state: hard stops and servos act as generalised torques Q on the Cardan
+    /// angles. The angles' sines and cosines come from the relative rotation
+    /// `R_fᵀ·R_t = Ry(pitch)·Rx(roll)` (what `cardan_angles` takes the angles of); an angle
+    /// itself is taken only where a stop may act, or for the truth.
+    fn joint_state(&self, kin: &Kinematics) -> JointState {
+        let v = &self.vehicle;
         let rel = kin.fp.r.transpose() * kin.tgp.r;
         let unit = |s: f64, c: f64| {
             let n = s.hypot(c);
@@ -202,7 +232,6 @@ impl Plant {
             unit(-rel[(1, 2)], rel[(1, 1)]),
             unit(-rel[(2, 0)], rel[(0, 0)]),
         ];
-        let angle = |i: usize| sc[i][0].atan2(sc[i][1]);
         let jr = kin.joint_rates();
         let xd = Pair::new(jr.roll, jr.pitch);
         let (k, c) = (v.joint.stop_stiffness, v.joint.stop_damping);
@@ -211,7 +240,7 @@ impl Plant {
             if sc[i][1] >= 0.0 && sc[i][0].abs() <= self.travel_sin[i] {
                 return 0.0;
             }
-            let x = angle(i);
+            let x = sc[i][0].atan2(sc[i][1]);
             let over = x.abs() - self.travel[i];
             if over > 0.0 {
                 let s = x.signum();
@@ -221,45 +250,60 @@ impl Plant {
                 0.0
             }
         });
+        // (The joint angles would only name the configuration in the error, which is not
+        // kept.)
+        let linkage = self
+            .linkage
+            .solve_at(sc[0], sc[1], &Pair::zeros())
+            .ok()
+            .map(|(horns, jac)| (horns, jac.try_inverse()));
+        JointState { xd, stop, linkage }
+    }
+
+    /// `base` with the joint's torques under `input`'s servo command; the torque on the FP about
+    /// each axis is −Q, the TGP receives +Q.
+    fn with_joint(
+        &self,
+        kin: &Kinematics,
+        mut w: Wrenches,
+        joint: &JointState,
+        input: &Input,
+        report: bool,
+    ) -> (Wrenches, ForceReport) {
+        let mut rep = ForceReport::default();
         let servo_q = match input.servo {
             ServoCommand::JointTorque(tau_on_fp) => -tau_on_fp,
-            ref cmd => {
-                // (The joint angles would only name the configuration in the error, which is
-                // not kept.)
-                match self.linkage.solve_at(sc[0], sc[1], &Pair::zeros()) {
-                    Ok((horns, jac)) => {
-                        let jac_inv = jac.try_inverse();
-                        let beta_dot = jac_inv.map(|m| m * xd).unwrap_or_else(Pair::zeros);
-                        // The shaft angles only where they are used: a position command, the
-                        // truth.
-                        let beta = if report || matches!(cmd, ServoCommand::ShaftAngle(_)) {
-                            horns.beta()
-                        } else {
-                            Pair::zeros()
-                        };
-                        let tau = self
-                            .servo
-                            .shaft_torque(cmd, &beta, &beta_dot)
-                            .unwrap_or_else(Pair::zeros);
-                        rep.servo = ServoTruth {
-                            shaft_angle: beta,
-                            shaft_rate: beta_dot,
-                            shaft_torque: tau,
-                        };
-                        // Q = J⁻ᵀ·τ (the inverse of the transpose is the transpose of the
-                        // inverse, to the bit, for a 2×2).
-                        jac_inv
-                            .map(|m| m.transpose() * tau)
-                            .unwrap_or_else(Pair::zeros)
-                    }
-                    // Beyond the linkage's reach the tie rods bind: no servo torque.
-                    Err(_) => Pair::zeros(),
+            ref cmd => match &joint.linkage {
+                Some((horns, jac_inv)) => {
+                    let beta_dot = jac_inv.map(|m| m * joint.xd).unwrap_or_else(Pair::zeros);
+                    // The shaft angles only where they are used: a position command, the truth.
+                    let beta = if report || matches!(cmd, ServoCommand::ShaftAngle(_)) {
+                        horns.beta()
+                    } else {
+                        Pair::zeros()
+                    };
+                    let tau = self
+                        .servo
+                        .shaft_torque(cmd, &beta, &beta_dot)
+                        .unwrap_or_else(Pair::zeros);
+                    rep.servo = ServoTruth {
+                        shaft_angle: beta,
+                        shaft_rate: beta_dot,
+                        shaft_torque: tau,
+                    };
+                    // Q = J⁻ᵀ·τ (the inverse of the transpose is the transpose of the inverse,
+                    // to the bit, for a 2×2).
+                    jac_inv
+                        .map(|m| m.transpose() * tau)
+                        .unwrap_or_else(Pair::zeros)
                 }
-            }
+                // Beyond the linkage's reach the tie rods bind: no servo torque.
+                None => Pair::zeros(),
+            },
         };
         rep.servo_on_fp = -servo_q;
-        rep.stop_on_fp = -stop;
-        let total = servo_q + stop;
+        rep.stop_on_fp = -joint.stop;
+        let total = servo_q + joint.stop;
         w.add_joint_torque(kin, -total[0], -total[1]);
         (w, rep)
     }
@@ -280,11 +324,22 @@ pub struct World {
     t: f64,
     truth: Truth,
     outputs: SensorOutputs,
-    /// The accelerations that [`compute_truth`](Self::compute_truth) evaluated at the current
-    /// state, with the servo command they were evaluated under: the first RK4 stage of the next
-    /// step when that step's servo command is the same (the thrust at τ = 0 is the lagged thrust,
-    /// whatever the command). Saves one evaluation in five whenever the command holds.
-    k1: Option<(ServoCommand, Accelerations)>,
+    /// What [`compute_truth`](Self::compute_truth) evaluated at the current state: the first
+    /// RK4 stage of the next step (the thrust at τ = 0 is the lagged thrust, whatever the
+    /// command). Under the same servo command its accelerations are that stage; under another,
+    /// its kinematics, forces and linkage give the stage with only the joint torques and the
+    /// accelerations made again — to the bit what a fresh evaluation gives.
+    k1: Option<FirstStage>,
+}
+
+/// The truth's evaluation, kept for the next step's first stage (see [`World`]'s `k1`).
+#[derive(Debug, Clone, Copy)]
+struct FirstStage {
+    servo: ServoCommand,
+    acc: Accelerations,
+    kin: Kinematics,
+    base: Wrenches,
+    joint: JointState,
 }
 
 impl World {
@@ -402,7 +457,14 @@ impl World {
                 .0
         };
         let next = match self.k1.take() {
-            Some((servo, k1)) if servo == input.servo && tc > 0.0 => {
+            Some(first) if tc > 0.0 => {
+                let k1 = if first.servo == input.servo {
+                    first.acc
+                } else {
+                    let (w, _) =
+                        plant.with_joint(&first.kin, first.base, &first.joint, input, false);
+                    plant.model.accelerations(&self.state, &first.kin, &w)
+                };
                 rk4_step_from(&plant.model, &self.state, &k1, dt, forces)
             }
             _ => rk4_step(&plant.model, &self.state, dt, forces),
@@ -457,21 +519,19 @@ impl World {
         Ok(())
     }
 
-    fn compute_truth(&self, input: &Input) -> (Truth, Option<(ServoCommand, Accelerations)>) {
+    fn compute_truth(&self, input: &Input) -> (Truth, Option<FirstStage>) {
         self.compute_truth_at(input, &Kinematics::new(&self.state))
     }
 
     /// [`compute_truth`](Self::compute_truth) with the kinematics of the present state.
-    fn compute_truth_at(
-        &self,
-        input: &Input,
-        kin: &Kinematics,
-    ) -> (Truth, Option<(ServoCommand, Accelerations)>) {
+    fn compute_truth_at(&self, input: &Input, kin: &Kinematics) -> (Truth, Option<FirstStage>) {
         let plant = &self.plant;
         let wind = self.wind.velocity();
         let contacts = self.contacts.as_ref();
         let thrust = self.thrust;
-        let (wrenches, report) = plant.wrenches(kin, &thrust, input, &wind, contacts, true);
+        let base = plant.base_wrenches(kin, &thrust, &wind, contacts);
+        let joint = plant.joint_state(kin);
+        let (wrenches, report) = plant.with_joint(kin, base, &joint, input, true);
         let acc = plant.model.accelerations(&self.state, kin, &wrenches);
         let kin = *kin;
         let body = |part: Part| {
@@ -509,7 +569,16 @@ impl World {
             residual_rotation: c[3],
             ground_load: contacts.map(|c| c.load(&kin)).unwrap_or((0.0, 0)),
         };
-        (truth, Some((input.servo, acc)))
+        (
+            truth,
+            Some(FirstStage {
+                servo: input.servo,
+                acc,
+                kin,
+                base,
+                joint,
+            }),
+        )
     }
 
     /// Simulation time, s.
