@@ -10,7 +10,7 @@ pub type Vec3 = Vector3<f64>;
 pub type Mat3 = Matrix3<f64>;
 
 /// Sines and cosines of one set of ZYX Euler angles, computed once and shared.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EulerTrig {
     sphi: f64,
     cphi: f64,
@@ -20,6 +20,10 @@ pub struct EulerTrig {
     cpsi: f64,
 }
 
+/// The largest angle step [`EulerTrig::near`] takes by its series, rad (20 rad/s over a 1 ms
+/// step; faster, `sin_cos`).
+pub const NEAR_LIMIT: f64 = 0.02;
+
 impl EulerTrig {
     /// From `[φ, θ, ψ]`, rad.
     #[inline]
@@ -27,6 +31,38 @@ impl EulerTrig {
         let (sphi, cphi) = euler[0].sin_cos();
         let (sth, cth) = euler[1].sin_cos();
         let (spsi, cpsi) = euler[2].sin_cos();
+        Self {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        }
+    }
+
+    /// The trigonometry of `[φ, θ, ψ] + δ` from that of `[φ, θ, ψ]` (`self`) by the angle-sum
+    /// identities, the sine and cosine of each small `δ` by their series — no trigonometric
+    /// call for an RK4 stage, whose angles are the step's plus a little. Agrees with
+    /// [`EulerTrig::new`] to a few units in the last place; a `δ` over [`NEAR_LIMIT`] is
+    /// computed with `sin_cos` of the whole angle (`euler`, the angles themselves).
+    #[inline]
+    pub fn near(&self, euler: &Vec3, delta: &Vec3) -> Self {
+        if delta.iter().any(|d| !(d.abs() <= NEAR_LIMIT)) {
+            return Self::new(euler);
+        }
+        let add = |s: f64, c: f64, d: f64| {
+            // sin δ to δ⁷ and cos δ − 1 to δ⁸: the next terms are below 2e-21 for
+            // |δ| ≤ NEAR_LIMIT, a thousandth of a unit in the last place.
+            let d2 = d * d;
+            let sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))));
+            let cd_m1 = -d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0 - d2 * (1.0 / 40320.0))));
+            // sin(a + δ) = s·cos δ + c·sin δ, with cos δ = 1 + (cos δ − 1) for precision.
+            (s + (s * cd_m1 + c * sd), c + (c * cd_m1 - s * sd))
+        };
+        let (sphi, cphi) = add(self.sphi, self.cphi, delta[0]);
+        let (sth, cth) = add(self.sth, self.cth, delta[1]);
+        let (spsi, cpsi) = add(self.spsi, self.cpsi, delta[2]);
         Self {
             sphi,
             cphi,
@@ -171,6 +207,40 @@ pub fn cardan_angles(r_rel: &Mat3) -> (f64, f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn near_agrees_with_sin_cos_to_a_few_units_in_the_last_place() {
+        let mut worst: f64 = 0.0;
+        let mut x: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            (x >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+        };
+        for _ in 0..20_000 {
+            let e = Vec3::new(next() * 3.0, next() * 1.5, next() * 3.0);
+            let d = Vec3::new(next(), next(), next()) * NEAR_LIMIT;
+            let a = EulerTrig::new(&e).near(&(e + d), &d);
+            let b = EulerTrig::new(&(e + d));
+            for (u, v) in [
+                (a.sphi, b.sphi),
+                (a.cphi, b.cphi),
+                (a.sth, b.sth),
+                (a.cth, b.cth),
+                (a.spsi, b.spsi),
+                (a.cpsi, b.cpsi),
+            ] {
+                worst = worst.max((u - v).abs());
+            }
+        }
+        // Both are within an ulp or two of the exact value (e + d itself is rounded).
+        assert!(worst < 2e-15, "worst difference {worst:e}");
+        // A step over the limit is taken whole.
+        let e = Vec3::new(0.1, 0.2, 0.3);
+        let d = Vec3::new(0.5, 0.0, 0.0);
+        assert_eq!(EulerTrig::new(&e).near(&(e + d), &d), EulerTrig::new(&(e + d)));
+    }
 
     #[test]
     fn rotation_matches_the_product_of_elementary_rotations() {

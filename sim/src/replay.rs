@@ -286,7 +286,7 @@ where
             break;
         }
         // The evaluation above is the step's first RK4 stage.
-        state = rk4_step_from(&model, &state, &acc, opts.dt, forces(input));
+        state = rk4_step_from(&model, &state, &kin, &acc, opts.dt, forces(input));
         // Any attitude is simulated (the integrator changes charts near the Euler singularity;
         // the paper's yaw model keeps the global angles and stops short of it).
         let singular = model.joint_model == JointModel::PaperYaw

@@ -207,10 +207,24 @@ impl BodyKinematics {
     /// Kinematics of `part` in `state`.
     #[inline]
     pub fn new(state: &State, part: Part) -> Self {
+        let euler = state.q.fixed_rows::<3>(part.offset() + 3).into_owned();
+        Self::with_trig(state, part, EulerTrig::new(&euler))
+    }
+
+    /// Kinematics of `part` in `state`, an RK4 stage of the step from `base` (whose kinematics
+    /// are `base_kin`, in the same chart): the angles' trigonometry by [`EulerTrig::near`].
+    #[inline]
+    pub fn near(state: &State, part: Part, base: &State, base_kin: &BodyKinematics) -> Self {
+        let o = part.offset() + 3;
+        let euler = state.q.fixed_rows::<3>(o).into_owned();
+        let delta = euler - base.q.fixed_rows::<3>(o);
+        Self::with_trig(state, part, base_kin.trig.near(&euler, &delta))
+    }
+
+    #[inline]
+    fn with_trig(state: &State, part: Part, trig: EulerTrig) -> Self {
         let o = part.offset();
-        let euler = state.q.fixed_rows::<3>(o + 3).into_owned();
         let euler_rate = state.qd.fixed_rows::<3>(o + 3).into_owned();
-        let trig = EulerTrig::new(&euler);
         let w = trig.w();
         let r = match state.chart[part.index()] {
             Some(c) => c * trig.rotation(),
@@ -273,6 +287,16 @@ impl Kinematics {
         Self {
             tgp: BodyKinematics::new(state, Part::Tgp),
             fp: BodyKinematics::new(state, Part::Fp),
+        }
+    }
+
+    /// Kinematics of both parts in `state`, a stage of the step from `base` (see
+    /// [`BodyKinematics::near`]).
+    #[inline]
+    pub fn near(state: &State, base: &State, base_kin: &Kinematics) -> Self {
+        Self {
+            tgp: BodyKinematics::near(state, Part::Tgp, base, &base_kin.tgp),
+            fp: BodyKinematics::near(state, Part::Fp, base, &base_kin.fp),
         }
     }
 

@@ -465,7 +465,7 @@ impl World {
                         plant.with_joint(&first.kin, first.base, &first.joint, input, false);
                     plant.model.accelerations(&self.state, &first.kin, &w)
                 };
-                rk4_step_from(&plant.model, &self.state, &k1, dt, forces)
+                rk4_step_from(&plant.model, &self.state, &first.kin, &k1, dt, forces)
             }
             _ => rk4_step(&plant.model, &self.state, dt, forces),
         };
