@@ -142,9 +142,9 @@ impl Model {
 
         // Joint point coincidence: c_p = p_t + R_t·r_t − p_f − R_f·r_f.
         g_t.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(-(t.r * skew(&self.r_t))));
+            .copy_from(&(-r_skew(&t.r, &self.r_t)));
         g_f.fixed_view_mut::<3, 3>(0, 0)
-            .copy_from(&(f.r * skew(&self.r_f)));
+            .copy_from(&r_skew(&f.r, &self.r_f));
         let centripetal = |b: &BodyKinematics, r: &Vec3| b.r * b.omega.cross(&b.omega.cross(r));
         let bp = centripetal(f, &self.r_f) - centripetal(t, &self.r_t);
 
@@ -256,10 +256,31 @@ impl Model {
             rhs -= c_dot * (2.0 * al) + c * (al * al);
         }
 
-        // S = A·M⁻¹·Aᵀ.
-        let gjt = rows.g_t * Mat3::from_diagonal(&jinv_t);
-        let gjf = rows.g_f * Mat3::from_diagonal(&jinv_f);
-        let mut s: Matrix4<f64> = gjt * rows.g_t.transpose() + gjf * rows.g_f.transpose();
+        // S = A·M⁻¹·Aᵀ: G·J⁻¹ scales G's columns; S is symmetric (the upper triangle made,
+        // mirrored).
+        let scale = |g: &SMatrix<f64, 4, 3>, d: &Vec3| {
+            let mut out = *g;
+            for j in 0..3 {
+                for i in 0..4 {
+                    out[(i, j)] *= d[j];
+                }
+            }
+            out
+        };
+        let gjt = scale(&rows.g_t, &jinv_t);
+        let gjf = scale(&rows.g_f, &jinv_f);
+        // Column-major 4×3 storage: element (i, k) at 4k + i.
+        let (a, b) = (gjt.as_slice(), rows.g_t.as_slice());
+        let (c, d) = (gjf.as_slice(), rows.g_f.as_slice());
+        let mut s = Matrix4::<f64>::zeros();
+        for i in 0..4 {
+            for j in i..4 {
+                let v = a[i] * b[j] + a[4 + i] * b[4 + j] + a[8 + i] * b[8 + j];
+                let w = c[i] * d[j] + c[4 + i] * d[4 + j] + c[8 + i] * d[8 + j];
+                s[(i, j)] = v + w;
+                s[(j, i)] = v + w;
+            }
+        }
         let inv_m = 1.0 / self.m_t + 1.0 / self.m_f;
         for i in 0..3 {
             s[(i, i)] += inv_m;
@@ -366,6 +387,23 @@ fn block_inverse_sqrt(m: &SMatrix<f64, 12, 12>) -> SMatrix<f64, 12, 12> {
         out.fixed_view_mut::<3, 3>(o, o).copy_from(&s);
     }
     out
+}
+
+/// `R·[r]×`, whose columns are `R·(r × e_j)`: with the joint offsets along z only (`r = [0, 0, l]`
+/// for this vehicle) two columns of `R` scaled and a zero column, else the general product.
+#[inline]
+fn r_skew(rot: &Mat3, r: &Vec3) -> Mat3 {
+    if r[0] == 0.0 && r[1] == 0.0 {
+        let l = r[2];
+        let mut m = Mat3::zeros();
+        for i in 0..3 {
+            m[(i, 0)] = rot[(i, 1)] * l;
+            m[(i, 1)] = -(rot[(i, 0)] * l);
+        }
+        m
+    } else {
+        rot * skew(r)
+    }
 }
 
 /// Pseudoinverse of a 4×4 matrix; NaN when the input is not finite (an SVD of a non-finite
