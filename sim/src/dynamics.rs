@@ -231,11 +231,13 @@ impl Model {
     fn accelerations_full_rank(&self, kin: &Kinematics, wrenches: &Wrenches) -> Accelerations {
         let (t, f) = (&kin.tgp, &kin.fp);
         let rows = self.joint_rows(kin);
+        // Reciprocals once: eight divisions an evaluation instead of twenty.
         let jinv_t = self.j_t.map(|x| 1.0 / x);
         let jinv_f = self.j_f.map(|x| 1.0 / x);
+        let (inv_mt, inv_mf) = (1.0 / self.m_t, 1.0 / self.m_f);
         // Unconstrained accelerations.
-        let lin_t = wrenches.tgp.force / self.m_t;
-        let lin_f = wrenches.fp.force / self.m_f;
+        let lin_t = wrenches.tgp.force * inv_mt;
+        let lin_f = wrenches.fp.force * inv_mf;
         let wd_t = (wrenches.tgp.torque - t.omega.cross(&self.j_t.component_mul(&t.omega)))
             .component_mul(&jinv_t);
         let wd_f = (wrenches.fp.torque - f.omega.cross(&self.j_f.component_mul(&f.omega)))
@@ -281,7 +283,7 @@ impl Model {
                 s[(j, i)] = v + w;
             }
         }
-        let inv_m = 1.0 / self.m_t + 1.0 / self.m_f;
+        let inv_m = inv_mt + inv_mf;
         for i in 0..3 {
             s[(i, i)] += inv_m;
         }
@@ -296,11 +298,11 @@ impl Model {
         let omega_dot_f = wd_f + gjf.transpose() * lambda;
         let mut qdd = Vec12::zeros();
         qdd.fixed_rows_mut::<3>(0)
-            .copy_from(&(lin_t + lp / self.m_t));
+            .copy_from(&(lin_t + lp * inv_mt));
         qdd.fixed_rows_mut::<3>(3)
             .copy_from(&(t.w_inv * (omega_dot_t - t.w_dot_rate)));
         qdd.fixed_rows_mut::<3>(6)
-            .copy_from(&(lin_f - lp / self.m_f));
+            .copy_from(&(lin_f - lp * inv_mf));
         qdd.fixed_rows_mut::<3>(9)
             .copy_from(&(f.w_inv * (omega_dot_f - f.w_dot_rate)));
         Accelerations { qdd, lambda }

@@ -130,7 +130,9 @@ impl EulerTrig {
             cth,
             ..
         } = *self;
-        let tth = sth / cth;
+        // One division (1/cos θ) instead of three.
+        let sec = 1.0 / cth;
+        let tth = sth * sec;
         Mat3::new(
             1.0,
             sphi * tth,
@@ -139,8 +141,8 @@ impl EulerTrig {
             cphi,
             -sphi,
             0.0,
-            sphi / cth,
-            cphi / cth,
+            sphi * sec,
+            cphi * sec,
         )
     }
 
