@@ -287,8 +287,8 @@ impl Model {
         for i in 0..3 {
             s[(i, i)] += inv_m;
         }
-        let lambda = match s.cholesky() {
-            Some(ch) => ch.solve(&rhs),
+        let lambda = match cholesky4_solve(&s, &rhs) {
+            Some(x) => x,
             // A singular Gram matrix means a rank-deficient A: the least-squares multiplier.
             None => pinv4(&s) * rhs,
         };
@@ -406,6 +406,51 @@ fn r_skew(rot: &Mat3, r: &Vec3) -> Mat3 {
     } else {
         rot * skew(r)
     }
+}
+
+/// `S·x = b` for a symmetric positive-definite 4×4 `S` by Cholesky (`S = L·Lᵀ`), written out:
+/// `None` when `S` is not positive definite (or not finite). As nalgebra's `cholesky().solve()`,
+/// without its generic column views.
+#[inline]
+fn cholesky4_solve(s: &Matrix4<f64>, b: &Vector4<f64>) -> Option<Vector4<f64>> {
+    let mut l = [[0.0f64; 4]; 4];
+    for j in 0..4 {
+        let mut d = s[(j, j)];
+        for k in 0..j {
+            d -= l[j][k] * l[j][k];
+        }
+        if !(d > 0.0) {
+            return None;
+        }
+        let ljj = d.sqrt();
+        l[j][j] = ljj;
+        let inv = 1.0 / ljj;
+        for i in j + 1..4 {
+            let mut v = s[(i, j)];
+            for k in 0..j {
+                v -= l[i][k] * l[j][k];
+            }
+            l[i][j] = v * inv;
+        }
+    }
+    // L·y = b, then Lᵀ·x = y.
+    let mut y = [0.0f64; 4];
+    for i in 0..4 {
+        let mut v = b[i];
+        for k in 0..i {
+            v -= l[i][k] * y[k];
+        }
+        y[i] = v / l[i][i];
+    }
+    let mut x = [0.0f64; 4];
+    for i in (0..4).rev() {
+        let mut v = y[i];
+        for k in i + 1..4 {
+            v -= l[k][i] * x[k];
+        }
+        x[i] = v / l[i][i];
+    }
+    Some(Vector4::new(x[0], x[1], x[2], x[3]))
 }
 
 /// Pseudoinverse of a 4×4 matrix; NaN when the input is not finite (an SVD of a non-finite
@@ -531,4 +576,27 @@ pub struct JointReaction {
     pub force_on_tgp: Vec3,
     /// Torque the joint's rotational constraint applies to the FP, world frame, N·m.
     pub torque_on_fp_world: Vec3,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_written_out_cholesky_solves_as_nalgebras() {
+        let a = Matrix4::new(
+            4.0, 1.0, 0.5, 0.2, 1.0, 3.0, 0.3, 0.1, 0.5, 0.3, 2.0, 0.4, 0.2, 0.1, 0.4, 1.5,
+        );
+        let b = Vector4::new(1.0, -2.0, 0.5, 3.0);
+        let x = cholesky4_solve(&a, &b).expect("positive definite");
+        let y = a.cholesky().expect("positive definite").solve(&b);
+        assert!((x - y).amax() < 1e-14, "{x} vs {y}");
+        assert!((a * x - b).amax() < 1e-14);
+        // Not positive definite, not finite: refused (the pseudoinverse takes over).
+        let mut n = a;
+        n[(2, 2)] = -1.0;
+        assert!(cholesky4_solve(&n, &b).is_none());
+        n[(2, 2)] = f64::NAN;
+        assert!(cholesky4_solve(&n, &b).is_none());
+    }
 }

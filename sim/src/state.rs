@@ -238,7 +238,12 @@ impl BodyKinematics {
             r,
             w,
             w_inv: trig.w_inv(),
-            omega: w * euler_rate,
+            // W·Θ̇ with W's zeros and ones left out (the same value).
+            omega: Vec3::new(
+                euler_rate[0] + w[(0, 2)] * euler_rate[2],
+                w[(1, 1)] * euler_rate[1] + w[(1, 2)] * euler_rate[2],
+                w[(2, 1)] * euler_rate[1] + w[(2, 2)] * euler_rate[2],
+            ),
             w_dot_rate: trig.w_dot_times_rate(&euler_rate),
         }
     }
