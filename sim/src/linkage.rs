@@ -19,7 +19,7 @@
 //! related by virtual work through the Jacobian `J = ∂(roll, pitch)/∂(β_roll, β_pitch)`:
 //! `Q = J⁻ᵀ·τ_β`.
 
-use nalgebra::{Matrix2, Matrix3, Vector2};
+use nalgebra::{Matrix2, Vector2};
 
 use crate::math::Vec3;
 
@@ -58,12 +58,52 @@ pub struct Linkage {
 /// A pair of values in (roll, pitch) order: servo angles, joint angles or torques.
 pub type Pair = Vector2<f64>;
 
-/// The joint's rotations `R_y(pitch)`, `R_x(roll)` and their derivatives.
+/// The joint's rotations `R_y(pitch)`, `R_x(roll)` and their derivatives, applied in closed form
+/// (each is a rotation about one axis: four or six products a vector, not nine).
 struct JointTrig {
-    rx: Matrix3<f64>,
-    ry: Matrix3<f64>,
-    drx: Matrix3<f64>,
-    dry: Matrix3<f64>,
+    sr: f64,
+    cr: f64,
+    sp: f64,
+    cp: f64,
+}
+
+impl JointTrig {
+    /// `R_x(roll)·v`.
+    #[inline]
+    fn rx(&self, v: &Vec3) -> Vec3 {
+        Vec3::new(
+            v[0],
+            self.cr * v[1] - self.sr * v[2],
+            self.sr * v[1] + self.cr * v[2],
+        )
+    }
+    /// `∂R_x/∂roll·v`.
+    #[inline]
+    fn drx(&self, v: &Vec3) -> Vec3 {
+        Vec3::new(
+            0.0,
+            -self.sr * v[1] - self.cr * v[2],
+            self.cr * v[1] - self.sr * v[2],
+        )
+    }
+    /// `R_y(pitch)·v`.
+    #[inline]
+    fn ry(&self, v: &Vec3) -> Vec3 {
+        Vec3::new(
+            self.cp * v[0] + self.sp * v[2],
+            v[1],
+            -self.sp * v[0] + self.cp * v[2],
+        )
+    }
+    /// `∂R_y/∂pitch·v`.
+    #[inline]
+    fn dry(&self, v: &Vec3) -> Vec3 {
+        Vec3::new(
+            -self.sp * v[0] + self.cp * v[2],
+            0.0,
+            -self.cp * v[0] - self.sp * v[2],
+        )
+    }
 }
 
 impl JointTrig {
@@ -77,12 +117,7 @@ impl JointTrig {
     /// From the sines and cosines of roll and pitch.
     #[inline]
     fn from_sin_cos([sr, cr]: [f64; 2], [sp, cp]: [f64; 2]) -> Self {
-        Self {
-            ry: Matrix3::new(cp, 0.0, sp, 0.0, 1.0, 0.0, -sp, 0.0, cp),
-            rx: Matrix3::new(1.0, 0.0, 0.0, 0.0, cr, -sr, 0.0, sr, cr),
-            drx: Matrix3::new(0.0, 0.0, 0.0, 0.0, -sr, -cr, 0.0, cr, -sr),
-            dry: Matrix3::new(-sp, 0.0, cp, 0.0, 0.0, 0.0, -cp, 0.0, -sp),
-        }
+        Self { sr, cr, sp, cp }
     }
 }
 
@@ -204,10 +239,9 @@ impl Linkage {
     }
 
     fn solve(&self, trig: &JointTrig, joint: &Pair) -> Result<[Horn; 2], LinkageError> {
-        let rot = trig.ry * trig.rx;
         let mut horns = [Horn::default(); 2];
         for (servo, horn) in horns.iter_mut().enumerate() {
-            let d = self.shaft(servo) - rot * self.attach_tgp(servo);
+            let d = self.shaft(servo) - trig.ry(&trig.rx(&self.attach_tgp(servo)));
             let (a, b) = Self::horn_dirs(servo);
             // |d + h·e(β)|² = l²  ⇒  e(β)·d = k
             let k = (self.l * self.l - self.h * self.h - d.norm_squared()) / (2.0 * self.h);
@@ -258,13 +292,13 @@ impl Linkage {
             let (a, b) = Self::horn_dirs(servo);
             let (s, c) = (horn.sin, horn.cos);
             let hpt = self.shaft(servo) + (a * c + b * s) * self.h;
-            let rx_a = t.rx * a_t;
-            let att = t.ry * rx_a;
+            let rx_a = t.rx(&a_t);
+            let att = t.ry(&rx_a);
             let e = hpt - att;
             g[servo] = e.norm_squared() - self.l * self.l;
             dg_dbeta[(servo, servo)] = 2.0 * e.dot(&((b * c - a * s) * self.h));
-            dg_dx[(servo, 0)] = -2.0 * e.dot(&(t.ry * (t.drx * a_t)));
-            dg_dx[(servo, 1)] = -2.0 * e.dot(&(t.dry * rx_a));
+            dg_dx[(servo, 0)] = -2.0 * e.dot(&t.ry(&t.drx(&a_t)));
+            dg_dx[(servo, 1)] = -2.0 * e.dot(&t.dry(&rx_a));
         }
         (g, dg_dbeta, dg_dx)
     }
