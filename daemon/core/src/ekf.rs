@@ -307,15 +307,8 @@ impl Ekf {
 
     fn predict_covariance(&mut self, dt: f64, f_body: &V3) {
         let r = *self.q.to_rotation_matrix().matrix();
-        let mut phi = Cov::identity();
         let ra = r * f_body;
-        phi.fixed_view_mut::<3, 3>(TH, BG).copy_from(&(-r * dt));
-        phi.fixed_view_mut::<3, 3>(VEL, TH)
-            .copy_from(&(-skew(&ra) * dt));
-        phi.fixed_view_mut::<3, 3>(VEL, BA).copy_from(&(-r * dt));
-        phi.fixed_view_mut::<3, 3>(POS, VEL)
-            .copy_from(&(M3::identity() * dt));
-        let mut cov = phi * self.cov * phi.transpose();
+        let mut cov = propagate(&self.cov, &transition_blocks(&r, &ra, dt));
         let pr = &self.params;
         for i in 0..3 {
             cov[(TH + i, TH + i)] += pr.gyro_noise.powi(2) * dt;
@@ -579,10 +572,64 @@ impl Ekf {
     }
 }
 
+/// The error-state transition `Φ = I + E` over `dt`: `E`'s four 3×3 blocks (row, column,
+/// block) — attitude from the gyro bias, velocity from the attitude and from the accelerometer
+/// bias, position from the velocity.
+fn transition_blocks(r: &M3, ra: &V3, dt: f64) -> [(usize, usize, M3); 4] {
+    [
+        (TH, BG, -r * dt),
+        (VEL, TH, -skew(ra) * dt),
+        (VEL, BA, -r * dt),
+        (POS, VEL, M3::identity() * dt),
+    ]
+}
+
+/// `Φ·P·Φᵀ` for `Φ = I + E` with `E` in `blocks`: `A = P + E·P` (the block rows), then
+/// `A + A·Eᵀ` (the block columns) — about 1,200 products instead of the dense 8,200.
+fn propagate(p: &Cov, blocks: &[(usize, usize, M3); 4]) -> Cov {
+    let mut a = *p;
+    for (row, col, m) in blocks {
+        let add = m * p.fixed_view::<3, N>(*col, 0);
+        let mut v = a.fixed_view_mut::<3, N>(*row, 0);
+        v += add;
+    }
+    let mut c = a;
+    for (row, col, m) in blocks {
+        let add = a.fixed_view::<N, 3>(0, *col) * m.transpose();
+        let mut v = c.fixed_view_mut::<N, 3>(0, *row);
+        v += add;
+    }
+    c
+}
+
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used)]
     use super::*;
+
+    #[test]
+    fn the_block_propagation_is_the_dense_product() {
+        let mut p = Cov::zeros();
+        let mut x = 0.37f64;
+        for i in 0..N {
+            for j in 0..=i {
+                x = (x * 3.7 + 0.11).fract();
+                p[(i, j)] = x - 0.5;
+                p[(j, i)] = x - 0.5;
+            }
+            p[(i, i)] += 4.0;
+        }
+        let r = *nalgebra::Rotation3::from_euler_angles(0.3, -0.2, 1.1).matrix();
+        let ra = V3::new(0.4, -0.3, -9.7);
+        let blocks = transition_blocks(&r, &ra, 0.01);
+        let mut phi = Cov::identity();
+        for (row, col, m) in &blocks {
+            phi.fixed_view_mut::<3, 3>(*row, *col).copy_from(m);
+        }
+        let dense = phi * p * phi.transpose();
+        let fast = propagate(&p, &blocks);
+        assert!((dense - fast).amax() < 1e-12, "{}", (dense - fast).amax());
+    }
 
     const G: f64 = 9.80665;
 
