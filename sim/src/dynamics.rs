@@ -297,12 +297,10 @@ impl Model {
         let omega_dot_t = wd_t + gjt.transpose() * lambda;
         let omega_dot_f = wd_f + gjf.transpose() * lambda;
         let mut qdd = Vec12::zeros();
-        qdd.fixed_rows_mut::<3>(0)
-            .copy_from(&(lin_t + lp * inv_mt));
+        qdd.fixed_rows_mut::<3>(0).copy_from(&(lin_t + lp * inv_mt));
         qdd.fixed_rows_mut::<3>(3)
             .copy_from(&(t.w_inv * (omega_dot_t - t.w_dot_rate)));
-        qdd.fixed_rows_mut::<3>(6)
-            .copy_from(&(lin_f - lp * inv_mf));
+        qdd.fixed_rows_mut::<3>(6).copy_from(&(lin_f - lp * inv_mf));
         qdd.fixed_rows_mut::<3>(9)
             .copy_from(&(f.w_inv * (omega_dot_f - f.w_dot_rate)));
         Accelerations { qdd, lambda }
@@ -412,6 +410,8 @@ fn r_skew(rot: &Mat3, r: &Vec3) -> Mat3 {
 /// `None` when `S` is not positive definite (or not finite). As nalgebra's `cholesky().solve()`,
 /// without its generic column views.
 #[inline]
+// The index loops are the factorisation's own formulas.
+#[allow(clippy::needless_range_loop)]
 fn cholesky4_solve(s: &Matrix4<f64>, b: &Vector4<f64>) -> Option<Vector4<f64>> {
     let mut l = [[0.0f64; 4]; 4];
     for j in 0..4 {
@@ -419,7 +419,7 @@ fn cholesky4_solve(s: &Matrix4<f64>, b: &Vector4<f64>) -> Option<Vector4<f64>> {
         for k in 0..j {
             d -= l[j][k] * l[j][k];
         }
-        if !(d > 0.0) {
+        if d.is_nan() || d <= 0.0 {
             return None;
         }
         let ljj = d.sqrt();

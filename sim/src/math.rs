@@ -48,7 +48,7 @@ impl EulerTrig {
     /// computed with `sin_cos` of the whole angle (`euler`, the angles themselves).
     #[inline]
     pub fn near(&self, euler: &Vec3, delta: &Vec3) -> Self {
-        if delta.iter().any(|d| !(d.abs() <= NEAR_LIMIT)) {
+        if delta.iter().any(|d| d.is_nan() || d.abs() > NEAR_LIMIT) {
             return Self::new(euler);
         }
         let add = |s: f64, c: f64, d: f64| {
@@ -241,7 +241,10 @@ mod tests {
         // A step over the limit is taken whole.
         let e = Vec3::new(0.1, 0.2, 0.3);
         let d = Vec3::new(0.5, 0.0, 0.0);
-        assert_eq!(EulerTrig::new(&e).near(&(e + d), &d), EulerTrig::new(&(e + d)));
+        assert_eq!(
+            EulerTrig::new(&e).near(&(e + d), &d),
+            EulerTrig::new(&(e + d))
+        );
     }
 
     #[test]

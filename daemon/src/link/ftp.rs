@@ -5,7 +5,7 @@
 //! second run of it.
 //!
 //! It serves a namespace of its own, never the machine's: `/component` (the component-information
-//! files, made in memory at start: [`super::metadata`]), `/log` (the flight-log directory:
+//! files, made in memory at start by the `metadata` module), `/log` (the flight-log directory:
 //! read; a log removed only while disarmed) and `/files` (`files/` in the state directory, for a
 //! companion computer's uploads: written only while disarmed, each file at most
 //! [`MAX_WRITE_FILE`]). A path is taken apart before anything is touched: `..`, a backslash,
