@@ -186,19 +186,10 @@ $GPRMC,123519,A,4807.038,N,01131.000,E,022.4,084.4,230394,003.1,W*6A\r\n"
     put("mavlink_raw", "session", raw);
     // MAVLink FTP: a client's session (list, open, read, burst, write, rename, CRC, traversal).
     let ftp_step = |flags: u8, opcode: u8, session: u8, offset: u32, data: &[u8]| {
-        let mut p = t3_daemon::link::ftp::Payload {
-            seq: 0,
-            session,
-            opcode,
-            size: data.len() as u8,
-            req_opcode: 0,
-            burst_complete: 0,
-            offset,
-            data: [0; t3_daemon::link::ftp::DATA_LEN],
-        };
-        p.data[..data.len()].copy_from_slice(data);
         let mut v = vec![flags];
-        v.extend_from_slice(&p.encode());
+        v.extend_from_slice(
+            &t3_daemon::link::ftp::Payload::request(0, opcode, session, offset, data).encode(),
+        );
         v
     };
     use t3_daemon::link::ftp::op;

@@ -133,6 +133,24 @@ impl Payload {
         b
     }
 
+    /// A request: `opcode` in `session` at `offset` with `data` (at most [`DATA_LEN`] bytes; the
+    /// rest is cut), sequence number `seq`.
+    pub fn request(seq: u16, opcode: u8, session: u8, offset: u32, data: &[u8]) -> Self {
+        let n = data.len().min(DATA_LEN);
+        let mut d = [0u8; DATA_LEN];
+        d[..n].copy_from_slice(&data[..n]);
+        Self {
+            seq,
+            session,
+            opcode,
+            size: n as u8,
+            req_opcode: 0,
+            burst_complete: 0,
+            offset,
+            data: d,
+        }
+    }
+
     /// The reply to `req`: its sequence number plus one, its opcode as `req_opcode`.
     fn reply_to(req: &Payload) -> Self {
         Self {
@@ -840,20 +858,12 @@ mod tests {
     const T: Duration = Duration::from_secs(1);
 
     fn req(seq: u16, opcode: u8, session: u8, offset: u32, data: &[u8]) -> Payload {
-        Payload {
-            seq,
-            session,
-            opcode,
-            size: data.len() as u8,
-            req_opcode: 0,
-            burst_complete: 0,
-            offset,
-            data: {
-                let mut d = [0u8; DATA_LEN];
-                d[..data.len()].copy_from_slice(data);
-                d
-            },
-        }
+        Payload::request(seq, opcode, session, offset, data)
+    }
+
+    /// `req` from `ME`, answered with one reply.
+    fn ask(s: &mut FtpServer, req: Payload, armed: bool, now: Duration) -> Payload {
+        reply(s.handle(&req, ME, armed, now))
     }
 
     fn reply(a: Answer) -> Payload {
@@ -918,29 +928,29 @@ mod tests {
     #[test]
     fn list_open_read_burst_and_terminate() {
         let (mut s, _d) = server();
-        let r = reply(s.handle(&req(1, op::LIST_DIRECTORY, 0, 0, b"/"), ME, false, T));
+        let r = ask(&mut s, req(1, op::LIST_DIRECTORY, 0, 0, b"/"), false, T);
         assert_eq!(
             (r.seq, r.req_opcode, r.opcode),
             (2, op::LIST_DIRECTORY, op::ACK)
         );
         assert_eq!(&r.data[..r.size as usize], b"Dcomponent\0Dfiles\0Dlog\0");
-        let r = reply(s.handle(&req(3, op::LIST_DIRECTORY, 0, 3, b"/"), ME, false, T));
+        let r = ask(&mut s, req(3, op::LIST_DIRECTORY, 0, 3, b"/"), false, T);
         assert_eq!(nak_code(&r), Some(FtpError::Eof as u8));
-        let r = reply(s.handle(&req(5, op::LIST_DIRECTORY, 0, 0, b"/log"), ME, false, T));
+        let r = ask(&mut s, req(5, op::LIST_DIRECTORY, 0, 0, b"/log"), false, T);
         assert_eq!(&r.data[..r.size as usize], b"Fa.ulg\t1000\0");
         // Open and read.
-        let r = reply(s.handle(
-            &req(7, op::OPEN_FILE_RO, 0, 0, b"/log/a.ulg\0"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(7, op::OPEN_FILE_RO, 0, 0, b"/log/a.ulg\0"),
             false,
             T,
-        ));
+        );
         assert_eq!(r.opcode, op::ACK);
         assert_eq!(u32::from_le_bytes(r.data[..4].try_into().unwrap()), 1000);
         let sid = r.session;
-        let r = reply(s.handle(&req(9, op::READ_FILE, sid, 900, &[]), ME, false, T));
+        let r = ask(&mut s, req(9, op::READ_FILE, sid, 900, &[]), false, T);
         assert_eq!(r.size, 100);
-        let r = reply(s.handle(&req(11, op::READ_FILE, sid, 1000, &[]), ME, false, T));
+        let r = ask(&mut s, req(11, op::READ_FILE, sid, 1000, &[]), false, T);
         assert_eq!(nak_code(&r), Some(FtpError::Eof as u8));
         // Another sender cannot use the session.
         let r = reply(s.handle(&req(1, op::READ_FILE, sid, 0, &[]), (1, 2), false, T));
@@ -968,9 +978,14 @@ mod tests {
             got += usize::from(p.size);
         }
         assert_eq!((at, seq), (1000, 14 + 6));
-        let r = reply(s.handle(&req(30, op::TERMINATE_SESSION, sid, 0, &[]), ME, false, T));
+        let r = ask(
+            &mut s,
+            req(30, op::TERMINATE_SESSION, sid, 0, &[]),
+            false,
+            T,
+        );
         assert_eq!(r.opcode, op::ACK);
-        let r = reply(s.handle(&req(32, op::READ_FILE, sid, 0, &[]), ME, false, T));
+        let r = ask(&mut s, req(32, op::READ_FILE, sid, 0, &[]), false, T);
         assert_eq!(nak_code(&r), Some(FtpError::InvalidSession as u8));
     }
 
@@ -993,45 +1008,50 @@ mod tests {
         .iter()
         .enumerate()
         {
-            let r = reply(s.handle(
-                &req(k as u16 * 2, op::OPEN_FILE_RO, 0, 0, path.as_bytes()),
-                ME,
+            let r = ask(
+                &mut s,
+                req(k as u16 * 2, op::OPEN_FILE_RO, 0, 0, path.as_bytes()),
                 false,
                 T,
-            ));
+            );
             assert_eq!(r.opcode, op::NAK, "{path} was opened");
-            let r = reply(s.handle(
-                &req(
+            let r = ask(
+                &mut s,
+                req(
                     k as u16 * 2 + 100,
                     op::CALC_FILE_CRC32,
                     0,
                     0,
                     path.as_bytes(),
                 ),
-                ME,
                 false,
                 T,
-            ));
+            );
             assert_eq!(r.opcode, op::NAK, "{path} was read");
         }
         // The links are not listed, nor removed through.
-        let r = reply(s.handle(&req(200, op::LIST_DIRECTORY, 0, 0, b"/log"), ME, false, T));
-        assert_eq!(&r.data[..r.size as usize], b"Fa.ulg\t1000\0");
-        let r = reply(s.handle(
-            &req(202, op::REMOVE_FILE, 0, 0, b"/files/up/secret"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(200, op::LIST_DIRECTORY, 0, 0, b"/log"),
             false,
             T,
-        ));
+        );
+        assert_eq!(&r.data[..r.size as usize], b"Fa.ulg\t1000\0");
+        let r = ask(
+            &mut s,
+            req(202, op::REMOVE_FILE, 0, 0, b"/files/up/secret"),
+            false,
+            T,
+        );
         assert_eq!(nak_code(&r), Some(FtpError::FileProtected as u8));
         assert!(d.0.join("secret").exists());
         // Nothing is created outside either.
-        let r = reply(s.handle(
-            &req(204, op::CREATE_FILE, 0, 0, b"/files/../x"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(204, op::CREATE_FILE, 0, 0, b"/files/../x"),
             false,
             T,
-        ));
+        );
         assert_eq!(nak_code(&r), Some(FtpError::FileProtected as u8));
         assert!(!d.0.join("x").exists());
     }
@@ -1048,87 +1068,102 @@ mod tests {
         .into_iter()
         .enumerate()
         {
-            let r = reply(s.handle(&req(k as u16 * 2, opcode, 0, 0, path), ME, true, T));
+            let r = ask(&mut s, req(k as u16 * 2, opcode, 0, 0, path), true, T);
             assert_eq!(nak_code(&r), Some(FtpError::FileProtected as u8));
         }
         assert!(d.0.join("logs/a.ulg").exists());
         // The memory and log mounts are never written.
-        let r = reply(s.handle(&req(10, op::CREATE_FILE, 0, 0, b"/log/b.ulg"), ME, false, T));
-        assert_eq!(nak_code(&r), Some(FtpError::FileProtected as u8));
-        let r = reply(s.handle(
-            &req(12, op::REMOVE_FILE, 0, 0, b"/component/general.json"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(10, op::CREATE_FILE, 0, 0, b"/log/b.ulg"),
             false,
             T,
-        ));
+        );
+        assert_eq!(nak_code(&r), Some(FtpError::FileProtected as u8));
+        let r = ask(
+            &mut s,
+            req(12, op::REMOVE_FILE, 0, 0, b"/component/general.json"),
+            false,
+            T,
+        );
         assert_eq!(nak_code(&r), Some(FtpError::FileProtected as u8));
         // Disarmed: create, write, read back, rename, a second create refused, remove.
-        let r = reply(s.handle(
-            &req(20, op::CREATE_FILE, 0, 0, b"/files/new.txt"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(20, op::CREATE_FILE, 0, 0, b"/files/new.txt"),
             false,
             T,
-        ));
+        );
         assert_eq!(r.opcode, op::ACK);
         let sid = r.session;
-        let r = reply(s.handle(&req(22, op::WRITE_FILE, sid, 0, b"hello "), ME, false, T));
+        let r = ask(&mut s, req(22, op::WRITE_FILE, sid, 0, b"hello "), false, T);
         assert_eq!(u32::from_le_bytes(r.data[..4].try_into().unwrap()), 6);
-        let r = reply(s.handle(&req(24, op::WRITE_FILE, sid, 6, b"world"), ME, false, T));
+        let r = ask(&mut s, req(24, op::WRITE_FILE, sid, 6, b"world"), false, T);
         assert_eq!(r.opcode, op::ACK);
         // A retry of the last request gets the same reply, and writes nothing twice.
-        let again = reply(s.handle(&req(24, op::WRITE_FILE, sid, 6, b"world"), ME, false, T));
+        let again = ask(&mut s, req(24, op::WRITE_FILE, sid, 6, b"world"), false, T);
         assert_eq!(again, r);
-        reply(s.handle(&req(26, op::TERMINATE_SESSION, sid, 0, &[]), ME, false, T));
+        ask(
+            &mut s,
+            req(26, op::TERMINATE_SESSION, sid, 0, &[]),
+            false,
+            T,
+        );
         assert_eq!(fs::read(d.0.join("files/new.txt")).unwrap(), b"hello world");
-        let r = reply(s.handle(
-            &req(28, op::CREATE_FILE, 0, 0, b"/files/new.txt"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(28, op::CREATE_FILE, 0, 0, b"/files/new.txt"),
             false,
             T,
-        ));
+        );
         assert_eq!(nak_code(&r), Some(FtpError::FileExists as u8));
-        let r = reply(s.handle(
-            &req(30, op::CALC_FILE_CRC32, 0, 0, b"/files/new.txt"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(30, op::CALC_FILE_CRC32, 0, 0, b"/files/new.txt"),
             false,
             T,
-        ));
+        );
         assert_eq!(
             u32::from_le_bytes(r.data[..4].try_into().unwrap()),
             crc32(0, b"hello world")
         );
-        let r = reply(s.handle(
-            &req(32, op::RENAME, 0, 0, b"/files/new.txt\0/files/old.txt\0"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(32, op::RENAME, 0, 0, b"/files/new.txt\0/files/old.txt\0"),
             false,
             T,
-        ));
+        );
         assert_eq!(r.opcode, op::ACK);
-        let r = reply(s.handle(
-            &req(34, op::REMOVE_FILE, 0, 0, b"/files/old.txt"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(34, op::REMOVE_FILE, 0, 0, b"/files/old.txt"),
             false,
             T,
-        ));
+        );
         assert_eq!(r.opcode, op::ACK);
         assert!(!d.0.join("files/old.txt").exists());
         // A file past the cap is refused (ENOSPC).
-        let r = reply(s.handle(
-            &req(40, op::OPEN_FILE_WO, 0, 0, b"/files/big"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(40, op::OPEN_FILE_WO, 0, 0, b"/files/big"),
             false,
             T,
-        ));
+        );
         let sid = r.session;
-        let r = reply(s.handle(
-            &req(42, op::WRITE_FILE, sid, MAX_WRITE_FILE as u32, b"x"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(42, op::WRITE_FILE, sid, MAX_WRITE_FILE as u32, b"x"),
             false,
             T,
-        ));
+        );
         assert_eq!((r.data[0], r.data[1]), (FtpError::FailErrno as u8, 28));
         // A log is removed disarmed.
-        let r = reply(s.handle(&req(44, op::REMOVE_FILE, 0, 0, b"/log/a.ulg"), ME, false, T));
+        let r = ask(
+            &mut s,
+            req(44, op::REMOVE_FILE, 0, 0, b"/log/a.ulg"),
+            false,
+            T,
+        );
         assert_eq!(r.opcode, op::ACK);
     }
 
@@ -1136,31 +1171,36 @@ mod tests {
     fn sessions_run_out_and_idle_ones_are_taken_back() {
         let (mut s, _d) = server();
         for k in 0..MAX_SESSIONS as u16 {
-            let r = reply(s.handle(
-                &req(k * 2, op::OPEN_FILE_RO, 0, 0, b"/component/general.json"),
-                ME,
+            let r = ask(
+                &mut s,
+                req(k * 2, op::OPEN_FILE_RO, 0, 0, b"/component/general.json"),
                 false,
                 T,
-            ));
+            );
             assert_eq!(r.opcode, op::ACK);
         }
-        let r = reply(s.handle(
-            &req(100, op::OPEN_FILE_RO, 0, 0, b"/component/general.json"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(100, op::OPEN_FILE_RO, 0, 0, b"/component/general.json"),
             false,
             T,
-        ));
+        );
         assert_eq!(nak_code(&r), Some(FtpError::NoSessionsAvailable as u8));
         let later = T + SESSION_IDLE;
-        let r = reply(s.handle(
-            &req(102, op::OPEN_FILE_RO, 0, 0, b"/component/general.json"),
-            ME,
+        let r = ask(
+            &mut s,
+            req(102, op::OPEN_FILE_RO, 0, 0, b"/component/general.json"),
             false,
             later,
-        ));
+        );
         assert_eq!(r.opcode, op::ACK);
         // ResetSessions closes the sender's.
-        reply(s.handle(&req(104, op::RESET_SESSIONS, 0, 0, &[]), ME, false, later));
+        ask(
+            &mut s,
+            req(104, op::RESET_SESSIONS, 0, 0, &[]),
+            false,
+            later,
+        );
         assert!(s.sessions.iter().all(Option::is_none));
         // Hostile headers: an oversized size, an unknown opcode.
         let mut bad = req(106, op::READ_FILE, 0, 0, &[]);
@@ -1170,7 +1210,7 @@ mod tests {
             Some(FtpError::InvalidDataSize as u8)
         );
         assert_eq!(
-            nak_code(&reply(s.handle(&req(108, 99, 0, 0, &[]), ME, false, later))),
+            nak_code(&ask(&mut s, req(108, 99, 0, 0, &[]), false, later)),
             Some(FtpError::UnknownCommand as u8)
         );
     }
