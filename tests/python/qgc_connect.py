@@ -95,9 +95,16 @@ param_json, n_params = ftp.download(param_uri[len("mftp://[;comp=1]"):])
 if crc32(param_json) != types[1]["fileCrc"]:
     fail("parameter metadata CRC does not match the general file's")
 meta = {p["name"]: p for p in json.loads(param_json)["parameters"]}
+# FTPManager's directory listing (entry offsets until the EOF NAK of the expected number).
+listing = ftp.list_directory("/component")
+if sorted(listing) != sorted([f"Fgeneral.json\t{len(general)}", f"Fparameters.json\t{len(param_json)}"]):
+    fail(f"/component lists {listing}")
+root = ftp.list_directory("/")
+if "Dcomponent" not in root:
+    fail(f"/ lists {root}")
 print(f"3 COMPONENT_METADATA: {uri}; general metadata {len(general)} B in {n_general} requests, "
       f"parameter metadata {len(param_json)} B ({len(meta)} parameters) in {n_params} requests, "
-      f"CRCs match", flush=True)
+      f"CRCs match; / lists {root}, /component {listing}", flush=True)
 
 # 4. Parameters: the list (target component 0), every third value "lost" and re-read by index.
 gcs.mav.param_request_list_send(1, 0)
