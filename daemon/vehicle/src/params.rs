@@ -195,7 +195,7 @@ pub const PARAMS: &[ParamDef] = &[
         min: 0.0,
         max: 2.0,
         unit: "",
-        description: "Follow Me altitude: 0 constant above home, 1 above the terrain (flat at home's height: as 0), 2 above the target's altitude",
+        description: "Follow Me altitude: 0 constant above home, 1 above the terrain (flat at home's height: as 0), 2 above the target's altitude (never below 2 m over home)",
         reboot_required: false,
         apply: Apply::Commander(|p, v| p.follow.altitude_mode = v as i32),
     },

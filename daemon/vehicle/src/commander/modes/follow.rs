@@ -35,6 +35,8 @@ const GAIN: f64 = 0.6;
 const LEASH: f64 = 5.0;
 /// The fastest the vehicle follows, m/s.
 const SPEED_MAX: f64 = 15.0;
+/// The lowest the vehicle follows, m above home.
+pub const MIN_HEIGHT: f64 = 2.0;
 
 /// A fix of the target: where it is (local NED; z NaN when its altitude is not known) and, when
 /// it says, how fast it moves.
@@ -232,10 +234,14 @@ impl Commander {
                 let bearing = wrap(bearing + turn);
                 self.follow.bearing = Some(bearing);
                 let (s, c) = bearing.sin_cos();
+                // Above the target's own altitude only in mode 2, and never below MIN_HEIGHT
+                // over home whatever the target reports (a phone's GNSS altitude, or MAVSDK's
+                // 0 m AMSL, can be far below the ground; PX4 keeps a minimum too).
                 let z = match (f.altitude_mode, t.position[2].is_finite()) {
                     (2, true) => p[2] - f.height,
                     _ => home_z - f.height,
-                };
+                }
+                .min(home_z - MIN_HEIGHT);
                 let place = V3::new(p[0] + dist * c, p[1] + dist * s, z);
                 let w = if dt > 0.0 { turn / dt } else { 0.0 };
                 let v =
@@ -422,6 +428,21 @@ mod tests {
         b.run(5.0);
         assert!((b.est.position - here).norm() < 0.5);
         assert_eq!(b.c.mode(), FlightMode::FollowTarget);
+        // Tracking the target's altitude (mode 2) with MAVSDK's 0 m AMSL, 488 m below home:
+        // held MIN_HEIGHT over home, not flown into the ground.
+        b.c.params_mut().follow.altitude_mode = 2;
+        for _ in 0..20 {
+            b.ask(Request::FollowTarget(TargetFix {
+                position: V3::new(8.0, 0.0, 488.0),
+                velocity: None,
+            }));
+            b.run(1.0);
+        }
+        assert!(
+            (b.height() - MIN_HEIGHT).abs() < 0.05,
+            "height {}",
+            b.height()
+        );
         // Absurd fixes are refused.
         assert!(matches!(
             b.ask(Request::FollowTarget(TargetFix {
