@@ -79,11 +79,15 @@ pub fn ftp(data: &[u8]) {
         assert_eq!(Payload::decode(&req.encode()), req, "payload round trip");
         let from = if flags & 2 != 0 { (1, 100) } else { (255, 190) };
         let now = Duration::from_secs(if flags & 4 != 0 { 3600 } else { 1 });
-        if let Answer::Burst {
+        let answer = server.handle(&req, from, flags & 1 != 0, now);
+        if let Answer::Crc { source, base } = answer {
+            let reply = crate::link::ftp::crc_reply(source, base);
+            server.record(from, &req, reply);
+        } else if let Answer::Burst {
             session,
             offset,
             seq,
-        } = server.handle(&req, from, flags & 1 != 0, now)
+        } = answer
         {
             let (mut at, mut seq, mut sent) = (u64::from(offset), seq, 0);
             while let Some(p) = server.burst(session, from, at, seq, sent, now) {

@@ -199,7 +199,7 @@ impl Payload {
 /// What the server answers a request with.
 // A reply is a packet's worth, sent at once: boxed, each would be an allocation.
 #[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, PartialEq, Eq)]
+#[derive(Debug)]
 pub enum Answer {
     /// One reply.
     Reply(Payload),
@@ -215,6 +215,47 @@ pub enum Answer {
     },
     /// Nothing (a request of opcode NONE).
     Nothing,
+    /// A CRC32 to compute over `source` (a whole file: long for a large log, so the link
+    /// computes it off its task, [`crc_reply`], and records the reply with
+    /// [`FtpServer::record`]); `base` is the reply to fill.
+    Crc {
+        /// What to checksum.
+        source: CrcSource,
+        /// The reply, to be filled with the CRC (or made a NAK).
+        base: Payload,
+    },
+}
+
+/// What a CRC32 request checksums.
+#[derive(Debug)]
+pub enum CrcSource {
+    /// A file made in memory.
+    Memory(Arc<[u8]>),
+    /// A file on the disk, open.
+    File(fs::File),
+}
+
+/// The reply to a CRC32 request: the CRC of `source` in `base`, or a NAK when reading fails.
+pub fn crc_reply(source: CrcSource, base: Payload) -> Payload {
+    let crc = match source {
+        CrcSource::Memory(d) => crc32(0, &d),
+        CrcSource::File(mut f) => {
+            let mut crc = 0;
+            let mut buf = [0u8; 4096];
+            loop {
+                match f.read(&mut buf) {
+                    Ok(0) => break,
+                    Ok(n) => crc = crc32(crc, &buf[..n]),
+                    Err(e) => {
+                        let (code, errno) = io_refusal(&e);
+                        return base.nak(code, errno);
+                    }
+                }
+            }
+            crc
+        }
+    };
+    base.with_data(&crc.to_le_bytes())
 }
 
 /// Who sent a request: a session is its opener's.
@@ -385,17 +426,23 @@ impl FtpServer {
             }
         };
         if let Answer::Reply(r) = answer {
-            match self.last.iter_mut().find(|(s, _, _)| *s == from) {
-                Some(slot) => *slot = (from, *req, r),
-                None => {
-                    if self.last.len() >= 8 {
-                        self.last.remove(0);
-                    }
-                    self.last.push((from, *req, r));
-                }
-            }
+            self.record(from, req, r);
         }
         answer
+    }
+
+    /// Keeps `reply` as the answer to `req` from `from` (a retry gets it again): done by
+    /// [`handle`](Self::handle) for its replies, by the caller for a CRC it computed.
+    pub fn record(&mut self, from: Sender, req: &Payload, reply: Payload) {
+        match self.last.iter_mut().find(|(s, _, _)| *s == from) {
+            Some(slot) => *slot = (from, *req, reply),
+            None => {
+                if self.last.len() >= 8 {
+                    self.last.remove(0);
+                }
+                self.last.push((from, *req, reply));
+            }
+        }
     }
 
     fn session(&mut self, id: u8, from: Sender, now: Duration) -> Result<&mut Session, Refusal> {
@@ -617,27 +664,18 @@ impl FtpServer {
                 reply(base)
             }
             op::CALC_FILE_CRC32 => {
-                let crc = match self.resolve(path)? {
-                    Place::Memory(d) => crc32(0, d),
+                let source = match self.resolve(path)? {
+                    Place::Memory(d) => CrcSource::Memory(d.clone()),
                     Place::Disk(p, _) => {
-                        let mut f = fs::File::open(&p).map_err(|e| io_refusal(&e))?;
+                        let f = fs::File::open(&p).map_err(|e| io_refusal(&e))?;
                         if !f.metadata().is_ok_and(|m| m.is_file()) {
                             return Err((FtpError::Fail, None));
                         }
-                        let mut crc = 0;
-                        let mut buf = [0u8; 4096];
-                        loop {
-                            let n = f.read(&mut buf).map_err(|e| io_refusal(&e))?;
-                            if n == 0 {
-                                break;
-                            }
-                            crc = crc32(crc, &buf[..n]);
-                        }
-                        crc
+                        CrcSource::File(f)
                     }
                     _ => return Err((FtpError::Fail, None)),
                 };
-                reply(base.with_data(&crc.to_le_bytes()))
+                Ok(Answer::Crc { source, base })
             }
             _ => Err((FtpError::UnknownCommand, None)),
         }
@@ -752,6 +790,19 @@ pub(super) async fn handle_message(
     match answer {
         Answer::Nothing => {}
         Answer::Reply(p) => link.send_to(&send(p), from).await,
+        Answer::Crc { source, base } => {
+            // A whole file's CRC (a large log takes a while): off the link's task, the server
+            // not locked meanwhile.
+            let Ok(p) = tokio::task::spawn_blocking(move || crc_reply(source, base)).await else {
+                return;
+            };
+            shared
+                .ftp
+                .lock()
+                .unwrap_or_else(|e| e.into_inner())
+                .record(who, &req, p);
+            link.send_to(&send(p), from).await;
+        }
         Answer::Burst {
             session,
             offset,
@@ -869,6 +920,7 @@ mod tests {
     fn reply(a: Answer) -> Payload {
         match a {
             Answer::Reply(p) => p,
+            Answer::Crc { source, base } => crc_reply(source, base),
             other => panic!("not a reply: {other:?}"),
         }
     }
