@@ -83,21 +83,8 @@ pub fn ftp(data: &[u8]) {
         if let Answer::Crc { source, base } = answer {
             let reply = crate::link::ftp::crc_reply(source, base);
             server.record(from, &req, reply);
-        } else if let Answer::Burst {
-            session,
-            offset,
-            seq,
-        } = answer
-        {
-            let (mut at, mut seq, mut sent) = (u64::from(offset), seq, 0);
-            while let Some(p) = server.burst(session, from, at, seq, sent, now) {
-                if p.opcode != crate::link::ftp::op::ACK || p.burst_complete != 0 {
-                    break;
-                }
-                at += u64::from(p.size);
-                sent += usize::from(p.size);
-                seq = seq.wrapping_add(1);
-            }
+        } else if let Answer::Burst(mut cursor) = answer {
+            while server.burst(&mut cursor, from, now).is_some() {}
         }
     }
     assert_eq!(

@@ -203,16 +203,8 @@ impl Payload {
 pub enum Answer {
     /// One reply.
     Reply(Payload),
-    /// A burst read of session `session` from `offset`: the link asks [`FtpServer::burst`]
-    /// for the packets, starting at sequence number `seq`.
-    Burst {
-        /// The session.
-        session: u8,
-        /// Where it starts.
-        offset: u32,
-        /// The first reply's sequence number.
-        seq: u16,
-    },
+    /// A burst read: the link asks [`FtpServer::burst`] for its packets with this cursor.
+    Burst(BurstCursor),
     /// Nothing (a request of opcode NONE).
     Nothing,
     /// A CRC32 to compute over `source` (a whole file: long for a large log, so the link
@@ -224,6 +216,22 @@ pub enum Answer {
         /// The reply, to be filled with the CRC (or made a NAK).
         base: Payload,
     },
+}
+
+/// Where a burst read is: the session, the next packet's offset and sequence number, the bytes
+/// this burst has sent; [`FtpServer::burst`] advances it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BurstCursor {
+    /// The session.
+    pub session: u8,
+    /// The next packet's offset, bytes.
+    pub offset: u64,
+    /// The next packet's sequence number.
+    pub seq: u16,
+    /// Bytes sent in this burst.
+    pub sent: usize,
+    /// The last packet (the burst's end, the file's EOF NAK, an error) has been given.
+    pub done: bool,
 }
 
 /// What a CRC32 request checksums.
@@ -590,11 +598,13 @@ impl FtpServer {
                 if u64::from(req.offset) >= s.size {
                     return Err((FtpError::Eof, None));
                 }
-                Ok(Answer::Burst {
+                Ok(Answer::Burst(BurstCursor {
                     session: req.session,
-                    offset: req.offset,
+                    offset: u64::from(req.offset),
                     seq: base.seq,
-                })
+                    sent: 0,
+                    done: false,
+                }))
             }
             op::WRITE_FILE => {
                 if armed {
@@ -716,45 +726,55 @@ impl FtpServer {
         Ok(out)
     }
 
-    /// The next packet of a burst read at `offset` (sequence number `seq`): data, the last of
-    /// this burst marked, or at the end of the file the EOF NAK. `None` when the session is
-    /// gone (terminated meanwhile).
+    /// The next packet of the burst at `cursor`, sent by `from`: data (the last of this burst
+    /// marked), or at the end of the file the EOF NAK; the cursor moves past it and is `done`
+    /// after the last. `None` when it is done, or the session is gone (terminated meanwhile).
     pub fn burst(
         &mut self,
-        session: u8,
+        cursor: &mut BurstCursor,
         from: Sender,
-        offset: u64,
-        seq: u16,
-        sent: usize,
         now: Duration,
     ) -> Option<Payload> {
-        let s = self.session(session, from, now).ok()?;
+        if cursor.done {
+            return None;
+        }
+        let Ok(s) = self.session(cursor.session, from, now) else {
+            cursor.done = true;
+            return None;
+        };
         let base = Payload {
-            seq,
-            session,
+            seq: cursor.seq,
+            session: cursor.session,
             opcode: op::ACK,
             size: 0,
             req_opcode: op::BURST_READ_FILE,
             burst_complete: 0,
-            offset: offset.min(u64::from(u32::MAX)) as u32,
+            offset: cursor.offset.min(u64::from(u32::MAX)) as u32,
             data: [0; DATA_LEN],
         };
-        if offset >= s.size {
-            return Some(base.nak(FtpError::Eof, None));
-        }
-        let mut buf = [0u8; DATA_LEN];
-        let p = match read_at(s, offset, &mut buf) {
-            Ok(0) => base.nak(FtpError::Eof, None),
-            Ok(n) => {
-                let mut p = base.with_data(&buf[..n]);
-                let end = offset + n as u64 >= s.size;
-                if !end && sent + n >= BURST_BYTES {
-                    p.burst_complete = 1;
+        let p = if cursor.offset >= s.size {
+            base.nak(FtpError::Eof, None)
+        } else {
+            let mut buf = [0u8; DATA_LEN];
+            match read_at(s, cursor.offset, &mut buf) {
+                Ok(0) => base.nak(FtpError::Eof, None),
+                Ok(n) => {
+                    let mut p = base.with_data(&buf[..n]);
+                    let end = cursor.offset + n as u64 >= s.size;
+                    if !end && cursor.sent + n >= BURST_BYTES {
+                        p.burst_complete = 1;
+                    }
+                    p
                 }
-                p
+                Err((e, errno)) => base.nak(e, errno),
             }
-            Err((e, errno)) => base.nak(e, errno),
         };
+        if p.opcode == op::ACK {
+            cursor.offset += u64::from(p.size);
+            cursor.sent += usize::from(p.size);
+        }
+        cursor.seq = cursor.seq.wrapping_add(1);
+        cursor.done = p.opcode != op::ACK || p.burst_complete != 0;
         Some(p)
     }
 }
@@ -803,35 +823,19 @@ pub(super) async fn handle_message(
                 .record(who, &req, p);
             link.send_to(&send(p), from).await;
         }
-        Answer::Burst {
-            session,
-            offset,
-            seq,
-        } => {
-            let (mut at, mut seq, mut sent) = (u64::from(offset), seq, 0usize);
-            loop {
-                let next = shared.ftp.lock().unwrap_or_else(|e| e.into_inner()).burst(
-                    session,
-                    who,
-                    at,
-                    seq,
-                    sent,
-                    shared.started.elapsed(),
-                );
-                let Some(p) = next else { return };
-                link.send_to(&send(p), from).await;
-                if p.opcode != op::ACK || p.burst_complete != 0 {
-                    return;
-                }
-                at += u64::from(p.size);
-                sent += usize::from(p.size);
-                seq = seq.wrapping_add(1);
-                // About 1 MB/s, as the log transfer: a radio link asks for less at a time.
-                if seq % 4 == 0 {
-                    tokio::time::sleep(Duration::from_millis(1)).await;
-                }
+        Answer::Burst(mut cursor) => loop {
+            let next = shared.ftp.lock().unwrap_or_else(|e| e.into_inner()).burst(
+                &mut cursor,
+                who,
+                shared.started.elapsed(),
+            );
+            let Some(p) = next else { return };
+            link.send_to(&send(p), from).await;
+            // About 1 MB/s, as the log transfer: a radio link asks for less at a time.
+            if cursor.seq % 4 == 0 {
+                tokio::time::sleep(Duration::from_millis(1)).await;
             }
-        }
+        },
     }
 }
 
@@ -1008,28 +1012,25 @@ mod tests {
         let r = reply(s.handle(&req(1, op::READ_FILE, sid, 0, &[]), (1, 2), false, T));
         assert_eq!(nak_code(&r), Some(FtpError::InvalidSession as u8));
         // Burst: 239-byte packets from the offset, then EOF.
-        let Answer::Burst {
-            session,
-            offset,
-            seq,
-        } = s.handle(&req(13, op::BURST_READ_FILE, sid, 0, &[]), ME, false, T)
+        let Answer::Burst(mut cursor) =
+            s.handle(&req(13, op::BURST_READ_FILE, sid, 0, &[]), ME, false, T)
         else {
             panic!("no burst")
         };
-        assert_eq!((session, offset, seq), (sid, 0, 14));
-        let (mut at, mut seq, mut got) = (0u64, seq, 0usize);
-        loop {
-            let p = s.burst(session, ME, at, seq, got, T).unwrap();
-            seq += 1;
-            if p.opcode == op::NAK {
-                assert_eq!(p.data[0], FtpError::Eof as u8);
-                break;
+        assert_eq!((cursor.session, cursor.offset, cursor.seq), (sid, 0, 14));
+        let (mut at, mut packets, mut last) = (0u64, 0u16, None);
+        while let Some(p) = s.burst(&mut cursor, ME, T) {
+            assert_eq!(p.seq, 14 + packets);
+            packets += 1;
+            if p.opcode == op::ACK {
+                assert_eq!(u64::from(p.offset), at);
+                at += u64::from(p.size);
             }
-            assert_eq!(u64::from(p.offset), at);
-            at += u64::from(p.size);
-            got += usize::from(p.size);
+            last = Some(p);
         }
-        assert_eq!((at, seq), (1000, 14 + 6));
+        let last = last.unwrap();
+        assert_eq!((last.opcode, last.data[0]), (op::NAK, FtpError::Eof as u8));
+        assert_eq!((at, packets), (1000, 6));
         let r = ask(
             &mut s,
             req(30, op::TERMINATE_SESSION, sid, 0, &[]),
