@@ -140,6 +140,12 @@ impl Contacts {
         self.ground.height(&kin.part(part).p, &self.normal) > self.reach[Self::slot(part)] + 1e-6
     }
 
+    /// [`clear`](Self::clear) of each part, by its slot.
+    #[inline]
+    fn clear_parts(&self, kin: &Kinematics) -> [bool; 2] {
+        [Part::Tgp, Part::Fp].map(|part| self.clear(kin, part))
+    }
+
     /// The contact points.
     pub fn points(&self) -> &[ContactPoint] {
         &self.points
@@ -180,7 +186,7 @@ impl Contacts {
 
     /// Adds the contact forces in `kin` to `wrenches`.
     pub fn add_forces(&self, kin: &Kinematics, wrenches: &mut Wrenches) {
-        let clear = [Part::Tgp, Part::Fp].map(|part| self.clear(kin, part));
+        let clear = self.clear_parts(kin);
         for c in &self.points {
             if clear[Self::slot(c.part)] {
                 continue;
@@ -193,7 +199,7 @@ impl Contacts {
 
     /// Total normal force and the number of points touching, in `kin`.
     pub fn load(&self, kin: &Kinematics) -> (f64, usize) {
-        let clear = [Part::Tgp, Part::Fp].map(|part| self.clear(kin, part));
+        let clear = self.clear_parts(kin);
         self.points
             .iter()
             .filter(|c| !clear[Self::slot(c.part)])
@@ -208,7 +214,7 @@ impl Contacts {
         let (kt, mu) = (self.params.tangential_stiffness, self.params.friction);
         // A part clear of the ground has no point in contact: no anchors (as each point's own
         // test would find, without computing it).
-        let clear = [Part::Tgp, Part::Fp].map(|part| self.clear(kin, part));
+        let clear = self.clear_parts(kin);
         for i in 0..self.points.len() {
             let c = self.points[i];
             if clear[Self::slot(c.part)] {

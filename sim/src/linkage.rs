@@ -44,6 +44,14 @@ pub enum LinkageError {
     },
 }
 
+/// The error for joint angles out of the linkage's reach.
+fn out_of_reach(joint: Pair) -> LinkageError {
+    LinkageError::OutOfReach {
+        roll: joint[0],
+        pitch: joint[1],
+    }
+}
+
 /// The two-servo linkage.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Linkage {
@@ -205,7 +213,9 @@ impl Linkage {
     /// Joint angles (roll, pitch) → servo angles (β_roll, β_pitch), closed form: each horn tip
     /// lies on a circle that meets the sphere of radius `l` about its attach point.
     pub fn inverse(&self, joint: &Pair) -> Result<Pair, LinkageError> {
-        let horns = self.solve(&JointTrig::new(joint), joint)?;
+        let horns = self
+            .solve(&JointTrig::new(joint))
+            .ok_or_else(|| out_of_reach(*joint))?;
         Ok(HornAngles(horns).beta())
     }
 
@@ -213,32 +223,38 @@ impl Linkage {
     /// needs them at every evaluation: the trigonometry of the joint and of the horns is computed
     /// once for both (the horns' sine and cosine follow from the closed form, no `sin_cos`).
     pub fn inverse_and_jacobian(&self, joint: &Pair) -> Result<(Pair, Matrix2<f64>), LinkageError> {
-        let trig = JointTrig::new(joint);
-        let horns = self.solve(&trig, joint)?;
-        let (_, dg_dbeta, dg_dx) = self.residual_at(&trig, &horns);
-        let jac = -(dg_dx.try_inverse().unwrap_or_else(Matrix2::zeros)) * dg_dbeta;
-        Ok((HornAngles(horns).beta(), jac))
+        let (horns, jac) = self
+            .solve_with_jacobian(&JointTrig::new(joint))
+            .ok_or_else(|| out_of_reach(*joint))?;
+        Ok((horns.beta(), jac))
     }
 
     /// The horns' angles and the Jacobian `∂(roll, pitch)/∂(β_roll, β_pitch)` at the joint angles
     /// given by their sines and cosines (`[sin, cos]` of roll, then of pitch) — what the simulator
     /// needs at every evaluation, without one trigonometric call: the joint's from the relative
-    /// rotation, the horns' from the closed form. `joint` only names the configuration in an
-    /// error.
+    /// rotation, the horns' from the closed form (the angles are taken only to name the
+    /// configuration in an error).
     pub fn solve_at(
         &self,
         roll: [f64; 2],
         pitch: [f64; 2],
-        joint: &Pair,
     ) -> Result<(HornAngles, Matrix2<f64>), LinkageError> {
-        let trig = JointTrig::from_sin_cos(roll, pitch);
-        let horns = self.solve(&trig, joint)?;
-        let (_, dg_dbeta, dg_dx) = self.residual_at(&trig, &horns);
-        let jac = -(dg_dx.try_inverse().unwrap_or_else(Matrix2::zeros)) * dg_dbeta;
-        Ok((HornAngles(horns), jac))
+        self.solve_with_jacobian(&JointTrig::from_sin_cos(roll, pitch))
+            .ok_or_else(|| {
+                out_of_reach(Pair::new(roll[0].atan2(roll[1]), pitch[0].atan2(pitch[1])))
+            })
     }
 
-    fn solve(&self, trig: &JointTrig, joint: &Pair) -> Result<[Horn; 2], LinkageError> {
+    /// [`solve`](Self::solve) and the Jacobian there.
+    fn solve_with_jacobian(&self, trig: &JointTrig) -> Option<(HornAngles, Matrix2<f64>)> {
+        let horns = self.solve(trig)?;
+        let (_, dg_dbeta, dg_dx) = self.residual_at(trig, &horns);
+        let jac = -(dg_dx.try_inverse().unwrap_or_else(Matrix2::zeros)) * dg_dbeta;
+        Some((HornAngles(horns), jac))
+    }
+
+    /// The horns where the joint is at `trig`; `None` beyond the linkage's reach.
+    fn solve(&self, trig: &JointTrig) -> Option<[Horn; 2]> {
         let mut horns = [Horn::default(); 2];
         for (servo, horn) in horns.iter_mut().enumerate() {
             let d = self.shaft(servo) - trig.ry(&trig.rx(&self.attach_tgp(servo)));
@@ -248,10 +264,7 @@ impl Linkage {
             let (p, q) = (a.dot(&d), b.dot(&d));
             let r = (p * p + q * q).sqrt(); // p, q are lengths of the linkage: no overflow
             if r.is_nan() || r <= 0.0 || (k / r).abs() > 1.0 || !k.is_finite() {
-                return Err(LinkageError::OutOfReach {
-                    roll: joint[0],
-                    pitch: joint[1],
-                });
+                return None;
             }
             // The solutions are β = γ ± δ with γ = atan2(q, p) and δ = acos(k/r); the one nearer
             // zero (the larger cosine) is the mechanism's. Only their sines and cosines are
@@ -268,7 +281,7 @@ impl Linkage {
             };
             *horn = if plus.cos >= minus.cos { plus } else { minus };
         }
-        Ok(horns)
+        Some(horns)
     }
 
     /// Residuals `|H − A|² − l²` and their derivatives with respect to servo and joint angles.

@@ -250,11 +250,9 @@ impl Plant {
                 0.0
             }
         });
-        // (The joint angles would only name the configuration in the error, which is not
-        // kept.)
         let linkage = self
             .linkage
-            .solve_at(sc[0], sc[1], &Pair::zeros())
+            .solve_at(sc[0], sc[1])
             .ok()
             .map(|(horns, jac)| (horns, jac.try_inverse()));
         JointState { xd, stop, linkage }
