@@ -291,6 +291,11 @@ pub struct Commander {
     follow: modes::Follow,
 }
 
+/// An angle in [−π, π), rad.
+fn wrap_pi(a: f64) -> f64 {
+    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+}
+
 fn hold_at(p: V3, yaw: f64) -> PositionSetpoint {
     PositionSetpoint {
         position: p,
@@ -649,9 +654,7 @@ impl Commander {
             // Heading changes are slewed (a step would saturate the yaw loop of both parts):
             // the automatic modes at MPC_YAWRAUTO_MAX, offboard setpoints and the sticks at
             // MC_YAWRATE_MAX, as PX4 limits them.
-            let err = (sp.yaw - self.yaw_out + std::f64::consts::PI)
-                .rem_euclid(std::f64::consts::TAU)
-                - std::f64::consts::PI;
+            let err = wrap_pi(sp.yaw - self.yaw_out);
             let rate = match self.mode {
                 FlightMode::Offboard
                 | FlightMode::Position

@@ -31,8 +31,8 @@ impl Commander {
         mission.or(self.follow_target()).or(self.roi)
     }
 
-    /// Turns `sp` towards the region of interest (in Hold and Mission, the modes whose heading
-    /// is free; not on top of it) and pitches the fuselage at it while flying; back to level
+    /// Turns `sp` towards the region of interest (in Hold, Mission and Follow Me, the modes
+    /// whose heading is free; not on top of it) and pitches the fuselage at it while flying; back to level
     /// once it is released.
     pub(in crate::commander) fn look_at_roi(&mut self, est: &Estimate, sp: &mut PositionSetpoint) {
         let Some(roi) = self.region_of_interest().filter(|_| !self.landed) else {
@@ -43,7 +43,12 @@ impl Commander {
         };
         let d: V3 = roi - est.position;
         let h = d.xy().norm();
-        if h > 1.0 && matches!(self.mode, FlightMode::Hold | FlightMode::Mission) {
+        if h > 1.0
+            && matches!(
+                self.mode,
+                FlightMode::Hold | FlightMode::Mission | FlightMode::FollowTarget
+            )
+        {
             self.yaw = d[1].atan2(d[0]);
             sp.yaw = self.yaw;
         }

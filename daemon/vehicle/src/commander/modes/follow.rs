@@ -21,7 +21,7 @@ use t3_core::Estimate;
 use t3_core::position_control::PositionSetpoint;
 
 use crate::commander::leg::ACCEL;
-use crate::commander::{Commander, FlightMode, Guidance, Outcome, V3};
+use crate::commander::{Commander, FlightMode, Guidance, Outcome, V3, wrap_pi as wrap};
 
 /// No fix for this long: the target is lost, s.
 pub const TARGET_LOST: f64 = 3.0;
@@ -86,10 +86,6 @@ pub(in crate::commander) struct Track {
 pub(in crate::commander) struct Follow {
     /// The angle (from north, about the target) the vehicle is at now, rad.
     bearing: Option<f64>,
-}
-
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
 impl Track {
@@ -185,11 +181,15 @@ impl Commander {
         }
         let t = self.target.filter(|t| !t.lost)?;
         let mut p = t.at(self.now);
-        let home_z = self.home.map_or(0.0, |h| h[2]);
         if self.params.follow.altitude_mode != 2 || !p[2].is_finite() {
-            p[2] = home_z;
+            p[2] = self.home_z();
         }
         Some(p)
+    }
+
+    /// Home's height, NED z (the origin's before an arming sets it).
+    fn home_z(&self) -> f64 {
+        self.home.map_or(0.0, |h| h[2])
     }
 
     pub(in crate::commander) fn fly_follow(
@@ -199,7 +199,7 @@ impl Commander {
         est: &Estimate,
     ) -> Guidance {
         let f = self.params.follow;
-        let home_z = self.home.map_or(est.position[2], |h| h[2]);
+        let home_z = self.home_z();
         if let Some(t) = self.target.as_mut()
             && !t.lost
             && now - t.at >= TARGET_LOST
@@ -234,14 +234,11 @@ impl Commander {
                 let bearing = wrap(bearing + turn);
                 self.follow.bearing = Some(bearing);
                 let (s, c) = bearing.sin_cos();
-                // Above the target's own altitude only in mode 2, and never below MIN_HEIGHT
-                // over home whatever the target reports (a phone's GNSS altitude, or MAVSDK's
-                // 0 m AMSL, can be far below the ground; PX4 keeps a minimum too).
-                let z = match (f.altitude_mode, t.position[2].is_finite()) {
-                    (2, true) => p[2] - f.height,
-                    _ => home_z - f.height,
-                }
-                .min(home_z - MIN_HEIGHT);
+                // Above the target's place (its own altitude only in mode 2: see
+                // `follow_target`), and never below MIN_HEIGHT over home whatever the target
+                // reports (a phone's GNSS altitude, or MAVSDK's 0 m AMSL, can be far below the
+                // ground; PX4 keeps a minimum too).
+                let z = (p[2] - f.height).min(home_z - MIN_HEIGHT);
                 let place = V3::new(p[0] + dist * c, p[1] + dist * s, z);
                 let w = if dt > 0.0 { turn / dt } else { 0.0 };
                 let v =
@@ -287,13 +284,7 @@ impl Commander {
         if off.norm() > LEASH {
             position = est.position + off * (LEASH / off.norm());
         }
-        // Facing the target (not when over it).
-        if let Some(p) = target {
-            let d = p - est.position;
-            if d.xy().norm() > 1.0 {
-                self.yaw = d[1].atan2(d[0]);
-            }
-        }
+        // Facing the target: `look_at_roi`, the target being the region of interest.
         Guidance {
             setpoint: Some(PositionSetpoint {
                 position,
