@@ -95,8 +95,15 @@ pub fn parameters_json() -> String {
 }
 
 impl Metadata {
+    /// The files, made once per process (they depend on the parameter table and the version
+    /// only; a link setup — or a fuzz input — no longer makes them again).
+    pub fn get() -> &'static Self {
+        static METADATA: std::sync::OnceLock<Metadata> = std::sync::OnceLock::new();
+        METADATA.get_or_init(Self::build)
+    }
+
     /// Makes the files.
-    pub fn build() -> Self {
+    fn build() -> Self {
         let parameters: Arc<[u8]> = Arc::from(parameters_json().into_bytes());
         let general = json!({
             "version": 1,
@@ -132,7 +139,7 @@ mod tests {
 
     #[test]
     fn every_parameter_is_described_with_its_range_and_default() {
-        let m = Metadata::build();
+        let m = Metadata::get();
         let general: serde_json::Value = serde_json::from_slice(&m.files[0].1).unwrap();
         let types = general["metadataTypes"].as_array().unwrap();
         assert_eq!(types[0]["type"], 1);

@@ -231,7 +231,7 @@ struct Shared {
     shell: Mutex<shell::ShellInput>,
     /// The MAVLink FTP server and the component-information files it serves.
     ftp: Mutex<ftp::FtpServer>,
-    metadata: metadata::Metadata,
+    metadata: &'static metadata::Metadata,
     /// A sensor calibration is running (one at a time).
     calibrating: std::sync::atomic::AtomicBool,
 }

@@ -169,20 +169,20 @@ pub(super) async fn handle(shared: &Shared, msg: MavMessage) {
         // the velocity (bit 1, finite) only when given. Kept by the commander whatever the
         // mode.
         MavMessage::FOLLOW_TARGET(m) if m.est_capabilities & 1 != 0 => {
-            let alt = f64::from(m.alt);
-            let Some(mut p) = command::local_target(
+            // A non-finite altitude is no altitude (NaN stays NaN in `local_target`).
+            let alt = Some(f64::from(m.alt))
+                .filter(|a| a.is_finite())
+                .unwrap_or(f64::NAN);
+            let Some(p) = command::local_target(
                 &s,
                 f64::from(m.lat) * 1e-7,
                 f64::from(m.lon) * 1e-7,
-                if alt.is_finite() { alt } else { f64::NAN },
+                alt,
                 mav::MavFrame::MAV_FRAME_GLOBAL,
             )
             .filter(|p| p[0].is_finite() && p[1].is_finite()) else {
                 return;
             };
-            if !alt.is_finite() {
-                p[2] = f64::NAN;
-            }
             let velocity = (m.est_capabilities & 2 != 0)
                 .then(|| v3(m.vel[0], m.vel[1], m.vel[2]))
                 .flatten()

@@ -28,7 +28,7 @@ pub(in crate::link) fn shared_state(
         }
     }
     let _ = missions.take_changed(); // the flight thread has them already
-    let metadata = metadata::Metadata::build();
+    let metadata = metadata::Metadata::get();
     let mut ftp = ftp::FtpServer::new();
     ftp.mount_memory(metadata::MOUNT, metadata.files.clone());
     if let Some(dir) = &setup.log_dir {
