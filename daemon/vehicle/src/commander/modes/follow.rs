@@ -107,7 +107,7 @@ impl Commander {
         let v = fix.velocity.filter(|v| v.iter().all(|c| c.is_finite()));
         let gain = (1.0 - self.params.follow.responsiveness).clamp(0.05, 1.0);
         let now = self.now;
-        let track = match self.target {
+        let mut track = match self.target {
             Some(t) if !t.lost && now - t.at < TARGET_LOST => {
                 let dt = now - t.at;
                 let predicted = t.at(now);
@@ -145,7 +145,6 @@ impl Commander {
                 lost: false,
             },
         };
-        let mut track = track;
         if !track.velocity[2].is_finite() {
             track.velocity[2] = 0.0;
         }
