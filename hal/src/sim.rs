@@ -554,7 +554,7 @@ impl Hal for SimHal {
         let mut tick = Tick::default();
         let (mut tgp, mut fp) = (ImuAccumulator::default(), ImuAccumulator::default());
         for _ in 0..self.steps_per_tick {
-            let out = *self.world.step(&input)?;
+            let out = self.world.step(&input)?;
             if let Some(s) = out.imu_tgp {
                 tgp.add(&ImuSample {
                     t: stamp(s.t),

@@ -558,7 +558,7 @@ impl Wrenches {
 }
 
 /// Constrained accelerations and the constraint multipliers of one evaluation.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Accelerations {
     /// `q̈`.
     pub qdd: Vec12,

@@ -248,9 +248,25 @@ impl SensorSuite {
 
     /// Samples the sensors due at physics step `step` (time `truth.t`).
     pub fn sample(&mut self, step: u64, truth: &Truth) -> SensorOutputs {
+        let mut out = SensorOutputs::default();
+        self.sample_into(step, truth, &mut out);
+        out
+    }
+
+    /// [`sample`](Self::sample) into `out` (every field written: a sensor not due is `None`).
+    pub fn sample_into(&mut self, step: u64, truth: &Truth, out: &mut SensorOutputs) {
         let t = truth.t;
         let dt = self.dt;
-        let mut out = SensorOutputs::default();
+        // Every field written: a sensor not due is `None`.
+        *out = SensorOutputs {
+            imu_tgp: None,
+            imu_fp: None,
+            gps: None,
+            baro: None,
+            mag: None,
+            servo: None,
+            battery: None,
+        };
         if self.imu_tgp.sched.due(step) {
             out.imu_tgp = Some(self.imu_tgp.sample(t, &truth.tgp, self.gravity));
         }
@@ -336,6 +352,5 @@ impl SensorSuite {
                 current: truth.battery.current + self.battery.current_noise * rng.normal(),
             });
         }
-        out
     }
 }

@@ -165,7 +165,7 @@ struct ForceReport {
 /// What an evaluation's joint torques depend on besides the servo command: the joint's state
 /// and the linkage solved there. Kept from the truth's evaluation, it makes the next step's
 /// first stage under a new servo command without a second kinematics, linkage or force model.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 struct JointState {
     /// Joint rates, rad/s.
     xd: Pair,
@@ -419,7 +419,7 @@ impl World {
         if let Some(c) = world.contacts.as_mut() {
             c.update_anchors(&Kinematics::new(&world.state));
         }
-        (world.truth, world.k1) = world.compute_truth(&Input::default());
+        world.compute_truth(&Input::default());
         Ok(world)
     }
 
@@ -454,7 +454,7 @@ impl World {
                 .wrenches(kin, &thrust_at(tau), input, &wind, contacts, false)
                 .0
         };
-        let next = match self.k1.take() {
+        let next = match self.k1.as_ref() {
             Some(first) if tc > 0.0 => {
                 let k1 = if first.servo == input.servo {
                     first.acc
@@ -473,15 +473,35 @@ impl World {
         self.t = self.step as f64 * dt;
         self.check()?;
         // One kinematics of the new state serves the contacts' anchors and the truth's
-        // evaluation (they were computed twice).
-        let kin = Kinematics::new(&self.state);
+        // evaluation (they were computed twice); it is made where the next step's first stage
+        // keeps it, and the truth and the sensors' outputs are written in place (each was a
+        // copy of some hundred bytes a step).
+        let first = self.k1.insert(FirstStage {
+            servo: input.servo,
+            acc: Accelerations::default(),
+            kin: Kinematics::new(&self.state),
+            base: Wrenches::default(),
+            joint: JointState::default(),
+        });
         if let Some(c) = self.contacts.as_mut() {
-            c.update_anchors(&kin);
+            c.update_anchors(&first.kin);
         }
         self.wind.step(dt);
         self.battery.step(&self.thrust, dt);
-        (self.truth, self.k1) = self.compute_truth_at(input, &kin);
-        self.outputs = self.sensors.sample(self.step, &self.truth);
+        Self::truth_into(
+            &self.plant,
+            &self.state,
+            self.t,
+            self.thrust,
+            &self.wind,
+            &self.battery,
+            self.contacts.as_ref(),
+            input,
+            first,
+            &mut self.truth,
+        );
+        self.sensors
+            .sample_into(self.step, &self.truth, &mut self.outputs);
         Ok(&self.outputs)
     }
 
@@ -517,66 +537,85 @@ impl World {
         Ok(())
     }
 
-    fn compute_truth(&self, input: &Input) -> (Truth, Option<FirstStage>) {
-        self.compute_truth_at(input, &Kinematics::new(&self.state))
+    fn compute_truth(&mut self, input: &Input) {
+        let first = self.k1.insert(FirstStage {
+            servo: input.servo,
+            acc: Accelerations::default(),
+            kin: Kinematics::new(&self.state),
+            base: Wrenches::default(),
+            joint: JointState::default(),
+        });
+        Self::truth_into(
+            &self.plant,
+            &self.state,
+            self.t,
+            self.thrust,
+            &self.wind,
+            &self.battery,
+            self.contacts.as_ref(),
+            input,
+            first,
+            &mut self.truth,
+        );
     }
 
-    /// [`compute_truth`](Self::compute_truth) with the kinematics of the present state.
-    fn compute_truth_at(&self, input: &Input, kin: &Kinematics) -> (Truth, Option<FirstStage>) {
-        let plant = &self.plant;
-        let wind = self.wind.velocity();
-        let contacts = self.contacts.as_ref();
-        let thrust = self.thrust;
-        let base = plant.base_wrenches(kin, &thrust, &wind, contacts);
-        let joint = plant.joint_state(kin);
-        let (wrenches, report) = plant.with_joint(kin, base, &joint, input, true);
-        let acc = plant.model.accelerations(&self.state, kin, &wrenches);
-        let kin = *kin;
-        let body = |part: Part| {
+    /// The truth at `state` (kinematics `first.kin`) under `input`, into `truth`; the
+    /// evaluation's forces, joint state and accelerations into `first`, the next step's first
+    /// stage. Written in place: the truth and the stage are some hundred bytes each.
+    #[allow(clippy::too_many_arguments)]
+    fn truth_into(
+        plant: &Plant,
+        state: &State,
+        t: f64,
+        thrust: [f64; 4],
+        wind: &Wind,
+        battery: &Battery,
+        contacts: Option<&Contacts>,
+        input: &Input,
+        first: &mut FirstStage,
+        truth: &mut Truth,
+    ) {
+        let wind = wind.velocity();
+        let kin = &first.kin;
+        first.servo = input.servo;
+        first.base = plant.base_wrenches(kin, &thrust, &wind, contacts);
+        first.joint = plant.joint_state(kin);
+        let (wrenches, report) = plant.with_joint(kin, first.base, &first.joint, input, true);
+        first.acc = plant.model.accelerations(state, kin, &wrenches);
+        let acc = &first.acc;
+        let body = |part: Part, out: &mut BodyTruth| {
             let b = kin.part(part);
             let o = part.offset();
-            let qdd = acc.qdd;
+            let qdd = &acc.qdd;
             let euler_acc = Vec3::new(qdd[o + 3], qdd[o + 4], qdd[o + 5]);
-            BodyTruth {
+            *out = BodyTruth {
                 position_ned: b.p,
                 velocity_ned: b.v,
                 acceleration_ned: Vec3::new(qdd[o], qdd[o + 1], qdd[o + 2]),
                 rotation: b.r,
-                euler: self.state.euler(part),
+                euler: state.euler(part),
                 rates_frd: b.omega,
                 angular_acceleration_frd: b.w * euler_acc + b.w_dot_rate,
-            }
+            };
         };
-        let c = plant.model.constraint(&kin);
-        let truth = Truth {
-            t: self.t,
-            tgp: body(Part::Tgp),
-            fp: body(Part::Fp),
-            joint: JointTruth {
-                angles: kin.joint_angles(),
-                rates: kin.joint_rates(),
-                reaction: plant.model.joint_reaction(&kin, &acc.lambda),
-                servo_torque_on_fp: report.servo_on_fp,
-                stop_torque_on_fp: report.stop_on_fp,
-            },
-            servo: report.servo,
-            motor_thrust: self.thrust,
-            battery: self.battery.truth(),
-            wind_ned: wind,
-            residual_point: c.fixed_rows::<3>(0).norm(),
-            residual_rotation: c[3],
-            ground_load: contacts.map(|c| c.load(&kin)).unwrap_or((0.0, 0)),
+        body(Part::Tgp, &mut truth.tgp);
+        body(Part::Fp, &mut truth.fp);
+        let c = plant.model.constraint(kin);
+        truth.t = t;
+        truth.joint = JointTruth {
+            angles: kin.joint_angles(),
+            rates: kin.joint_rates(),
+            reaction: plant.model.joint_reaction(kin, &acc.lambda),
+            servo_torque_on_fp: report.servo_on_fp,
+            stop_torque_on_fp: report.stop_on_fp,
         };
-        (
-            truth,
-            Some(FirstStage {
-                servo: input.servo,
-                acc,
-                kin,
-                base,
-                joint,
-            }),
-        )
+        truth.servo = report.servo;
+        truth.motor_thrust = thrust;
+        truth.battery = battery.truth();
+        truth.wind_ned = wind;
+        truth.residual_point = c.fixed_rows::<3>(0).norm();
+        truth.residual_rotation = c[3];
+        truth.ground_load = contacts.map(|c| c.load(kin)).unwrap_or((0.0, 0));
     }
 
     /// Simulation time, s.
