@@ -40,7 +40,12 @@ impl Battery {
     pub fn step(&mut self, thrust: &[f64; 4], dt: f64) {
         let power: f64 = thrust
             .iter()
-            .map(|f| self.power_coeff * f.max(0.0).powf(1.5))
+            .map(|f| {
+                // f^1.5 as f·√f: a square root instead of `powf` (which was 1.3 % of a
+                // lockstep run), equal to within an ulp or two.
+                let f = f.max(0.0);
+                self.power_coeff * (f * f.sqrt())
+            })
             .sum();
         let v_oc = self.open_circuit();
         // Terminal voltage from the last current (no algebraic loop); current from the power.

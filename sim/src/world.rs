@@ -224,9 +224,12 @@ impl Plant {
     fn joint_state(&self, kin: &Kinematics) -> JointState {
         let v = &self.vehicle;
         let rel = kin.fp.r.transpose() * kin.tgp.r;
+        // Each pair is a sine and a cosine up to rounding (entries of a rotation), so its norm
+        // is within an ulp of 1: `sqrt` of the sum of squares needs none of `hypot`'s scaling
+        // against overflow (which was 1.5 % of a lockstep run).
         let unit = |s: f64, c: f64| {
-            let n = s.hypot(c);
-            [s / n, c / n]
+            let inv = 1.0 / (s * s + c * c).sqrt();
+            [s * inv, c * inv]
         };
         let sc = [
             unit(-rel[(1, 2)], rel[(1, 1)]),
