@@ -229,6 +229,14 @@ impl Linkage {
         Ok((horns.beta(), jac))
     }
 
+    /// The Jacobian of [`inverse_and_jacobian`](Self::inverse_and_jacobian) alone (the servo
+    /// angles are not taken: no `atan2`), for a controller mapping joint torques to shafts.
+    pub fn jacobian_at_joint(&self, joint: &Pair) -> Result<Matrix2<f64>, LinkageError> {
+        self.solve_with_jacobian(&JointTrig::new(joint))
+            .map(|(_, jac)| jac)
+            .ok_or_else(|| out_of_reach(*joint))
+    }
+
     /// The horns' angles and the Jacobian `∂(roll, pitch)/∂(β_roll, β_pitch)` at the joint angles
     /// given by their sines and cosines (`[sin, cos]` of roll, then of pitch) — what the simulator
     /// needs at every evaluation, without one trigonometric call: the joint's from the relative

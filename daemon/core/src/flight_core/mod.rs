@@ -236,8 +236,22 @@ impl FlightCore {
 
     /// The joint's rotation from the TGP frame to the FP frame.
     fn joint_rotation(&self) -> nalgebra::Rotation3<f64> {
-        nalgebra::Rotation3::from_euler_angles(0.0, self.joint[1], 0.0)
-            * nalgebra::Rotation3::from_euler_angles(self.joint[0], 0.0, 0.0)
+        // `Ry(pitch)·Rx(roll)` written out: two `sin_cos` instead of the six of two
+        // `from_euler_angles` (their other terms are products with exact zeros and ones, so
+        // the entries are the same bits).
+        let (sr, cr) = self.joint[0].sin_cos();
+        let (sp, cp) = self.joint[1].sin_cos();
+        nalgebra::Rotation3::from_matrix_unchecked(M3::new(
+            cp,
+            sp * sr,
+            sp * cr,
+            0.0,
+            cr,
+            -sr,
+            -sp,
+            cp * sr,
+            cp * cr,
+        ))
     }
 
     /// The tick as the estimators use it: a failed IMU's sample replaced by the other's, rotated

@@ -42,7 +42,7 @@ impl FlightCore {
 
     /// Shaft torques for joint torques `q` on the Cardan angles (`q = J⁻ᵀ·τ_β` ⇒ `τ_β = Jᵀ·q`).
     pub(super) fn shaft_torque(&self, q: &Vector2<f64>) -> Option<Vector2<f64>> {
-        let (_, j) = self.linkage.inverse_and_jacobian(&self.joint).ok()?;
+        let j = self.linkage.jacobian_at_joint(&self.joint).ok()?;
         Some((j.transpose() * q).map(|t| t.clamp(-self.servo_stall, self.servo_stall)))
     }
 
