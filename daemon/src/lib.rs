@@ -26,7 +26,7 @@
 //! - [`fuzzing`]: the fuzz targets' entry points.
 
 pub use t3_core as core;
-pub use t3_lockstep::{batch, mission_run, report, scenario};
+pub use t3_lockstep::{batch, campaign, mission_run, report, scenario};
 pub use t3_log::{flight_log, replay, ulog};
 pub use t3_vehicle::{commander, failsafe, flight_loop, params, preflight, status};
 

@@ -71,6 +71,11 @@ pub struct WorldParams {
     pub origin_altitude: f64,
     /// Initial placement.
     pub start: Start,
+    /// Where the fuselage's centre of mass really is, from where the vehicle description puts
+    /// it, FP frame, m (a mis-loaded fuselage: a payload off-centre). The joint, the landing
+    /// gear and the FP's sensors stay where they are on the airframe; the flight software
+    /// does not know of it. At most 0.2 m.
+    pub fp_com_offset: Vec3,
 }
 
 impl Default for WorldParams {
@@ -91,6 +96,7 @@ impl Default for WorldParams {
                 yaw: 0.0,
                 tgp_level: false,
             },
+            fp_com_offset: Vec3::zeros(),
         }
     }
 }
@@ -363,7 +369,30 @@ impl World {
                 reason: format!("slope must be finite and below 68°: {g:?}"),
             });
         }
+        let d = params.fp_com_offset;
+        if !(d.iter().all(|x| x.is_finite()) && d.norm() <= 0.2) {
+            return Err(SimError::InvalidParam {
+                name: "fp_com_offset",
+                reason: format!("must be finite and at most 0.2 m, got {:?}", d.as_slice()),
+            });
+        }
+        // The FP's centre of mass moved by d: everything fixed to the fuselage and placed from
+        // its centre of mass (the joint, the landing gear, the FP's IMU and GNSS antenna) is
+        // d nearer it.
+        let shifted;
+        let vehicle = if d == Vec3::zeros() {
+            vehicle
+        } else {
+            let mut v = vehicle.clone();
+            let sub = |p: &mut [f64; 3]| (0..3).for_each(|i| p[i] -= d[i]);
+            v.landing_gear.points.iter_mut().for_each(sub);
+            sub(&mut v.sensors.imu_fp.position);
+            sub(&mut v.sensors.gps.position);
+            shifted = v;
+            &shifted
+        };
         let mut model = Model::from_vehicle(vehicle);
+        model.r_f -= d;
         model.joint_model = params.joint_model;
         model.solver = params.solver;
         model.baumgarte = params.baumgarte;

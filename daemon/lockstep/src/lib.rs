@@ -10,6 +10,7 @@
 //!   [`t3_vehicle::flight_loop::FlightLoop::step`].
 
 pub mod batch;
+pub mod campaign;
 pub mod edges;
 pub mod mission_run;
 pub mod report;

@@ -12,7 +12,7 @@ use t3_hal::sim::{Pacing, SimHal, SimHalConfig};
 use t3_mission::{Fence, MissionItem, Plan, cmd, frame};
 
 use crate::edges::Lockstep;
-use crate::scenario::{GnssGrade, scenario_vehicle};
+use crate::scenario::scenario_vehicle;
 use t3_core::FuselageMode;
 use t3_vehicle::commander::{FlightMode, Outcome, Request};
 use t3_vehicle::flight_loop::FlightLoop;
@@ -21,7 +21,7 @@ mod options;
 mod result;
 mod track;
 
-pub use options::{FAULT_KINDS, FaultSpec, InjectedFault, RunOptions};
+pub use options::{FAULT_KINDS, FaultSpec, InjectedFault, RunOptions, VehicleDispersion};
 pub use result::{RunError, RunResult, RunSample, WaypointResult};
 use track::{planned_track, tilt_deg, to_segment};
 
@@ -44,9 +44,26 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     let fence = Fence::from_items(&plan.fence, &frame_home);
     let return_alt = 10.0;
     let planned = planned_track(&plan.mission, &home, return_alt, &plan.rally);
-    let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), GnssGrade::Rtk);
+    opts.dispersion.validate().map_err(RunError::Dispersion)?;
+    if !(opts.gust_m_s.is_finite() && (0.0..=10.0).contains(&opts.gust_m_s)) {
+        return Err(RunError::Dispersion(format!(
+            "gusts: {} m/s is outside 0..=10",
+            opts.gust_m_s
+        )));
+    }
+    if let Some(b) = opts.battery_remaining
+        && !(b.is_finite() && (0.0..=1.0).contains(&b))
+    {
+        return Err(RunError::Dispersion(format!(
+            "battery: {b} is not a fraction in 0..=1"
+        )));
+    }
+    // The flight software flies the vehicle's description; the simulator flies it as dispersed.
+    let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), opts.gnss);
+    let sim_vehicle = opts.dispersion.apply(&vehicle);
     let mut world = t3_sim::world::WorldParams {
         seed: opts.seed,
+        fp_com_offset: t3_sim::math::Vec3::from(opts.dispersion.fp_cg_offset_m),
         ..Default::default()
     };
     world.dt = 1.0 / opts.physics_hz;
@@ -55,8 +72,9 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
         let d = from_deg.to_radians();
         world.wind.steady_ned = t3_sim::math::Vec3::new(-speed * d.cos(), -speed * d.sin(), 0.0);
     }
+    world.wind.gust_std = opts.gust_m_s;
     let mut hal = SimHal::new(
-        &vehicle,
+        &sim_vehicle,
         SimHalConfig {
             pacing: match opts.speed {
                 Some(speed) => Pacing::RealTime { speed },
@@ -72,6 +90,9 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
             ..SimHalConfig::default()
         },
     )?;
+    if let Some(b) = opts.battery_remaining {
+        hal.world_mut().battery_mut().set_remaining(b);
+    }
     let mut fl = FlightLoop::new(&vehicle);
     fl.set_utc_at_zero(opts.utc_start);
     let logger = match &opts.log_dir {

@@ -35,6 +35,77 @@ pub struct RunOptions {
     pub faults: Vec<FaultSpec>,
     /// Parameters set before the flight (name, value), as over MAVLink.
     pub params: Vec<(String, f64)>,
+    /// The GNSS the vehicle flies with.
+    pub gnss: crate::scenario::GnssGrade,
+    /// Gusts on the steady wind: their standard deviation, m/s (0: none).
+    pub gust_m_s: f64,
+    /// The battery's charge at take-off, a fraction (`None`: full).
+    pub battery_remaining: Option<f64>,
+    /// How the simulated vehicle differs from its description; the flight software flies the
+    /// description, as on a real airframe.
+    pub dispersion: VehicleDispersion,
+}
+
+/// How the simulated vehicle differs from its description (a campaign's draws, `t3d mission
+/// run --tgp-mass … --fp-cg …`).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct VehicleDispersion {
+    /// The thrust part's mass, kg (its inertia scaled with it).
+    pub tgp_mass_kg: Option<f64>,
+    /// The fuselage's mass, kg (its inertia scaled with it).
+    pub fp_mass_kg: Option<f64>,
+    /// The fuselage's centre of mass off its described place, FP frame (x forward, y right,
+    /// z down), m.
+    pub fp_cg_offset_m: [f64; 3],
+    /// Turn-on accelerometer bias of each IMU, m/s²: the standard deviation each axis's bias is
+    /// drawn with (from the run's seed).
+    pub accel_bias_m_s2: Option<f64>,
+    /// Turn-on gyro bias, rad/s, likewise.
+    pub gyro_bias_rad_s: Option<f64>,
+}
+
+impl VehicleDispersion {
+    /// Refuses what no airframe of this kind is: masses outside 0.2–5 kg, a CG more than
+    /// 0.1 m off on an axis, biases beyond 1 m/s² or 0.2 rad/s, anything not finite.
+    pub fn validate(&self) -> Result<(), String> {
+        let check = |name: &str, v: Option<f64>, lo: f64, hi: f64| match v {
+            Some(x) if !(x.is_finite() && (lo..=hi).contains(&x)) => {
+                Err(format!("{name}: {x} is outside {lo}..={hi}"))
+            }
+            _ => Ok(()),
+        };
+        check("TGP mass, kg", self.tgp_mass_kg, 0.2, 5.0)?;
+        check("FP mass, kg", self.fp_mass_kg, 0.2, 5.0)?;
+        for (axis, x) in ["x", "y", "z"].iter().zip(self.fp_cg_offset_m) {
+            check(&format!("FP CG offset {axis}, m"), Some(x), -0.1, 0.1)?;
+        }
+        check("accelerometer bias, m/s²", self.accel_bias_m_s2, 0.0, 1.0)?;
+        check("gyro bias, rad/s", self.gyro_bias_rad_s, 0.0, 0.2)?;
+        Ok(())
+    }
+
+    /// The simulated vehicle: `nominal` with these differences.
+    pub fn apply(&self, nominal: &t3_config::Vehicle) -> t3_config::Vehicle {
+        let mut v = nominal.clone();
+        let scale = |body: &mut t3_config::Body, mass: Option<f64>| {
+            if let Some(m) = mass {
+                let k = m / body.mass;
+                body.mass = m;
+                body.inertia = body.inertia.map(|j| j * k);
+            }
+        };
+        scale(&mut v.tgp, self.tgp_mass_kg);
+        scale(&mut v.fp, self.fp_mass_kg);
+        for imu in [&mut v.sensors.imu_tgp, &mut v.sensors.imu_fp] {
+            if let Some(b) = self.accel_bias_m_s2 {
+                imu.accel_bias_initial = b;
+            }
+            if let Some(b) = self.gyro_bias_rad_s {
+                imu.gyro_bias_initial = b;
+            }
+        }
+        v
+    }
 }
 
 /// A fault `t3d mission run --fault KIND@T` injects.
@@ -171,6 +242,10 @@ impl Default for RunOptions {
             log_dir: None,
             faults: Vec::new(),
             params: Vec::new(),
+            gnss: crate::scenario::GnssGrade::Rtk,
+            gust_m_s: 0.0,
+            battery_remaining: None,
+            dispersion: VehicleDispersion::default(),
         }
     }
 }

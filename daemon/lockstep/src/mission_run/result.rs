@@ -93,6 +93,9 @@ pub enum RunError {
     /// The flight log could not be started.
     #[error("flight log: {0}")]
     Log(#[from] std::io::Error),
+    /// A dispersion (`--tgp-mass`, `--fp-cg`, `--gust`, `--battery`, …) out of its range.
+    #[error("{0}")]
+    Dispersion(String),
     /// A parameter that does not exist or is out of its range.
     #[error("parameter {0}: {1}")]
     Param(String, String),

@@ -140,9 +140,73 @@ pub(crate) enum MissionCommand {
         /// Set a parameter before the flight, NAME=VALUE (repeatable), e.g. NAV_DLL_ACT=2.
         #[arg(long = "param", value_name = "NAME=VALUE")]
         params: Vec<String>,
+        /// GNSS grade.
+        #[arg(long, value_enum, default_value_t = GnssArg::Rtk)]
+        gnss: GnssArg,
+        /// Gusts on the wind, their standard deviation, m/s.
+        #[arg(long, value_name = "M_S", default_value_t = 0.0)]
+        gust: f64,
+        /// The battery's charge at take-off, a fraction (default full).
+        #[arg(long, value_name = "FRACTION")]
+        battery: Option<f64>,
+        /// The simulated thrust part's mass, kg (the flight software keeps the described one).
+        #[arg(long, value_name = "KG")]
+        tgp_mass: Option<f64>,
+        /// The simulated fuselage's mass, kg (likewise).
+        #[arg(long, value_name = "KG")]
+        fp_mass: Option<f64>,
+        /// The simulated fuselage's centre of mass off its described place, FP frame, m.
+        #[arg(long, value_name = "X,Y,Z")]
+        fp_cg: Option<String>,
+        /// Turn-on accelerometer bias of each IMU, its standard deviation per axis, m/s².
+        #[arg(long, value_name = "M_S2")]
+        imu_accel_bias: Option<f64>,
+        /// Turn-on gyro bias of each IMU, its standard deviation per axis, rad/s.
+        #[arg(long, value_name = "RAD_S")]
+        imu_gyro_bias: Option<f64>,
         /// Print one JSON object.
         #[arg(long)]
         json: bool,
+    },
+    /// Fly a Monte Carlo campaign: the spec's plans, each run with its own draw of the
+    /// dispersions (seed, wind, masses, CG, IMU biases, GNSS, battery, servo and fuselage
+    /// modes, faults); writes runs.jsonl, summary.json, a report and optionally JUnit. Exit 0
+    /// every run passed, 1 one failed, 2 bad input.
+    Campaign {
+        /// The campaign spec (TOML).
+        spec: std::path::PathBuf,
+        /// Runs, over the spec's `runs`.
+        #[arg(long)]
+        runs: Option<u64>,
+        /// Fly only the runs i ≡ K (mod N): `K/N`, or `auto` (from the CI engine's or the
+        /// cluster's array variables).
+        #[arg(long, value_name = "K/N|auto")]
+        shard: Option<String>,
+        /// Output folder (default `campaign-NAME` beside the current folder).
+        #[arg(long, value_name = "DIR")]
+        out: Option<std::path::PathBuf>,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Write a JUnit XML report (one test case per run).
+        #[arg(long, value_name = "FILE")]
+        junit: Option<std::path::PathBuf>,
+    },
+    /// Merge the outputs of a campaign's shards into the summary, report and JUnit file the
+    /// unsharded campaign writes.
+    Merge {
+        /// The shards' output folders.
+        #[arg(required = true, value_name = "DIR")]
+        dirs: Vec<std::path::PathBuf>,
+        /// The merged output folder.
+        #[arg(long, value_name = "DIR")]
+        out: std::path::PathBuf,
+        /// Print the summary as JSON.
+        #[arg(long)]
+        json: bool,
+        /// Write a JUnit XML report (one test case per run).
+        #[arg(long, value_name = "FILE")]
+        junit: Option<std::path::PathBuf>,
     },
 }
 

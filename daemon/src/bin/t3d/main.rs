@@ -11,6 +11,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use t3_daemon::core::{FuselageMode, ServoMode};
 use t3_daemon::scenario::{self, CircleParams, GnssGrade, ScenarioOptions};
 
+mod campaign;
 mod cli;
 
 use cli::*;
@@ -320,6 +321,23 @@ fn bench(r: Result<Vec<String>, t3_daemon::hardware::BenchError>) -> ExitCode {
 /// `t3d mission run FILE...`.
 #[allow(clippy::disallowed_methods)] // the binary measures its own wall time
 fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
+    let command = match command {
+        MissionCommand::Campaign {
+            spec,
+            runs,
+            shard,
+            out,
+            json,
+            junit,
+        } => return campaign::run(&spec, runs, shard.as_deref(), out, json, junit),
+        MissionCommand::Merge {
+            dirs,
+            out,
+            json,
+            junit,
+        } => return campaign::merge(&dirs, &out, json, junit),
+        run @ MissionCommand::Run { .. } => run,
+    };
     let MissionCommand::Run {
         files,
         junit: junit_path,
@@ -334,7 +352,18 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         faults,
         params,
         json,
-    } = command;
+        gnss,
+        gust,
+        battery,
+        tgp_mass,
+        fp_mass,
+        fp_cg,
+        imu_accel_bias,
+        imu_gyro_bias,
+    } = command
+    else {
+        unreachable!("the other mission commands returned above");
+    };
     let parsed = || -> Result<_, String> {
         let faults = faults
             .iter()
@@ -345,9 +374,37 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
             .iter()
             .map(|p| parse_param(p))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok((faults, params))
+        let fp_cg_offset_m = match &fp_cg {
+            None => [0.0; 3],
+            Some(text) => {
+                let v: Vec<f64> = text
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>())
+                    .collect::<Result<_, _>>()
+                    .map_err(|_| format!("--fp-cg {text}: expected X,Y,Z in metres"))?;
+                <[f64; 3]>::try_from(v)
+                    .map_err(|_| format!("--fp-cg {text}: expected three numbers X,Y,Z"))?
+            }
+        };
+        let dispersion = t3_daemon::mission_run::VehicleDispersion {
+            tgp_mass_kg: tgp_mass,
+            fp_mass_kg: fp_mass,
+            fp_cg_offset_m,
+            accel_bias_m_s2: imu_accel_bias,
+            gyro_bias_rad_s: imu_gyro_bias,
+        };
+        dispersion.validate()?;
+        if !(gust.is_finite() && (0.0..=10.0).contains(&gust)) {
+            return Err(format!("--gust {gust}: expected 0..=10 m/s"));
+        }
+        if let Some(b) = battery
+            && !(b.is_finite() && (0.0..=1.0).contains(&b))
+        {
+            return Err(format!("--battery {b}: expected a fraction in 0..=1"));
+        }
+        Ok((faults, params, dispersion))
     };
-    let (fault_specs, param_values) = match parsed() {
+    let (fault_specs, param_values, dispersion) = match parsed() {
         Ok(x) => x,
         Err(e) => {
             eprintln!("t3d: {e}");
@@ -404,6 +461,13 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         utc_start,
         faults: fault_specs,
         params: param_values,
+        gnss: match gnss {
+            GnssArg::Rtk => GnssGrade::Rtk,
+            GnssArg::Standard => GnssGrade::Standard,
+        },
+        gust_m_s: gust,
+        battery_remaining: battery,
+        dispersion,
         ..Default::default()
     };
 

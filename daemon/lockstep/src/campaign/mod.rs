@@ -1,0 +1,279 @@
+//! `t3d mission campaign`: Monte Carlo campaigns of missions. A spec ([`Spec`]) names plans and
+//! the dispersions each run draws ([`Draw`]: from the campaign seed and the run's index alone,
+//! so run `i` is the same on any machine, in any shard, in any order); the runs are flown on all
+//! cores and judged as `t3d mission run` judges, one line each streamed to `runs.jsonl`
+//! ([`RunRecord`]); then `summary.json` ([`summary`]), a report with plots ([`report`]) and
+//! optionally a JUnit file. `--shard K/N` flies the runs `i ≡ K (mod N)` ([`Shard`]), and
+//! [`merge`] joins shards' outputs into what the unsharded campaign writes.
+//!
+//! An output folder holds `campaign.json` (the spec, as flown, and the shard), `runs.jsonl`,
+//! `summary.json` and `report/`. Memory stays flat in the number of runs: a run's trajectory is
+//! dropped once its metrics are taken.
+
+mod draw;
+pub mod report;
+mod shard;
+mod spec;
+mod summary;
+
+use std::io::{BufRead, Write};
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+
+pub use draw::{Draw, Value};
+pub use shard::Shard;
+pub use spec::{Dispersion, FaultChoice, Range, Spec, SpecError, SpecFile};
+pub use summary::{
+    Landing, METRICS, Metrics, RunRecord, junit, landing, percentile, summary, wilson95,
+};
+
+use crate::batch::Batch;
+use crate::mission_run::RunOptions;
+
+/// Why a campaign or a merge could not be done (a run that fails is a result, not this).
+#[derive(Debug, thiserror::Error)]
+pub enum CampaignError {
+    /// The spec was refused.
+    #[error(transparent)]
+    Spec(#[from] SpecError),
+    /// Reading or writing the outputs.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// Shard outputs that do not fit together.
+    #[error("{0}")]
+    Merge(String),
+    /// A plot.
+    #[error(transparent)]
+    Report(#[from] crate::report::ReportError),
+}
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> CampaignError + '_ {
+    move |source| CampaignError::Io {
+        path: path.to_owned(),
+        source,
+    }
+}
+
+/// What a campaign (or a merge) produced.
+#[derive(Debug)]
+pub struct Outcome {
+    /// The records, sorted by index.
+    pub records: Vec<RunRecord>,
+    /// `summary.json`'s content.
+    pub summary: serde_json::Value,
+    /// The files written.
+    pub files: Vec<PathBuf>,
+}
+
+/// Progress of a campaign, for a terminal's bar.
+pub trait Progress: Sync {
+    /// A run finished.
+    fn run_done(&self, record: &RunRecord);
+}
+
+/// No progress shown.
+pub struct Quiet;
+
+impl Progress for Quiet {
+    fn run_done(&self, _: &RunRecord) {}
+}
+
+/// Flies the runs of `spec` that are `shard`'s into `out`: `campaign.json`, `runs.jsonl` (a
+/// line as each run ends), then `summary.json` and `report/`.
+pub fn fly(
+    spec: &Spec,
+    shard: &Shard,
+    out: &Path,
+    progress: &dyn Progress,
+) -> Result<Outcome, CampaignError> {
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let spec_json = spec.to_json();
+    let meta = serde_json::json!({
+        "spec": spec_json,
+        "shard": { "index": shard.index, "count": shard.count, "source": shard.source },
+        "t3d": env!("CARGO_PKG_VERSION"),
+    });
+    write_json(&out.join("campaign.json"), &meta)?;
+    let runs_path = out.join("runs.jsonl");
+    let file = std::fs::File::create(&runs_path).map_err(io(&runs_path))?;
+    let mut writer = std::io::BufWriter::new(file);
+    let indices: Vec<u64> = (0..spec.file.runs).filter(|i| shard.has(*i)).collect();
+    let base = RunOptions {
+        corridor_m: spec
+            .file
+            .corridor_m
+            .unwrap_or(RunOptions::default().corridor_m),
+        ..RunOptions::default()
+    };
+    let mut records = Vec::with_capacity(indices.len());
+    let mut write_error = None;
+    std::thread::scope(|s| {
+        let (tx, rx) = std::sync::mpsc::channel::<RunRecord>();
+        s.spawn(move || {
+            indices.par_iter().for_each_with(tx, |tx, &i| {
+                // The receiver outlives the senders (it drains until they are gone).
+                let _ = tx.send(fly_one(spec, &base, i));
+            });
+        });
+        for record in rx {
+            if write_error.is_none() {
+                let line = record.to_json().to_string();
+                if let Err(e) = writeln!(writer, "{line}").and_then(|_| writer.flush()) {
+                    write_error = Some(e);
+                }
+            }
+            progress.run_done(&record);
+            records.push(record);
+        }
+    });
+    if let Some(e) = write_error {
+        return Err(io(&runs_path)(e));
+    }
+    records.sort_by_key(|r| r.index);
+    finish(out, &spec_json, records)
+}
+
+/// Flies run `i`.
+fn fly_one(spec: &Spec, base: &RunOptions, i: u64) -> RunRecord {
+    let draw = Draw::new(spec, i);
+    let plan = &spec.plans[draw.plan];
+    let command = draw.command(plan, spec.file.corridor_m);
+    let result = draw.options(base).and_then(|opts| {
+        Batch {
+            opts,
+            log_dir: None,
+            corridor: spec.file.corridor_m,
+        }
+        .fly(plan)
+        .map(|(r, _wall)| r)
+    });
+    RunRecord::new(
+        &draw,
+        &plan.display().to_string(),
+        command,
+        result.as_ref().map_err(Clone::clone),
+    )
+}
+
+/// `summary.json` and the report of `records` (sorted) into `out`.
+fn finish(
+    out: &Path,
+    spec_json: &serde_json::Value,
+    records: Vec<RunRecord>,
+) -> Result<Outcome, CampaignError> {
+    let summary = summary(spec_json, &records);
+    let summary_path = out.join("summary.json");
+    write_json(&summary_path, &summary)?;
+    let mut files = vec![
+        out.join("campaign.json"),
+        out.join("runs.jsonl"),
+        summary_path,
+    ];
+    files.extend(report::write(&out.join("report"), &summary, &records)?);
+    Ok(Outcome {
+        records,
+        summary,
+        files,
+    })
+}
+
+fn write_json(path: &Path, v: &serde_json::Value) -> Result<(), CampaignError> {
+    let text = serde_json::to_string_pretty(v).unwrap_or_default() + "\n";
+    std::fs::write(path, text).map_err(io(path))
+}
+
+/// Merges shard output folders `dirs` into `out`: their runs (each index once; a run in two
+/// shards must be the same run) sorted by index into `runs.jsonl`, and the summary and report
+/// the unsharded campaign writes. Shards of another campaign (another spec) are refused.
+pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Outcome, CampaignError> {
+    let mut spec: Option<serde_json::Value> = None;
+    let mut lines: std::collections::BTreeMap<u64, (String, RunRecord)> = Default::default();
+    let mut shards = Vec::new();
+    for dir in dirs {
+        let meta_path = dir.join("campaign.json");
+        let text = std::fs::read_to_string(&meta_path).map_err(io(&meta_path))?;
+        let meta: serde_json::Value = serde_json::from_str(&text)
+            .map_err(|e| CampaignError::Merge(format!("{}: not JSON: {e}", meta_path.display())))?;
+        let this = meta
+            .get("spec")
+            .cloned()
+            .ok_or_else(|| CampaignError::Merge(format!("{}: no `spec`", meta_path.display())))?;
+        match &spec {
+            None => spec = Some(this),
+            Some(s) if *s != this => {
+                return Err(CampaignError::Merge(format!(
+                    "{}: another campaign's shard (its spec differs from {}'s)",
+                    dir.display(),
+                    dirs[0].display()
+                )));
+            }
+            Some(_) => {}
+        }
+        shards.push(meta.get("shard").cloned().unwrap_or_default());
+        let runs_path = dir.join("runs.jsonl");
+        let file = std::fs::File::open(&runs_path).map_err(io(&runs_path))?;
+        for (n, line) in std::io::BufReader::new(file).lines().enumerate() {
+            let line = line.map_err(io(&runs_path))?;
+            if line.trim().is_empty() {
+                continue;
+            }
+            let bad = |why: String| {
+                CampaignError::Merge(format!("{}:{}: {why}", runs_path.display(), n + 1))
+            };
+            let v: serde_json::Value =
+                serde_json::from_str(&line).map_err(|e| bad(format!("not JSON: {e}")))?;
+            let record = RunRecord::from_json(&v).map_err(bad)?;
+            match lines.get(&record.index) {
+                Some((other, _)) if *other != line => {
+                    return Err(bad(format!(
+                        "run {} is in two shards with different results",
+                        record.index
+                    )));
+                }
+                _ => {
+                    lines.insert(record.index, (line, record));
+                }
+            }
+        }
+    }
+    let spec = spec.ok_or_else(|| CampaignError::Merge("no shard folders".into()))?;
+    let runs = spec.get("runs").and_then(|r| r.as_u64()).unwrap_or(0);
+    if let Some(i) = (0..runs).find(|i| !lines.contains_key(i)) {
+        let missing = (0..runs).filter(|i| !lines.contains_key(i)).count();
+        return Err(CampaignError::Merge(format!(
+            "{missing} of the campaign's {runs} runs are in none of the shards (the first: run \
+             {i}); shards given: {}",
+            shards
+                .iter()
+                .map(|s| format!(
+                    "{}/{}",
+                    s.get("index").unwrap_or(&serde_json::Value::Null),
+                    s.get("count").unwrap_or(&serde_json::Value::Null)
+                ))
+                .collect::<Vec<_>>()
+                .join(", ")
+        )));
+    }
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let meta = serde_json::json!({
+        "spec": spec,
+        "shard": { "index": 0, "count": 1, "source": format!("merged from {} shards", dirs.len()) },
+        "t3d": env!("CARGO_PKG_VERSION"),
+    });
+    write_json(&out.join("campaign.json"), &meta)?;
+    let runs_path = out.join("runs.jsonl");
+    let mut text = String::new();
+    for (line, _) in lines.values() {
+        text.push_str(line);
+        text.push('\n');
+    }
+    std::fs::write(&runs_path, text).map_err(io(&runs_path))?;
+    let records = lines.into_values().map(|(_, r)| r).collect();
+    finish(out, &spec, records)
+}
