@@ -255,7 +255,7 @@ impl Draw {
         let cg = ["fp_cg_x_m", "fp_cg_y_m", "fp_cg_z_m"].map(|k| self.num(k));
         if cg.iter().any(Option::is_some) {
             let [x, y, z] = cg.map(|v| v.unwrap_or(0.0));
-            c += &format!(" --fp-cg {x},{y},{z}");
+            c += &format!(" --fp-cg={x},{y},{z}");
         }
         flag(&mut c, "imu-accel-bias", "accel_bias_m_s2");
         flag(&mut c, "imu-gyro-bias", "gyro_bias_rad_s");

@@ -277,3 +277,115 @@ pub fn merge(dirs: &[PathBuf], out: &Path) -> Result<Outcome, CampaignError> {
     let records = lines.into_values().map(|(_, r)| r).collect();
     finish(out, &spec, records)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec(dispersion: &str) -> Result<Spec, String> {
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../examples/missions");
+        Spec::parse(
+            &format!("plans = [\"square.plan\"]\nruns = 50\nseed = 9\n[dispersion]\n{dispersion}"),
+            &dir,
+            "test",
+        )
+    }
+
+    #[test]
+    fn a_run_draws_the_same_from_its_index_alone_and_keys_do_not_shift_each_other() {
+        let a = spec("wind_speed_m_s = [0.0, 8.0]\ngnss = [\"rtk\", \"standard\"]").unwrap();
+        let b = spec(
+            "wind_speed_m_s = [0.0, 8.0]\ngnss = [\"rtk\", \"standard\"]\nfp_mass_kg = [1.1, 1.3]\n\
+             faults = [\"gnss-loss@20..40\", \"none\"]",
+        )
+        .unwrap();
+        // Any order of drawing gives each index the same draw.
+        let forward: Vec<Draw> = (0..50).map(|i| Draw::new(&a, i)).collect();
+        let backward: Vec<Draw> = (0..50).rev().map(|i| Draw::new(&a, i)).collect();
+        assert!(forward.iter().eq(backward.iter().rev()));
+        for i in 0..50 {
+            let (x, y) = (Draw::new(&a, i), Draw::new(&b, i));
+            // The keys both have are drawn the same: adding keys changed nothing else.
+            assert_eq!(x.seed, y.seed);
+            assert_eq!(x.get("wind_speed_m_s"), y.get("wind_speed_m_s"));
+            assert_eq!(x.get("gnss"), y.get("gnss"));
+            let Some(Value::Num(m)) = y.get("fp_mass_kg") else {
+                panic!("no fp_mass_kg")
+            };
+            assert!((1.1..=1.3).contains(m));
+            if let Some(f) = y.fault() {
+                let t: f64 = f.trim_start_matches("gnss-loss@").parse().unwrap();
+                assert!((20.0..=40.0).contains(&t), "{f}");
+            }
+        }
+        // The draws spread: different seeds and winds over the runs, both grades.
+        let winds: std::collections::BTreeSet<u64> = forward
+            .iter()
+            .filter_map(|d| match d.get("wind_speed_m_s") {
+                Some(Value::Num(x)) => Some(x.to_bits()),
+                _ => None,
+            })
+            .collect();
+        assert!(
+            winds.len() > 40,
+            "{} distinct winds in 50 runs",
+            winds.len()
+        );
+        let standard = forward
+            .iter()
+            .filter(|d| d.get("gnss") == Some(&Value::Text("standard".into())))
+            .count();
+        assert!((10..=40).contains(&standard), "{standard} of 50 standard");
+        // Another campaign seed, other draws.
+        let mut c = a.clone();
+        c.file.seed = 10;
+        assert_ne!(Draw::new(&c, 0).seed, Draw::new(&a, 0).seed);
+    }
+
+    #[test]
+    fn a_spec_is_refused_with_the_key_that_is_wrong() {
+        for (text, want) in [
+            ("wind_sped_m_s = [0.0, 3.0]", "wind_sped_m_s"),
+            ("wind_speed_m_s = [3.0, 1.0]", "wind_speed_m_s"),
+            ("wind_speed_m_s = [0.0, 1.0, 2.0]", "3 numbers"),
+            ("wind_speed_m_s = [0.0, 99.0]", "outside"),
+            ("fp_mass_kg = [0.1, 1.0]", "FP mass"),
+            ("fp_cg_x_m = [-0.5, 0.0]", "CG offset x"),
+            ("gnss = [\"rtk\", \"galileo\"]", "galileo"),
+            ("servo_mode = []", "empty"),
+            ("faults = [\"gnss-lost@20\"]", "unknown fault"),
+            ("faults = [\"gnss-loss@40..20\"]", "ends before"),
+            ("faults = [\"gnss-loss\"]", "KIND@SECONDS"),
+        ] {
+            let e = spec(text).unwrap_err();
+            assert!(e.contains(want), "{text}: {e}");
+        }
+        let dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+        let e = Spec::parse("plans = [\"nope.plan\"]\nruns = 1\nseed = 1\n", dir, "t").unwrap_err();
+        assert!(e.contains("nope.plan"), "{e}");
+        let e = Spec::parse("plans = []\nruns = 1\nseed = 1\n", dir, "t").unwrap_err();
+        assert!(e.contains("plans"), "{e}");
+        let e = Spec::parse("plan = [\"x\"]\nruns = 1\nseed = 1\n", dir, "t").unwrap_err();
+        assert!(e.contains("plan"), "{e}");
+        let e = spec("").map(|_| ()).and_then(|_| {
+            Spec::parse("plans = [\"a\"]\nruns = 0\nseed = 1\n", dir, "t").map(|_| ())
+        });
+        assert!(e.unwrap_err().contains("runs"));
+    }
+
+    #[test]
+    fn the_statistics_are_the_textbook_ones() {
+        // Wilson at 95 %: 8 of 10 is [0.490, 0.943].
+        let [lo, hi] = wilson95(8, 10);
+        assert!(
+            (lo - 0.4902).abs() < 1e-3 && (hi - 0.9433).abs() < 1e-3,
+            "{lo} {hi}"
+        );
+        assert_eq!(wilson95(10, 10)[1], 1.0);
+        assert_eq!(wilson95(0, 10)[0], 0.0);
+        let v: Vec<f64> = (1..=100).map(f64::from).collect();
+        assert_eq!(percentile(&v, 50.0), 50.0);
+        assert_eq!(percentile(&v, 95.0), 95.0);
+        assert_eq!(percentile(&v, 100.0), 100.0);
+    }
+}

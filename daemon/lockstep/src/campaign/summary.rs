@@ -247,7 +247,10 @@ pub fn wilson95(k: usize, n: usize) -> [f64; 2] {
     let d = 1.0 + z * z / n;
     let c = (p + z * z / (2.0 * n)) / d;
     let h = z * (p * (1.0 - p) / n + z * z / (4.0 * n * n)).sqrt() / d;
-    [(c - h).max(0.0), (c + h).min(1.0)]
+    // At k = 0 or k = n an end is exactly 0 or 1 (the formula's rounding may miss it).
+    let lo = if k == 0 { 0.0 } else { (c - h).max(0.0) };
+    let hi = if k as f64 == n { 1.0 } else { (c + h).min(1.0) };
+    [lo, hi]
 }
 
 /// The landing points' dispersion: the empirical CEP (half the runs land within it of the

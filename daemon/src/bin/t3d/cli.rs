@@ -95,6 +95,8 @@ pub(crate) enum GnssArg {
 }
 
 #[derive(Subcommand)]
+// Parsed once per process: boxing the flags of `run` would only make the matches noisier.
+#[allow(clippy::large_enum_variant)]
 pub(crate) enum MissionCommand {
     /// Fly plans (.plan or QGC WPL 110) headless in lockstep and judge them: exit 0 all passed,
     /// 1 one failed, 2 bad input. Several files, folders or globs run in parallel on all cores.
@@ -156,7 +158,7 @@ pub(crate) enum MissionCommand {
         #[arg(long, value_name = "KG")]
         fp_mass: Option<f64>,
         /// The simulated fuselage's centre of mass off its described place, FP frame, m.
-        #[arg(long, value_name = "X,Y,Z")]
+        #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
         fp_cg: Option<String>,
         /// Turn-on accelerometer bias of each IMU, its standard deviation per axis, m/s².
         #[arg(long, value_name = "M_S2")]
@@ -217,6 +219,7 @@ pub(crate) enum Axis {
 }
 
 #[derive(Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once per process, as MissionCommand
 pub(crate) enum Command {
     /// Validate a configuration and, for the serial backend, probe every device it names:
     /// exit 0 all answered, 1 a device is missing, 2 the file is invalid.
