@@ -64,12 +64,13 @@ pub struct Draw {
 }
 
 /// The keys and their random streams: a stream number is never reused for another key.
-const KEYS: [(&str, u64); 16] = [
+const KEYS: [(&str, u64); 17] = [
     ("wind_speed_m_s", 2),
     ("wind_from_deg", 3),
     ("gust_m_s", 4),
     ("tgp_mass_kg", 5),
     ("fp_mass_kg", 6),
+    ("vehicle_mass_kg", 18),
     ("fp_cg_x_m", 7),
     ("fp_cg_y_m", 8),
     ("fp_cg_z_m", 9),
@@ -90,7 +91,7 @@ fn quantum(key: &str) -> f64 {
     match key {
         "wind_speed_m_s" | "gust_m_s" => 100.0,
         "wind_from_deg" | "fault_at_s" => 10.0,
-        "tgp_mass_kg" | "fp_mass_kg" | "battery" => 1000.0,
+        "tgp_mass_kg" | "fp_mass_kg" | "vehicle_mass_kg" | "battery" => 1000.0,
         "fp_cg_x_m" | "fp_cg_y_m" | "fp_cg_z_m" => 10_000.0,
         _ => 100_000.0, // the biases
     }
@@ -129,6 +130,7 @@ impl Draw {
                 "gust_m_s" => d.gust_m_s,
                 "tgp_mass_kg" => d.tgp_mass_kg,
                 "fp_mass_kg" => d.fp_mass_kg,
+                "vehicle_mass_kg" => d.vehicle_mass_kg,
                 "fp_cg_x_m" => d.fp_cg_x_m,
                 "fp_cg_y_m" => d.fp_cg_y_m,
                 "fp_cg_z_m" => d.fp_cg_z_m,
@@ -201,6 +203,7 @@ impl Draw {
         o.dispersion = VehicleDispersion {
             tgp_mass_kg: self.num("tgp_mass_kg"),
             fp_mass_kg: self.num("fp_mass_kg"),
+            vehicle_mass_kg: self.num("vehicle_mass_kg"),
             fp_cg_offset_m: ["fp_cg_x_m", "fp_cg_y_m", "fp_cg_z_m"]
                 .map(|k| self.num(k).unwrap_or(0.0)),
             accel_bias_m_s2: self.num("accel_bias_m_s2"),
@@ -252,6 +255,7 @@ impl Draw {
         flag(&mut c, "gust", "gust_m_s");
         flag(&mut c, "tgp-mass", "tgp_mass_kg");
         flag(&mut c, "fp-mass", "fp_mass_kg");
+        flag(&mut c, "mass", "vehicle_mass_kg");
         let cg = ["fp_cg_x_m", "fp_cg_y_m", "fp_cg_z_m"].map(|k| self.num(k));
         if cg.iter().any(Option::is_some) {
             let [x, y, z] = cg.map(|v| v.unwrap_or(0.0));

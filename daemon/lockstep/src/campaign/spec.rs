@@ -61,6 +61,8 @@ pub struct Dispersion {
     pub tgp_mass_kg: Option<Range>,
     /// The fuselage's mass, kg.
     pub fp_mass_kg: Option<Range>,
+    /// The whole vehicle's mass, kg: both parts scaled to it (after the two above).
+    pub vehicle_mass_kg: Option<Range>,
     /// The fuselage's centre of mass off its place, forward, m.
     pub fp_cg_x_m: Option<Range>,
     /// … to the right, m.
@@ -215,6 +217,7 @@ impl Spec {
             let v = VehicleDispersion {
                 tgp_mass_kg: end(&d.tgp_mass_kg),
                 fp_mass_kg: end(&d.fp_mass_kg),
+                vehicle_mass_kg: end(&d.vehicle_mass_kg),
                 fp_cg_offset_m: [
                     end(&d.fp_cg_x_m).unwrap_or(0.0),
                     end(&d.fp_cg_y_m).unwrap_or(0.0),

@@ -54,6 +54,8 @@ pub struct VehicleDispersion {
     pub tgp_mass_kg: Option<f64>,
     /// The fuselage's mass, kg (its inertia scaled with it).
     pub fp_mass_kg: Option<f64>,
+    /// The whole vehicle's mass, kg: both parts (after the two above) scaled to it.
+    pub vehicle_mass_kg: Option<f64>,
     /// The fuselage's centre of mass off its described place, FP frame (x forward, y right,
     /// z down), m.
     pub fp_cg_offset_m: [f64; 3],
@@ -65,7 +67,8 @@ pub struct VehicleDispersion {
 }
 
 impl VehicleDispersion {
-    /// Refuses what no airframe of this kind is: masses outside 0.2–5 kg, a CG more than
+    /// Refuses what no airframe of this kind is: part masses outside 0.2–5 kg (the whole
+    /// 0.5–8 kg), a CG more than
     /// 0.1 m off on an axis, biases beyond 1 m/s² or 0.2 rad/s, anything not finite.
     pub fn validate(&self) -> Result<(), String> {
         let check = |name: &str, v: Option<f64>, lo: f64, hi: f64| match v {
@@ -76,6 +79,7 @@ impl VehicleDispersion {
         };
         check("TGP mass, kg", self.tgp_mass_kg, 0.2, 5.0)?;
         check("FP mass, kg", self.fp_mass_kg, 0.2, 5.0)?;
+        check("vehicle mass, kg", self.vehicle_mass_kg, 0.5, 8.0)?;
         for (axis, x) in ["x", "y", "z"].iter().zip(self.fp_cg_offset_m) {
             check(&format!("FP CG offset {axis}, m"), Some(x), -0.1, 0.1)?;
         }
@@ -96,6 +100,12 @@ impl VehicleDispersion {
         };
         scale(&mut v.tgp, self.tgp_mass_kg);
         scale(&mut v.fp, self.fp_mass_kg);
+        if let Some(total) = self.vehicle_mass_kg {
+            let k = total / (v.tgp.mass + v.fp.mass);
+            let (m_t, m_f) = (v.tgp.mass * k, v.fp.mass * k);
+            scale(&mut v.tgp, Some(m_t));
+            scale(&mut v.fp, Some(m_f));
+        }
         for imu in [&mut v.sensors.imu_tgp, &mut v.sensors.imu_fp] {
             if let Some(b) = self.accel_bias_m_s2 {
                 imu.accel_bias_initial = b;

@@ -157,6 +157,10 @@ pub(crate) enum MissionCommand {
         /// The simulated fuselage's mass, kg (likewise).
         #[arg(long, value_name = "KG")]
         fp_mass: Option<f64>,
+        /// The simulated vehicle's whole mass, kg: both parts scaled to it (after --tgp-mass
+        /// and --fp-mass).
+        #[arg(long, value_name = "KG")]
+        mass: Option<f64>,
         /// The simulated fuselage's centre of mass off its described place, FP frame, m.
         #[arg(long, value_name = "X,Y,Z", allow_hyphen_values = true)]
         fp_cg: Option<String>,

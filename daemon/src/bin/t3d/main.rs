@@ -121,7 +121,15 @@ fn run_daemon(
 #[allow(clippy::disallowed_methods)] // the binary measures its own wall time
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let filter = tracing_subscriber::EnvFilter::try_new(&cli.log_level)
+    // A campaign's hundreds of runs would each log their failsafes over the progress bar: their
+    // records have them; at the default level it logs errors only.
+    let level = match &cli.command {
+        Some(Command::Mission {
+            command: MissionCommand::Campaign { .. } | MissionCommand::Merge { .. },
+        }) if cli.log_level == "info" => "error",
+        _ => cli.log_level.as_str(),
+    };
+    let filter = tracing_subscriber::EnvFilter::try_new(level)
         .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info"));
     tracing_subscriber::fmt()
         .with_env_filter(filter)
@@ -357,6 +365,7 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         battery,
         tgp_mass,
         fp_mass,
+        mass,
         fp_cg,
         imu_accel_bias,
         imu_gyro_bias,
@@ -389,6 +398,7 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         let dispersion = t3_daemon::mission_run::VehicleDispersion {
             tgp_mass_kg: tgp_mass,
             fp_mass_kg: fp_mass,
+            vehicle_mass_kg: mass,
             fp_cg_offset_m,
             accel_bias_m_s2: imu_accel_bias,
             gyro_bias_rad_s: imu_gyro_bias,
