@@ -28,8 +28,8 @@ impl Progress for Bar {
                 self.failed.fetch_add(1, Ordering::Relaxed) + 1,
             )
         };
-        self.bar.set_message(format!("{p} passed, {f} failed"));
         self.bar.inc(1);
+        self.bar.set_message(format!("{p} passed, {f} failed"));
     }
 }
 
