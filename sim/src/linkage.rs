@@ -253,6 +253,34 @@ impl Linkage {
             })
     }
 
+    /// The horns' angles and the inverse Jacobian `∂(β_roll, β_pitch)/∂(roll, pitch)` at the
+    /// joint angles given by their sines and cosines — what the simulator maps joint rates to
+    /// shaft rates and shaft torques to joint torques with. Straight from the residuals'
+    /// derivatives: `J⁻¹ = −(∂g/∂β)⁻¹·∂g/∂x` with `∂g/∂β` diagonal (each residual has its own
+    /// horn), so no 2×2 inverse (`J` itself is `−(∂g/∂x)⁻¹·∂g/∂β`, and its inverse was taken
+    /// again). `None` beyond the linkage's reach; `Some((horns, None))` where `J` is singular.
+    pub fn solve_inverse_at(
+        &self,
+        roll: [f64; 2],
+        pitch: [f64; 2],
+    ) -> Option<(HornAngles, Option<Matrix2<f64>>)> {
+        let trig = JointTrig::from_sin_cos(roll, pitch);
+        let horns = self.solve(&trig)?;
+        let (_, dg_dbeta, dg_dx) = self.residual_at(&trig, &horns);
+        let (d0, d1) = (dg_dbeta[(0, 0)], dg_dbeta[(1, 1)]);
+        let det = dg_dx[(0, 0)] * dg_dx[(1, 1)] - dg_dx[(0, 1)] * dg_dx[(1, 0)];
+        let inv = (d0 != 0.0 && d1 != 0.0 && det != 0.0).then(|| {
+            let (k0, k1) = (-1.0 / d0, -1.0 / d1);
+            Matrix2::new(
+                dg_dx[(0, 0)] * k0,
+                dg_dx[(0, 1)] * k0,
+                dg_dx[(1, 0)] * k1,
+                dg_dx[(1, 1)] * k1,
+            )
+        });
+        Some((HornAngles(horns), inv))
+    }
+
     /// [`solve`](Self::solve) and the Jacobian there.
     fn solve_with_jacobian(&self, trig: &JointTrig) -> Option<(HornAngles, Matrix2<f64>)> {
         let horns = self.solve(trig)?;
@@ -468,6 +496,17 @@ mod tests {
             let (beta2, j2) = lk.inverse_and_jacobian(&x).unwrap();
             assert_eq!(beta2, beta, "at {x:?}");
             assert!((j2 - j).amax() < 1e-12, "at {x:?}: {j2} vs {j}");
+            // The inverse Jacobian straight from the residuals is J's inverse, and the horns
+            // are those of the Jacobian's solve.
+            let sc = |a: f64| [a.sin(), a.cos()];
+            let (horns, inv) = lk.solve_inverse_at(sc(r), sc(p)).unwrap();
+            let (horns_j, j3) = lk.solve_at(sc(r), sc(p)).unwrap();
+            assert_eq!(horns.beta(), horns_j.beta());
+            let inv = inv.unwrap();
+            assert!(
+                (inv * j3 - Matrix2::identity()).amax() < 1e-12,
+                "at {x:?}: {inv} is not the inverse of {j3}"
+            );
         }
     }
 

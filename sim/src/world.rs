@@ -259,11 +259,7 @@ impl Plant {
                 0.0
             }
         });
-        let linkage = self
-            .linkage
-            .solve_at(sc[0], sc[1])
-            .ok()
-            .map(|(horns, jac)| (horns, jac.try_inverse()));
+        let linkage = self.linkage.solve_inverse_at(sc[0], sc[1]);
         JointState { xd, stop, linkage }
     }
 
