@@ -444,10 +444,7 @@ impl World {
             k1: None,
             params,
         };
-        if let Some(c) = world.contacts.as_mut() {
-            c.update_anchors(&Kinematics::new(&world.state));
-        }
-        world.compute_truth(&Input::default());
+        world.compute_truth(&Input::default(), None);
         Ok(world)
     }
 
@@ -500,34 +497,7 @@ impl World {
         self.step += 1;
         self.t = self.step as f64 * dt;
         self.check()?;
-        // One kinematics of the new state serves the contacts' anchors and the truth's
-        // evaluation (they were computed twice); it is made where the next step's first stage
-        // keeps it, and the truth and the sensors' outputs are written in place (each was a
-        // copy of some hundred bytes a step).
-        let first = self.k1.insert(FirstStage {
-            servo: input.servo,
-            acc: Accelerations::default(),
-            kin: Kinematics::new(&self.state),
-            base: Wrenches::default(),
-            joint: JointState::default(),
-        });
-        if let Some(c) = self.contacts.as_mut() {
-            c.update_anchors(&first.kin);
-        }
-        self.wind.step(dt);
-        self.battery.step(&self.thrust, dt);
-        Self::truth_into(
-            &self.plant,
-            &self.state,
-            self.t,
-            self.thrust,
-            &self.wind,
-            &self.battery,
-            self.contacts.as_ref(),
-            input,
-            first,
-            &mut self.truth,
-        );
+        self.compute_truth(input, Some(dt));
         self.sensors
             .sample_into(self.step, &self.truth, &mut self.outputs);
         Ok(&self.outputs)
@@ -565,7 +535,12 @@ impl World {
         Ok(())
     }
 
-    fn compute_truth(&mut self, input: &Input) {
+    /// The truth of the present state under `input`, and the next step's first stage. After a
+    /// step of `dt` (`Some`), the contacts' anchors, the wind and the battery move on first.
+    /// One kinematics of the state serves the anchors and the truth's evaluation; it is made
+    /// where the first stage keeps it, and the truth is written in place (each was a copy of
+    /// some hundred bytes a step).
+    fn compute_truth(&mut self, input: &Input, dt: Option<f64>) {
         let first = self.k1.insert(FirstStage {
             servo: input.servo,
             acc: Accelerations::default(),
@@ -573,6 +548,13 @@ impl World {
             base: Wrenches::default(),
             joint: JointState::default(),
         });
+        if let Some(c) = self.contacts.as_mut() {
+            c.update_anchors(&first.kin);
+        }
+        if let Some(dt) = dt {
+            self.wind.step(dt);
+            self.battery.step(&self.thrust, dt);
+        }
         Self::truth_into(
             &self.plant,
             &self.state,

@@ -141,7 +141,8 @@ pub fn parse_wind(text: &str) -> Result<(f64, f64), String> {
     Ok((speed, dir))
 }
 
-fn xml_escape(s: &str) -> String {
+/// `s` for XML text and attributes.
+pub(crate) fn xml_escape(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")
         .replace('>', "&gt;")

@@ -4,6 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::draw::Value;
@@ -197,21 +198,9 @@ fn plot_landing(
         .y_desc("north, m")
         .draw()
         .map_err(|x| e(&x))?;
-    for (pass, color, label) in [(true, PASS, "passed"), (false, FAIL, "failed")] {
-        let these: Vec<(f64, f64)> = pts
-            .iter()
-            .filter(|(_, p)| *p == pass)
-            .map(|(p, _)| (p[1], p[0]))
-            .collect();
-        if these.is_empty() {
-            continue;
-        }
-        chart
-            .draw_series(these.into_iter().map(|p| Circle::new(p, 3, color.filled())))
-            .map_err(|x| e(&x))?
-            .label(label)
-            .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
-    }
+    let east_north: Vec<((f64, f64), bool)> =
+        pts.iter().map(|(p, pass)| ((p[1], p[0]), *pass)).collect();
+    pass_fail(&mut chart, &east_north, path)?;
     chart
         .draw_series(LineSeries::new(circle, BLUE.stroke_width(2)))
         .map_err(|x| e(&x))?
@@ -227,14 +216,45 @@ fn plot_landing(
         .map_err(|x| e(&x))?
         .label("planned point")
         .legend(|(x, y)| Cross::new((x + 10, y), 5, BLACK.stroke_width(2)));
+    legend(&mut chart, path)?;
+    root.present().map_err(|x| e(&x))?;
+    Ok(())
+}
+
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
+
+/// The points, passed in green and failed in red, each set with its legend entry.
+fn pass_fail(
+    chart: &mut Chart<'_, '_>,
+    pts: &[((f64, f64), bool)],
+    path: &Path,
+) -> Result<(), ReportError> {
+    for (pass, color, label) in [(true, PASS, "passed"), (false, FAIL, "failed")] {
+        let these: Vec<(f64, f64)> = pts
+            .iter()
+            .filter(|(_, p)| *p == pass)
+            .map(|(xy, _)| *xy)
+            .collect();
+        if these.is_empty() {
+            continue;
+        }
+        chart
+            .draw_series(these.into_iter().map(|p| Circle::new(p, 3, color.filled())))
+            .map_err(|x| err(path)(&x))?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
+    }
+    Ok(())
+}
+
+/// The legend's box.
+fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>, path: &Path) -> Result<(), ReportError> {
     chart
         .configure_series_labels()
         .background_style(WHITE.mix(0.8))
         .border_style(BLACK)
         .draw()
-        .map_err(|x| e(&x))?;
-    root.present().map_err(|x| e(&x))?;
-    Ok(())
+        .map_err(|x| err(path)(&x))
 }
 
 fn histogram(path: &Path, what: &str, sorted: &[f64]) -> Result<(), ReportError> {
@@ -316,27 +336,9 @@ fn by_variable(path: &Path, key: &str, records: &[RunRecord]) -> Result<(), Repo
             .y_desc("largest track error, m")
             .draw()
             .map_err(|x| e(&x))?;
-        for (pass, color, label) in [(true, PASS, "passed"), (false, FAIL, "failed")] {
-            let these: Vec<(f64, f64)> = pts
-                .iter()
-                .filter(|p| p.2 == pass)
-                .map(|p| (p.0, p.1))
-                .collect();
-            if these.is_empty() {
-                continue;
-            }
-            chart
-                .draw_series(these.into_iter().map(|p| Circle::new(p, 3, color.filled())))
-                .map_err(|x| e(&x))?
-                .label(label)
-                .legend(move |(x, y)| Circle::new((x + 10, y), 3, color.filled()));
-        }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(|x| e(&x))?;
+        let xy: Vec<((f64, f64), bool)> = pts.iter().map(|p| ((p.0, p.1), p.2)).collect();
+        pass_fail(&mut chart, &xy, path)?;
+        legend(&mut chart, path)?;
     } else {
         let mut cats: Vec<(String, u32, u32)> = Vec::new();
         for (v, p, _) in &vals {

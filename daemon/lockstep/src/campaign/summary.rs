@@ -3,6 +3,7 @@
 //! campaign give what the unsharded campaign gives, to the byte.
 
 use super::draw::{Draw, Value};
+use crate::batch::xml_escape;
 use crate::mission_run::RunResult;
 
 /// What a run measured.
@@ -515,13 +516,6 @@ fn by_variable(records: &[RunRecord]) -> serde_json::Value {
         }
     }
     serde_json::Value::Object(out)
-}
-
-fn xml_escape(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
 }
 
 /// The JUnit XML file: one test case per run (no wall times: the file of the merged shards is
