@@ -291,6 +291,9 @@ enum Access {
     RemoveDisarmed,
     /// Everything while disarmed.
     WriteDisarmed,
+    /// A mount's own folder: listed and written into, never itself removed, renamed,
+    /// truncated or made (the fuzzer removed `/files`, and everything after it failed).
+    MountPoint,
 }
 
 #[derive(Debug)]
@@ -389,6 +392,9 @@ impl FtpServer {
                     .ok_or((FtpError::FileNotFound, None)),
                 _ => Err((FtpError::FileNotFound, None)),
             },
+            Mount::Dir(root, _) if rest.is_empty() => {
+                Ok(Place::Disk(root.clone(), Access::MountPoint))
+            }
             Mount::Dir(root, access) => {
                 let mut p = root.clone();
                 for part in rest {
@@ -1107,6 +1113,45 @@ mod tests {
         );
         assert_eq!(nak_code(&r), Some(FtpError::FileProtected as u8));
         assert!(!d.0.join("x").exists());
+    }
+
+    #[test]
+    fn a_mounts_own_folder_is_never_removed_renamed_or_made() {
+        // The fuzzer's finding: REMOVE_DIRECTORY "/files" (empty, disarmed) removed the mount.
+        let (mut s, d) = server();
+        let mut seq = 0;
+        for (opcode, data) in [
+            (op::REMOVE_DIRECTORY, &b"/files"[..]),
+            (op::REMOVE_DIRECTORY, b"/files/"),
+            (op::REMOVE_DIRECTORY, b"/log"),
+            (op::CREATE_DIRECTORY, b"/files"),
+            (op::RENAME, b"/files\0/files/inside"),
+            (op::RENAME, b"/log\0/files/logs"),
+            (op::TRUNCATE_FILE, b"/files"),
+            (op::CREATE_FILE, b"/files"),
+            (op::REMOVE_FILE, b"/files"),
+        ] {
+            seq += 2;
+            let r = ask(&mut s, req(seq, opcode, 0, 0, data), false, T);
+            assert!(r.opcode == op::NAK, "opcode {opcode} {data:?} was done");
+        }
+        assert!(d.0.join("files").is_dir() && d.0.join("logs/a.ulg").is_file());
+        // Inside it, as before: a folder made and removed.
+        let r = ask(
+            &mut s,
+            req(100, op::CREATE_DIRECTORY, 0, 0, b"/files/d"),
+            false,
+            T,
+        );
+        assert_eq!(r.opcode, op::ACK);
+        let r = ask(
+            &mut s,
+            req(102, op::REMOVE_DIRECTORY, 0, 0, b"/files/d"),
+            false,
+            T,
+        );
+        assert_eq!(r.opcode, op::ACK);
+        assert!(d.0.join("files").is_dir());
     }
 
     #[test]
