@@ -171,6 +171,13 @@ fn every_example_spec_flies_with_a_small_n() {
             s["passed"], s["metrics"]["max_track_error_m"]["max"], s["failures"]
         );
         assert_eq!(o.records.len() as u64, runs);
+        let crashed: Vec<u64> = o
+            .records
+            .iter()
+            .filter(|r| r.metrics.as_ref().is_some_and(|m| m.crashed))
+            .map(|r| r.index)
+            .collect();
+        assert_eq!(s["crashed"], serde_json::json!(crashed), "{name}");
         assert!(
             o.records.iter().all(|r| r.metrics.is_some()),
             "{name}: a run not flown"

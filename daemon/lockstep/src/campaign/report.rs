@@ -58,6 +58,20 @@ pub fn write(
         ci[0].as_f64().unwrap_or(0.0) * 100.0,
         ci[1].as_f64().unwrap_or(1.0) * 100.0
     );
+    let crashed: Vec<String> = summary["crashed"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .map(|i| i.to_string())
+        .collect();
+    if !crashed.is_empty() {
+        md += &format!(
+            "**{} runs crashed** (came down too fast or ended on their side; a run with a fault \
+             passes after a flight termination however it ends): runs {}.\n\n",
+            crashed.len(),
+            crashed.join(", ")
+        );
+    }
     md += "| metric | mean | p50 | p90 | p95 | p99 | max |\n|---|---|---|---|---|---|---|\n";
     for (key, what, _) in METRICS {
         let m = &summary["metrics"][key];

@@ -434,6 +434,14 @@ pub fn summary(spec: &serde_json::Value, records: &[RunRecord]) -> serde_json::V
         "failed": n - passed,
         "pass_rate": num(if n > 0 { passed as f64 / n as f64 } else { f64::NAN }),
         "pass_rate_ci95": wilson95(passed, n),
+        // Runs that came down too fast or ended on their side, passed or not: a fault's run
+        // passes after a flight termination however it ends, and a crash should not hide in
+        // the pass rate.
+        "crashed": records
+            .iter()
+            .filter(|r| r.metrics.as_ref().is_some_and(|m| m.crashed))
+            .map(|r| r.index)
+            .collect::<Vec<_>>(),
         "metrics": metrics,
         "landing": landing,
         "by_variable": by_variable(records),

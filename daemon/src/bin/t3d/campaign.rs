@@ -162,6 +162,13 @@ fn finish(
                 f("max")
             );
         }
+        let crashed = s["crashed"].as_array().map_or(0, Vec::len);
+        if crashed > 0 {
+            println!(
+                "  {crashed} runs crashed (a fault's run passes after a flight termination): {}",
+                s["crashed"]
+            );
+        }
         if let Some(cep) = s["landing"]["cep_m"].as_f64() {
             println!("  landing CEP {cep:.2} m");
         }
