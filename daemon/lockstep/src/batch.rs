@@ -141,6 +141,15 @@ pub fn parse_wind(text: &str) -> Result<(f64, f64), String> {
     Ok((speed, dir))
 }
 
+/// A JUnit `<failure>` element: the first reason its message, all of them its text.
+pub(crate) fn junit_failure(reasons: &[String]) -> String {
+    format!(
+        "      <failure message=\"{}\">{}</failure>\n",
+        xml_escape(reasons.first().map_or("failed", |s| s.as_str())),
+        xml_escape(&reasons.join("\n"))
+    )
+}
+
 /// `s` for XML text and attributes.
 pub(crate) fn xml_escape(s: &str) -> String {
     s.replace('&', "&amp;")
@@ -170,11 +179,7 @@ pub fn junit(outcomes: &[Outcome], wall: f64) -> String {
                     "    <testcase name=\"{name}\" classname=\"missions\" time=\"{w:.3}\">\n"
                 ));
                 if !r.passed {
-                    x.push_str(&format!(
-                        "      <failure message=\"{}\">{}</failure>\n",
-                        xml_escape(r.reasons.first().map_or("failed", |s| s.as_str())),
-                        xml_escape(&r.reasons.join("\n"))
-                    ));
+                    x.push_str(&junit_failure(&r.reasons));
                 }
                 x.push_str(&format!(
                     "      <system-out>{:.1} s simulated; track error max {:.2} m; energy {:.2} Wh</system-out>\n    </testcase>\n",

@@ -8,7 +8,7 @@ use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use super::draw::Value;
-use super::summary::{METRICS, RunRecord, category, landing, values};
+use super::summary::{METRICS, RunRecord, categories, landing, values};
 use crate::report::ReportError;
 
 const PASS: RGBColor = RGBColor(0x1b, 0x9e, 0x4b);
@@ -354,18 +354,7 @@ fn by_variable(path: &Path, key: &str, records: &[RunRecord]) -> Result<(), Repo
         pass_fail(&mut chart, &xy, path)?;
         legend(&mut chart, path)?;
     } else {
-        let mut cats: Vec<(String, u32, u32)> = Vec::new();
-        for (v, p, _) in &vals {
-            let c = category(key, v).unwrap_or_default();
-            match cats.iter_mut().find(|x| x.0 == c) {
-                Some(x) => {
-                    x.1 += 1;
-                    x.2 += u32::from(*p);
-                }
-                None => cats.push((c, 1, u32::from(*p))),
-            }
-        }
-        cats.sort();
+        let cats = categories(key, vals.iter().map(|(v, p, _)| (*v, *p)));
         let n = cats.len().max(1);
         let labels: Vec<String> = cats
             .iter()
@@ -395,7 +384,7 @@ fn by_variable(path: &Path, key: &str, records: &[RunRecord]) -> Result<(), Repo
             .map_err(|x| e(&x))?;
         chart
             .draw_series(cats.iter().enumerate().map(|(k, (_, runs, passed))| {
-                let rate = f64::from(*passed) / f64::from((*runs).max(1));
+                let rate = *passed as f64 / (*runs).max(1) as f64;
                 let color = if rate >= 1.0 { PASS } else { FAIL };
                 Rectangle::new(
                     [(k as f64 + 0.15, 0.0), (k as f64 + 0.85, rate)],

@@ -3,7 +3,7 @@
 //! campaign give what the unsharded campaign gives, to the byte.
 
 use super::draw::{Draw, Value};
-use crate::batch::xml_escape;
+use crate::batch::{junit_failure, xml_escape};
 use crate::mission_run::RunResult;
 
 /// What a run measured.
@@ -353,6 +353,26 @@ pub fn category(key: &str, v: &Value) -> Option<String> {
     }
 }
 
+/// A choice variable's values, sorted: each with its runs and how many passed.
+pub fn categories<'a>(
+    key: &str,
+    vals: impl Iterator<Item = (&'a Value, bool)>,
+) -> Vec<(String, usize, usize)> {
+    let mut cats: Vec<(String, usize, usize)> = Vec::new();
+    for (v, passed) in vals {
+        let c = category(key, v).unwrap_or_default();
+        match cats.iter_mut().find(|x| x.0 == c) {
+            Some(e) => {
+                e.1 += 1;
+                e.2 += usize::from(passed);
+            }
+            None => cats.push((c, 1, usize::from(passed))),
+        }
+    }
+    cats.sort();
+    cats
+}
+
 /// `summary.json`: `spec` is the campaign's, `records` sorted by index.
 pub fn summary(spec: &serde_json::Value, records: &[RunRecord]) -> serde_json::Value {
     let n = records.len();
@@ -504,22 +524,13 @@ fn by_variable(records: &[RunRecord]) -> serde_json::Value {
                 .collect();
             out.insert(key.into(), serde_json::json!({ "bins": table }));
         } else {
-            let mut cats: Vec<(String, usize, usize)> = Vec::new();
-            for (v, p) in &vals {
-                let c = category(key, v).unwrap_or_default();
-                match cats.iter_mut().find(|x| x.0 == c) {
-                    Some(e) => {
-                        e.1 += 1;
-                        e.2 += usize::from(*p);
-                    }
-                    None => cats.push((c, 1, usize::from(*p))),
-                }
-            }
-            cats.sort();
-            let table: serde_json::Map<String, serde_json::Value> = cats
-                .into_iter()
-                .map(|(c, runs, passed)| (c, serde_json::json!({ "runs": runs, "passed": passed })))
-                .collect();
+            let table: serde_json::Map<String, serde_json::Value> =
+                categories(key, vals.iter().map(|(v, p)| (*v, *p)))
+                    .into_iter()
+                    .map(|(c, runs, passed)| {
+                        (c, serde_json::json!({ "runs": runs, "passed": passed }))
+                    })
+                    .collect();
             out.insert(key.into(), serde_json::json!({ "values": table }));
         }
     }
@@ -547,11 +558,7 @@ pub fn junit(name: &str, records: &[RunRecord]) -> String {
             xml_escape(&plan)
         ));
         if !r.passed {
-            x.push_str(&format!(
-                "      <failure message=\"{}\">{}</failure>\n",
-                xml_escape(r.reasons.first().map_or("failed", |s| s.as_str())),
-                xml_escape(&r.reasons.join("\n"))
-            ));
+            x.push_str(&junit_failure(&r.reasons));
         }
         x.push_str(&format!(
             "      <system-out>{}</system-out>\n    </testcase>\n",
