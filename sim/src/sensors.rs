@@ -257,16 +257,7 @@ impl SensorSuite {
     pub fn sample_into(&mut self, step: u64, truth: &Truth, out: &mut SensorOutputs) {
         let t = truth.t;
         let dt = self.dt;
-        // Every field written: a sensor not due is `None`.
-        *out = SensorOutputs {
-            imu_tgp: None,
-            imu_fp: None,
-            gps: None,
-            baro: None,
-            mag: None,
-            servo: None,
-            battery: None,
-        };
+        *out = SensorOutputs::default();
         if self.imu_tgp.sched.due(step) {
             out.imu_tgp = Some(self.imu_tgp.sample(t, &truth.tgp, self.gravity));
         }

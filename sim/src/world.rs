@@ -538,8 +538,7 @@ impl World {
     /// The truth of the present state under `input`, and the next step's first stage. After a
     /// step of `dt` (`Some`), the contacts' anchors, the wind and the battery move on first.
     /// One kinematics of the state serves the anchors and the truth's evaluation; it is made
-    /// where the first stage keeps it, and the truth is written in place (each was a copy of
-    /// some hundred bytes a step).
+    /// where the first stage keeps it.
     fn compute_truth(&mut self, input: &Input, dt: Option<f64>) {
         let first = self.k1.insert(FirstStage {
             servo: input.servo,

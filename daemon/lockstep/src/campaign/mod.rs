@@ -104,13 +104,9 @@ pub fn fly(
     let file = std::fs::File::create(&runs_path).map_err(io(&runs_path))?;
     let mut writer = std::io::BufWriter::new(file);
     let indices: Vec<u64> = (0..spec.file.runs).filter(|i| shard.has(*i)).collect();
-    let base = RunOptions {
-        corridor_m: spec
-            .file
-            .corridor_m
-            .unwrap_or(RunOptions::default().corridor_m),
-        ..RunOptions::default()
-    };
+    // The spec's corridor is the batch's (over each plan's criteria), as `mission run
+    // --corridor` is.
+    let base = RunOptions::default();
     let mut records = Vec::with_capacity(indices.len());
     let mut write_error = None;
     std::thread::scope(|s| {

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use crate::mission_run::{FaultSpec, VehicleDispersion};
+use crate::mission_run::{FaultSpec, RunOptions, VehicleDispersion};
 
 /// A number drawn uniformly from `[min, max]` (written `[min, max]`, or one number for a fixed
 /// value).
@@ -209,12 +209,10 @@ impl Spec {
         };
         within("wind_speed_m_s", &d.wind_speed_m_s, 0.0, 30.0)?;
         within("wind_from_deg", &d.wind_from_deg, -360.0, 720.0)?;
-        within("gust_m_s", &d.gust_m_s, 0.0, 10.0)?;
-        within("battery", &d.battery, 0.0, 1.0)?;
-        // The vehicle's: what `t3d mission run` accepts, at both ends of every range.
+        // The rest: what `t3d mission run` accepts, at both ends of every range.
         for pick_max in [false, true] {
             let end = |r: &Option<Range>| r.map(|r| if pick_max { r.max } else { r.min });
-            let v = VehicleDispersion {
+            let dispersion = VehicleDispersion {
                 tgp_mass_kg: end(&d.tgp_mass_kg),
                 fp_mass_kg: end(&d.fp_mass_kg),
                 vehicle_mass_kg: end(&d.vehicle_mass_kg),
@@ -226,7 +224,14 @@ impl Spec {
                 accel_bias_m_s2: end(&d.accel_bias_m_s2),
                 gyro_bias_rad_s: end(&d.gyro_bias_rad_s),
             };
-            v.validate().map_err(|e| format!("`dispersion`: {e}"))?;
+            RunOptions {
+                gust_m_s: end(&d.gust_m_s).unwrap_or(0.0),
+                battery_remaining: end(&d.battery),
+                dispersion,
+                ..RunOptions::default()
+            }
+            .check_dispersion()
+            .map_err(|e| format!("`dispersion`: {e}"))?;
         }
         let choices = |key: &str, list: &Option<Vec<String>>, allowed: &[&str]| match list {
             Some(l) if l.is_empty() && key != "faults" => Err(format!(

@@ -44,20 +44,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunResult, RunError> {
     let fence = Fence::from_items(&plan.fence, &frame_home);
     let return_alt = 10.0;
     let planned = planned_track(&plan.mission, &home, return_alt, &plan.rally);
-    opts.dispersion.validate().map_err(RunError::Dispersion)?;
-    if !(opts.gust_m_s.is_finite() && (0.0..=10.0).contains(&opts.gust_m_s)) {
-        return Err(RunError::Dispersion(format!(
-            "gusts: {} m/s is outside 0..=10",
-            opts.gust_m_s
-        )));
-    }
-    if let Some(b) = opts.battery_remaining
-        && !(b.is_finite() && (0.0..=1.0).contains(&b))
-    {
-        return Err(RunError::Dispersion(format!(
-            "battery: {b} is not a fraction in 0..=1"
-        )));
-    }
+    opts.check_dispersion().map_err(RunError::Dispersion)?;
     // The flight software flies the vehicle's description; the simulator flies it as dispersed.
     let vehicle = scenario_vehicle(&t3_config::Vehicle::default(), opts.gnss);
     let sim_vehicle = opts.dispersion.apply(&vehicle);

@@ -66,17 +66,32 @@ pub struct VehicleDispersion {
     pub gyro_bias_rad_s: Option<f64>,
 }
 
+/// `v` (when given) finite and in `lo..=hi`, else an error naming it.
+fn check(name: &str, v: Option<f64>, lo: f64, hi: f64) -> Result<(), String> {
+    match v {
+        Some(x) if !(x.is_finite() && (lo..=hi).contains(&x)) => {
+            Err(format!("{name}: {x} is outside {lo}..={hi}"))
+        }
+        _ => Ok(()),
+    }
+}
+
+impl RunOptions {
+    /// Refuses dispersions out of range: the vehicle's ([`VehicleDispersion::validate`]),
+    /// gusts beyond 10 m/s, a battery charge that is not a fraction. What `run` checks first,
+    /// and what the command line and a campaign spec are checked with.
+    pub fn check_dispersion(&self) -> Result<(), String> {
+        self.dispersion.validate()?;
+        check("gusts, m/s", Some(self.gust_m_s), 0.0, 10.0)?;
+        check("battery, fraction", self.battery_remaining, 0.0, 1.0)
+    }
+}
+
 impl VehicleDispersion {
     /// Refuses what no airframe of this kind is: part masses outside 0.2–5 kg (the whole
-    /// 0.5–8 kg), a CG more than
-    /// 0.1 m off on an axis, biases beyond 1 m/s² or 0.2 rad/s, anything not finite.
+    /// 0.5–8 kg), a CG more than 0.1 m off on an axis, biases beyond 1 m/s² or 0.2 rad/s,
+    /// anything not finite.
     pub fn validate(&self) -> Result<(), String> {
-        let check = |name: &str, v: Option<f64>, lo: f64, hi: f64| match v {
-            Some(x) if !(x.is_finite() && (lo..=hi).contains(&x)) => {
-                Err(format!("{name}: {x} is outside {lo}..={hi}"))
-            }
-            _ => Ok(()),
-        };
         check("TGP mass, kg", self.tgp_mass_kg, 0.2, 5.0)?;
         check("FP mass, kg", self.fp_mass_kg, 0.2, 5.0)?;
         check("vehicle mass, kg", self.vehicle_mass_kg, 0.5, 8.0)?;

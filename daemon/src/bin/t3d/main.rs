@@ -403,15 +403,6 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
             accel_bias_m_s2: imu_accel_bias,
             gyro_bias_rad_s: imu_gyro_bias,
         };
-        dispersion.validate()?;
-        if !(gust.is_finite() && (0.0..=10.0).contains(&gust)) {
-            return Err(format!("--gust {gust}: expected 0..=10 m/s"));
-        }
-        if let Some(b) = battery
-            && !(b.is_finite() && (0.0..=1.0).contains(&b))
-        {
-            return Err(format!("--battery {b}: expected a fraction in 0..=1"));
-        }
         Ok((faults, params, dispersion))
     };
     let (fault_specs, param_values, dispersion) = match parsed() {
@@ -480,6 +471,10 @@ fn run_mission(command: MissionCommand, speed: Option<f64>) -> ExitCode {
         dispersion,
         ..Default::default()
     };
+    if let Err(e) = opts.check_dispersion() {
+        eprintln!("t3d: {e}");
+        return ExitCode::from(2);
+    }
 
     let batch = t3_daemon::batch::Batch {
         opts,
