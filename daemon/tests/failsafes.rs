@@ -159,14 +159,16 @@ fn an_accelerometer_bias_step_is_learnt_or_caught_as_a_divergence_and_lands() {
     assert!(r.max_track_error_m < 1.0, "{}", r.max_track_error_m);
     // Larger: the gate refuses the fixes, the estimator resets to them within a second
     // (a divergence) and the vehicle lands where it is — before this, 0.3 m/s² flew it 100 m
-    // away and crashed it. The fault strikes at the (20, 20) corner.
+    // away and crashed it. The fault strikes at the (20, 20) corner. The landing brakes the
+    // mission's 4 m/s at a leg's 1.5 m/s² first: up to 5.3 m more.
+    let braking = 4.0f64.powi(2) / (2.0 * 1.5);
     for (bias, by) in [(0.3, 29.0), (3.0, 28.0)] {
         let r = fly(&[&format!("accel-bias:{bias}@25")], &[]);
         assert_lands(&r, Fault::Estimator, Action::Land);
         assert!(r.failsafes[0].0 < by, "{bias}: {:?}", r.failsafes);
         let off = (r.final_position.xy() - nalgebra::Vector2::new(20.0, 20.0)).norm();
         assert!(
-            off < 10.0,
+            off < 10.0 + braking,
             "{bias}: landed {off:.1} m from where the fault struck"
         );
     }

@@ -278,9 +278,10 @@ pub struct Commander {
     lifted: Option<(f64, bool)>,
     /// The orbit commanded last (flown in Orbit).
     orbit: Option<modes::Orbit>,
-    /// The climb rate the setpoint had when the landing that began at this time began (NED,
-    /// negative up; 0 unless it climbed).
-    land_climb: Option<(f64, f64)>,
+    /// The motion the setpoint had when the landing that began at this time began: its climb
+    /// rate (NED, negative up; 0 unless it climbed) and its horizontal velocity (NED, m/s),
+    /// both braked before the descent.
+    land_climb: Option<(f64, f64, V3)>,
     /// The region of interest commanded (DO_SET_ROI_LOCATION), local NED.
     roi: Option<V3>,
     /// The fuselage pitch last asked for to look at a region of interest, rad.

@@ -1,4 +1,5 @@
-//! Land (PX4 Auto.Land): down at [`LAND_SPEED`] from where the setpoint is (a climb braked first),
+//! Land (PX4 Auto.Land): down at [`LAND_SPEED`] from where the setpoint comes to rest (a climb and
+//! a horizontal motion braked first),
 //! the collective capped and the thrust part level once the ground is touched, and the
 //! auto-disarm when the land detector says landed.
 
@@ -11,6 +12,8 @@ use crate::commander::{Commander, FlightMode, Guidance, Outcome, V3};
 const LAND_SPEED: f64 = 0.7;
 /// How a landing begun in a climb brakes the setpoint's climb before it descends, m/s².
 const LAND_BRAKE: f64 = 1.0;
+/// How a landing begun in forward flight brakes the horizontal motion, m/s²: a leg's.
+const HORIZONTAL_BRAKE: f64 = crate::commander::leg::ACCEL;
 
 impl Commander {
     /// Land where it is.
@@ -45,16 +48,22 @@ impl Commander {
         // A landing begun while the setpoint climbs (a failsafe in a climb) first brakes the
         // climb: a setpoint that jumped to descending would run ahead of a vehicle still going
         // up, and look like one resting on the ground.
-        let v0 = match self.land_climb {
-            Some((t, v)) if t == t0 => v,
+        let (v0, vh0) = match self.land_climb {
+            Some((t, v, vh)) if t == t0 => (v, vh),
             _ => {
                 let v = if self.sp.velocity[2] < -0.05 {
                     self.sp.velocity[2]
                 } else {
                     0.0
                 };
-                self.land_climb = Some((t0, v));
-                v
+                let vh = V3::new(self.sp.velocity[0], self.sp.velocity[1], 0.0);
+                let vh = if vh.iter().all(|x| x.is_finite()) {
+                    vh
+                } else {
+                    V3::zeros()
+                };
+                self.land_climb = Some((t0, v, vh));
+                (v, vh)
             }
         };
         let tau = now - t0;
@@ -72,10 +81,38 @@ impl Commander {
                 0.0,
             )
         };
+        // A landing begun in forward flight (a failsafe on the way) brakes the horizontal
+        // motion as a stop at the end of a leg does, and lands where the setpoint comes to rest:
+        // a setpoint that stood still at once would ask for the hardest braking the tilt limit
+        // allows (measured: 38° of tilt from 1.8 m/s, and a vehicle flown as one rigid body
+        // after an IMU's loss swinging ±30° all the way down).
+        let speed = vh0.norm();
+        let (dh, vh, ah) = if speed > 1e-3 {
+            let dir = vh0 / speed;
+            let stop = speed / HORIZONTAL_BRAKE;
+            let t = tau.min(stop);
+            let along = speed * t - 0.5 * HORIZONTAL_BRAKE * t * t;
+            let moving = tau < stop;
+            (
+                dir * along,
+                if moving {
+                    dir * (speed - HORIZONTAL_BRAKE * tau)
+                } else {
+                    V3::zeros()
+                },
+                if moving {
+                    -dir * HORIZONTAL_BRAKE
+                } else {
+                    V3::zeros()
+                },
+            )
+        } else {
+            (V3::zeros(), V3::zeros(), V3::zeros())
+        };
         let sp = PositionSetpoint {
-            position: from + V3::new(0.0, 0.0, dz),
-            velocity: V3::new(0.0, 0.0, vz),
-            acceleration: V3::new(0.0, 0.0, az),
+            position: from + dh + V3::new(0.0, 0.0, dz),
+            velocity: vh + V3::new(0.0, 0.0, vz),
+            acceleration: ah + V3::new(0.0, 0.0, az),
             yaw: self.yaw,
         };
         // On the ground: the setpoint below the vehicle and the vehicle not moving up or down.
@@ -149,6 +186,44 @@ mod tests {
             .expect("ground contact caps the collective");
         assert_eq!(b.last.thrust_limit, Some(0.3 * WEIGHT));
         assert!(b.height() < 1e-9, "on the ground when capped");
+    }
+
+    #[test]
+    fn a_landing_begun_in_forward_flight_brakes_and_lands_where_it_stops() {
+        use super::HORIZONTAL_BRAKE;
+        let mut b = Bench::hovering(5.0);
+        b.ask(Request::Reposition {
+            target: crate::commander::V3::new(100.0, 0.0, -5.0),
+            speed: None,
+            yaw: None,
+        });
+        b.run_until(30.0, |b| b.c.setpoint().velocity.xy().norm() > 3.0)
+            .expect("flying north");
+        let v0 = b.c.setpoint().velocity.xy().norm();
+        let p0 = b.c.setpoint().position;
+        assert_eq!(b.ask(Request::Land), Outcome::Accepted);
+        let mut last = b.c.setpoint().velocity.xy();
+        for _ in 0..600 {
+            b.tick();
+            let sp = b.c.setpoint();
+            let v = sp.velocity.xy();
+            // At a leg's deceleration (10 ms ticks), never a standstill at once.
+            assert!(
+                (v - last).norm() <= HORIZONTAL_BRAKE * 0.01 + 1e-9,
+                "{last} -> {v} m/s in one tick"
+            );
+            assert!(v.dot(&last) >= 0.0, "no reversal");
+            last = v;
+        }
+        assert!(last.norm() < 1e-9, "at rest: {last}");
+        // Where the braking distance puts it, on the line it flew.
+        let stop = b.c.setpoint().position - p0;
+        let want = v0 * v0 / (2.0 * HORIZONTAL_BRAKE);
+        assert!(
+            (stop[0] - want).abs() < 0.05 && stop[1].abs() < 1e-6,
+            "stopped {stop} from where the landing began, want {want:.2} m north"
+        );
+        assert!(b.c.setpoint().velocity[2] > 0.0, "descending");
     }
 
     #[test]
