@@ -84,6 +84,12 @@ impl AttitudeEstimator {
         self.initialised && self.elapsed >= self.params.converge_time
     }
 
+    /// Forgets the gyro bias estimate: the rates now come from another sensor (corrected
+    /// already, or with a bias of their own to learn).
+    pub fn reset_gyro_bias(&mut self) {
+        self.bias = V3::zeros();
+    }
+
     /// Sets the attitude (e.g. from a known pose on the ground).
     pub fn reset(&mut self, q: UnitQuaternion<f64>) {
         self.q = q;

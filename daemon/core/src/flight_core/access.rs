@@ -92,7 +92,26 @@ impl FlightCore {
     /// through the measured joint angles, stands in for it, and the fuselage is locked to the
     /// thrust part (`follow`). `None` trusts both again.
     pub fn set_failed_imu(&mut self, part: Option<t3_hal::types::Part>) {
+        use t3_hal::types::Part;
+        let before = self.failed_imu;
         self.failed_imu = part;
+        // The navigation filter runs on the FP's inertial samples: when they change sensor
+        // (the TGP's through the joint stand in, or the FP's own return), its biases restart.
+        let fp_source = |p: Option<Part>| p == Some(Part::Fp);
+        if fp_source(before) != fp_source(part) {
+            let bias = if fp_source(part) {
+                self.joint_rotation() * self.att_tgp.gyro_bias()
+            } else {
+                V3::zeros()
+            };
+            self.ekf.switch_imu(&bias);
+        }
+        // The TGP's estimator, likewise: the FP's rates that stand in for its own are corrected
+        // by the filter's bias already.
+        let tgp_source = |p: Option<Part>| p == Some(Part::Tgp);
+        if tgp_source(before) != tgp_source(part) {
+            self.att_tgp.reset_gyro_bias();
+        }
         if part.is_some() {
             // The joint locked at its centre: the stand-in then differs from the lost sensor
             // by nothing but noise (a moving joint's rates would enter it).

@@ -281,7 +281,13 @@ impl FlightCore {
             Some(Part::Fp) => {
                 tick.imu_fp = tick.imu_tgp.filter(|_| self.joint_measured).map(|s| {
                     t3_hal::types::ImuSample {
-                        gyro_frd: r * (s.gyro_frd - self.att_tgp.gyro_bias()) - rel,
+                        // The TGP's raw rates: the filter's bias states, restarted at the
+                        // TGP gyro's bias when the FP IMU was declared failed
+                        // ([`Ekf::switch_imu`]), learn it from here on. (Taking them
+                        // corrected by the TGP estimator's bias, which is learned against the
+                        // filter's own attitude, closed a loop that counted the bias twice:
+                        // measured, a degree of tilt in four seconds and a divergence reset.)
+                        gyro_frd: r * s.gyro_frd - rel,
                         accel_frd: r * s.accel_frd,
                         ..s
                     }
