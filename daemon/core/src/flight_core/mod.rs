@@ -430,6 +430,17 @@ impl FlightCore {
             self.thrust_saturated || self.thrust_limit.is_some(),
         );
         let thrust = self.thrust_limit.map_or(thrust, |l| thrust.min(l));
+        // Under the thrust limit (on the ground: the spool-up, a touchdown) the thrust part is
+        // level, at the heading asked for. The tilt the outer loop wants is the direction of
+        // its acceleration vector, whose vertical part a landing's setpoint sinking into the
+        // ground shrinks towards nothing: any horizontal demand left (a held integrator's wind
+        // correction, a drifting estimate without GNSS) then tilts it towards 90° — measured,
+        // the thrust part on its joint stops and the vehicle tipped over at a touchdown.
+        let q_tgp_sp = if self.thrust_limit.is_some() {
+            UnitQuaternion::from_euler_angles(0.0, 0.0, q_tgp_sp.euler_angles().2)
+        } else {
+            q_tgp_sp
+        };
         // With the fuselage held (level or a posture) the thrust part tilts relative to it only
         // as far as the joint goes: a tilt asked for beyond the travel would put the joint on
         // its stop, where the two bodies' attitude loops fight and the yaw is lost (and the
@@ -489,6 +500,19 @@ impl FlightCore {
                 let tau_t = self
                     .tgp_ctrl
                     .update(&tgp_sp, &est.q_tgp, &est.rates_tgp, dt, frozen);
+                // Torque servo mode on the ground (the thrust limit): the fuselage stands where
+                // the ground puts it. Its loop holds it there — its own attitude as the
+                // setpoint, the integrator emptied — instead of levelling it against the
+                // ground: the servos' torque that winds up for that pushes the thrust part, on
+                // a third of the hover thrust, onto the joint's stops (measured: a touchdown
+                // 2° off level, the joint on both stops in 0.4 s, the vehicle tipped over).
+                let q_fp_sp = if self.servo_mode == ServoMode::Torque && self.thrust_limit.is_some()
+                {
+                    self.fp_ctrl.reset();
+                    est.q_fp
+                } else {
+                    q_fp_sp
+                };
                 let tau_f = self.fp_ctrl.update(
                     &AttitudeSetpoint {
                         q: q_fp_sp,
