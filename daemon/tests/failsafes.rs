@@ -239,3 +239,120 @@ fn the_log_tells_what_happened() {
     assert!(status_failsafe, "vehicle_status.failsafe set");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Landings a fault begins in the middle of the flight, found by fault campaigns
+/// (`examples/campaigns/failsafes.toml` and a campaign over GNSS and IMU faults in both servo
+/// modes, with wind and gusts): each of these tipped over at or after its touchdown before the
+/// fixes named, and "attitude failure (motor?)" terminated it. Now each lands upright and
+/// disarms on its own.
+#[test]
+fn landings_begun_in_flight_stay_upright() {
+    struct Case {
+        fault: &'static str,
+        seed: u64,
+        wind: (f64, f64),
+        gust: f64,
+        torque_servos: bool,
+        /// What was wrong.
+        why: &'static str,
+    }
+    let cases = [
+        Case {
+            fault: "imu-fp-stale@24.9",
+            seed: 4_024_230_117,
+            wind: (2.57, 103.6),
+            gust: 0.0,
+            torque_servos: true,
+            why: "a landing begun at 1.8 m/s stood its setpoint still at once (38° of tilt), and \
+                  the navigation filter on the TGP's IMU counted its gyro bias twice",
+        },
+        Case {
+            fault: "gnss-degraded@21.8",
+            seed: 3_410_539_535,
+            wind: (2.58, 287.1),
+            gust: 0.0,
+            torque_servos: true,
+            why: "on the ground the fuselage's loop levelled it against the ground through the \
+                  servos, which pushed the thrust part onto its stops",
+        },
+        Case {
+            fault: "gnss-loss@34.1",
+            seed: 3_172_836_519,
+            wind: (1.05, 295.7),
+            gust: 0.21,
+            torque_servos: true,
+            why: "the land detector waited for a dead-reckoned horizontal speed that drifted to \
+                  2 m/s: armed on the ground for a minute, then tipped",
+        },
+        Case {
+            fault: "gnss-loss@23.2",
+            seed: 2_538_823_864,
+            wind: (3.19, 240.2),
+            gust: 0.24,
+            torque_servos: false,
+            why: "the same in position servo mode",
+        },
+    ];
+    for c in cases {
+        let plan = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../examples/missions/square.plan");
+        let plan = t3_mission::Plan::load(&plan).unwrap();
+        let opts = RunOptions {
+            seed: c.seed,
+            wind: Some(c.wind),
+            gust_m_s: c.gust,
+            faults: vec![c.fault.parse::<FaultSpec>().unwrap()],
+            params: vec![(
+                "T3_SERVO_MODE".into(),
+                if c.torque_servos { 0.0 } else { 1.0 },
+            )],
+            ..RunOptions::default()
+        };
+        let r = run(&plan, &opts).unwrap();
+        println!(
+            "{}: passed {} crashed {}; failsafes {:?}; max FP tilt {:.1}°, TGP {:.1}°; impact {:.2} m/s; {:.1} s",
+            c.fault,
+            r.passed,
+            r.crashed,
+            r.failsafes,
+            r.max_fuselage_tilt_deg,
+            r.max_tgp_tilt_deg,
+            r.impact_speed,
+            r.sim_time_s
+        );
+        assert!(
+            r.passed && !r.crashed,
+            "{}: {:?} ({})",
+            c.fault,
+            r.reasons,
+            c.why
+        );
+        // The landing's own failsafe only: no flight termination after it.
+        assert_eq!(
+            r.failsafes.len(),
+            1,
+            "{}: {:?} ({})",
+            c.fault,
+            r.failsafes,
+            c.why
+        );
+        assert_eq!(r.failsafes[0].2, Action::Land, "{}", c.fault);
+        assert!(
+            r.max_tgp_tilt_deg < 50.0 && r.max_fuselage_tilt_deg < 30.0,
+            "{}: FP {:.1}°, TGP {:.1}° ({})",
+            c.fault,
+            r.max_fuselage_tilt_deg,
+            r.max_tgp_tilt_deg,
+            c.why
+        );
+        assert!(r.impact_speed < 1.0, "{}: {} m/s", c.fault, r.impact_speed);
+        // Disarmed by the land detector within a minute of the fault.
+        let at: f64 = c.fault.rsplit_once('@').unwrap().1.parse().unwrap();
+        assert!(
+            r.sim_time_s < at + 60.0,
+            "{}: ended at {:.1} s",
+            c.fault,
+            r.sim_time_s
+        );
+    }
+}

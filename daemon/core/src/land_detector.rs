@@ -58,12 +58,23 @@ impl LandDetector {
         self.landed = false;
     }
 
-    /// One update at time `now` (s): estimated velocity (NED), the collective asked for (N) and
-    /// the weight (N).
-    pub fn update(&mut self, now: f64, velocity: &Vector3<f64>, thrust: f64, weight: f64) -> bool {
+    /// One update at time `now` (s): estimated velocity (NED), whether its horizontal part is
+    /// aided by position fixes, the collective asked for (N) and the weight (N). An unaided
+    /// horizontal velocity (GNSS lost: dead reckoning) drifts — measured, to 1–2 m/s within a
+    /// minute on the ground — and is not tested (as PX4's land detector skips its horizontal
+    /// movement check without a valid local position): the vertical speed, held by the
+    /// barometer, and the low thrust decide.
+    pub fn update(
+        &mut self,
+        now: f64,
+        velocity: &Vector3<f64>,
+        horizontal_aided: bool,
+        thrust: f64,
+        weight: f64,
+    ) -> bool {
         let p = &self.params;
         let still = velocity[2].abs() < p.vz_max
-            && velocity.xy().norm() < p.vxy_max
+            && (!horizontal_aided || velocity.xy().norm() < p.vxy_max)
             && thrust < p.thrust_fraction_max * weight;
         if still {
             let t0 = *self.since.get_or_insert(now);
@@ -88,13 +99,41 @@ mod tests {
         let still = Vector3::zeros();
         // Hovering: thrust = weight → never landed.
         for k in 0..1000 {
-            assert!(!d.update(k as f64 * 0.002, &still, w, w));
+            assert!(!d.update(k as f64 * 0.002, &still, true, w, w));
         }
         // Descending at 0.7 m/s with low thrust: not landed.
-        assert!(!d.update(2.0, &Vector3::new(0.0, 0.0, 0.7), 0.3 * w, w));
+        assert!(!d.update(2.0, &Vector3::new(0.0, 0.0, 0.7), true, 0.3 * w, w));
         // On the ground: landed after 0.5 s, not before.
-        assert!(!d.update(2.1, &still, 0.3 * w, w));
-        assert!(!d.update(2.5, &still, 0.3 * w, w));
-        assert!(d.update(2.61, &still, 0.3 * w, w));
+        assert!(!d.update(2.1, &still, true, 0.3 * w, w));
+        assert!(!d.update(2.5, &still, true, 0.3 * w, w));
+        assert!(d.update(2.61, &still, true, 0.3 * w, w));
+    }
+
+    #[test]
+    fn an_unaided_horizontal_velocity_is_not_tested() {
+        let w = 21.6;
+        // Dead reckoning on the ground: the estimate drifts at 1.5 m/s, the vehicle is still.
+        let drifting = Vector3::new(1.2, -0.9, 0.02);
+        let mut aided = LandDetector::new(LandDetectorParams::default());
+        let mut unaided = LandDetector::new(LandDetectorParams::default());
+        for k in 0..=300 {
+            let t = k as f64 * 0.002;
+            assert!(
+                !aided.update(t, &drifting, true, 0.3 * w, w),
+                "aided at {t}"
+            );
+            unaided.update(t, &drifting, false, 0.3 * w, w);
+        }
+        assert!(
+            unaided.landed(),
+            "landed after 0.6 s without the horizontal test"
+        );
+        // Still no landing while it descends or the thrust is high, aided or not.
+        let mut d = LandDetector::new(LandDetectorParams::default());
+        for k in 0..=300 {
+            let t = k as f64 * 0.002;
+            assert!(!d.update(t, &Vector3::new(0.0, 0.0, 0.7), false, 0.3 * w, w));
+            assert!(!d.update(t, &drifting, false, 0.9 * w, w));
+        }
     }
 }

@@ -321,6 +321,11 @@ impl FlightLoop {
     fn control(&mut self, tick: &t3_hal::types::Tick) -> t3_hal::types::ActuatorCommand {
         let est = self.core.estimate();
         self.check_failsafes(tick, &est);
+        let active = self.decision.active;
+        self.commander.set_horizontal_aided(
+            !(active.contains(crate::failsafe::Fault::GnssLost)
+                || active.contains(crate::failsafe::Fault::GnssDegraded)),
+        );
         let guidance = self
             .commander
             .update(self.now, &est, self.core.status().thrust);

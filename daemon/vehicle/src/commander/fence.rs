@@ -11,6 +11,12 @@ use super::leg::Leg;
 use super::{Commander, FlightMode, Outcome, ReturnPhase, V3};
 
 impl Commander {
+    /// Whether the horizontal estimate is aided by position fixes (the failsafe monitor: no
+    /// GNSS lost or degraded); the land detector tests the horizontal speed only then.
+    pub fn set_horizontal_aided(&mut self, aided: bool) {
+        self.horizontal_aided = aided;
+    }
+
     /// The local frame (the estimator's origin), once known: missions need it.
     pub fn set_frame(&mut self, frame: Option<LocalFrame>) {
         self.frame = frame;

@@ -240,6 +240,8 @@ pub struct Commander {
     ret: ReturnPhase,
     ground_contact: bool,
     detector: LandDetector,
+    /// The horizontal estimate is aided by position fixes (not dead reckoning).
+    horizontal_aided: bool,
     weight: f64,
     max_collective: f64,
     params: CommanderParams,
@@ -323,6 +325,7 @@ impl Commander {
             ret: ReturnPhase::Climb(None),
             ground_contact: false,
             detector: LandDetector::new(LandDetectorParams::default()),
+            horizontal_aided: true,
             weight,
             max_collective,
             params: CommanderParams::default(),

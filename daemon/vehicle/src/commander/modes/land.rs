@@ -119,10 +119,13 @@ impl Commander {
         if sp.position[2] - est.position[2] > 0.3 && est.velocity[2].abs() < 0.15 {
             self.ground_contact = true;
         }
-        if self
-            .detector
-            .update(now, &est.velocity, thrust, self.weight)
-        {
+        if self.detector.update(
+            now,
+            &est.velocity,
+            self.horizontal_aided,
+            thrust,
+            self.weight,
+        ) {
             // Landed: disarm (PX4's auto-disarm after landing).
             self.landed = true;
             self.disarm();
