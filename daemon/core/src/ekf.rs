@@ -743,7 +743,7 @@ mod tests {
         for k in 0..n {
             let t = t0 + f64::from(k) * dt;
             ekf.predict(t, bg, &V3::new(accel_x, 0.0, -G), dt);
-            if (t * 1000.0).round() as u64 % 100 == 0 {
+            if ((t * 1000.0).round() as u64).is_multiple_of(100) {
                 ekf.fuse_gnss(t, &V3::zeros(), &V3::zeros(), 0.02, 0.05, 0.05);
             }
         }
