@@ -159,6 +159,7 @@ fn every_example_spec_flies_with_a_small_n() {
         ("survey-wind.toml", 2),
         ("failsafes.toml", 8),
         ("landings.toml", 12),
+        ("imu-faults.toml", 10),
         ("mass-cg.toml", 4),
         ("square-wind-imu.toml", 4),
     ] {
@@ -228,7 +229,7 @@ fn every_example_spec_flies_with_a_small_n() {
         if name == "mass-cg.toml" {
             assert_eq!(s["passed"], runs, "{:#}", s["failures"]);
         }
-        if name == "landings.toml" || name == "failsafes.toml" {
+        if matches!(name, "landings.toml" | "failsafes.toml" | "imu-faults.toml") {
             // Each failsafe landing ends upright (before the landing fixes of 2026-12-24, 3 of
             // the landings campaign's first 12 runs tipped over at the touchdown).
             assert_eq!(s["passed"], runs, "{name}: {:#}", s["failures"]);

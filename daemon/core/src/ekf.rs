@@ -100,14 +100,6 @@ pub const DIVERGENCE_TIMEOUT: f64 = 1.0;
 /// stepped is what a converged filter cannot follow on its random walk alone.
 const ACCEL_BIAS_RESET_STD: f64 = 0.3;
 
-/// The velocity uncertainty (1σ, m/s) at least, after the inertial samples changed sensor: the
-/// last samples of a failing IMU (a frozen one repeats itself until declared stale) were
-/// integrated.
-pub const IMU_SWITCH_VEL_STD: f64 = 0.3;
-
-/// The tilt uncertainty (1σ, rad) at least, after the inertial samples changed sensor.
-pub const IMU_SWITCH_TILT_STD: f64 = 0.02;
-
 /// Health and counters of the filter.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EkfStatus {
@@ -543,34 +535,24 @@ impl Ekf {
     }
 
     /// The inertial samples now come from another IMU (the other part's, carried through the
-    /// joint, after this part's was declared failed): the bias states were learned for the
-    /// lost sensor, so they restart at `gyro_bias` (the new sensor's, as far as known, in this
-    /// filter's body frame) and zero, with the start-up uncertainties, uncorrelated; and the
-    /// velocity and tilt, integrated from the failing sensor's last samples before it was
-    /// declared failed, are trusted no better than [`IMU_SWITCH_VEL_STD`] and
-    /// [`IMU_SWITCH_TILT_STD`], so the next fixes correct them rather than being refused (a
-    /// refusal that goes on is a divergence reset: a jump of the estimate under the controllers).
+    /// joint, after this part's was declared failed): the bias states were learnt for the lost
+    /// sensor, so they restart at `gyro_bias` (the new sensor's, as far as known, in this
+    /// filter's body frame) and zero, with the start-up uncertainties, uncorrelated. (Raising
+    /// the velocity and tilt uncertainties as well, for the failing sensor's last samples, was
+    /// measured worse: the fixes then pulled the tilt about while the vehicle braked, the
+    /// fuselage's largest tilt p95 22.9° → 27.2° over 200 IMU faults.)
     pub fn switch_imu(&mut self, gyro_bias: &V3) {
-        if gyro_bias.iter().all(|x| x.is_finite()) {
-            self.bg = *gyro_bias;
+        self.bg = if gyro_bias.iter().all(|x| x.is_finite()) {
+            *gyro_bias
         } else {
-            self.bg = V3::zeros();
-        }
+            V3::zeros()
+        };
         self.ba = V3::zeros();
-        let bg_var = self.params.gyro_bias_init.powi(2);
-        let ba_var = self.params.accel_bias_init.powi(2);
-        let vel_var = IMU_SWITCH_VEL_STD.powi(2);
-        let tilt_var = IMU_SWITCH_TILT_STD.powi(2);
-        for (range, var, raise_only) in [
-            (BG..BG + 3, bg_var, false),
-            (BA..BA + 3, ba_var, false),
-            (VEL..VEL + 3, vel_var, true),
-            (TH..TH + 2, tilt_var, true),
+        for (start, var) in [
+            (BG, self.params.gyro_bias_init.powi(2)),
+            (BA, self.params.accel_bias_init.powi(2)),
         ] {
-            for i in range {
-                if raise_only && self.cov[(i, i)] >= var {
-                    continue;
-                }
+            for i in start..start + 3 {
                 for j in 0..N {
                     self.cov[(i, j)] = 0.0;
                     self.cov[(j, i)] = 0.0;
@@ -735,14 +717,14 @@ mod tests {
         assert!(s.pos_test_ratio < 1.0 && s.vel_test_ratio < 1.0, "{s:?}");
     }
 
-    /// At rest for `secs` from `t0` on a gyro with bias `bg`, its accelerometer reading
-    /// `accel_x` too much along x; fixes at the origin at 10 Hz (RTK grade). Returns the end time.
-    fn rest(ekf: &mut Ekf, t0: f64, secs: f64, bg: &V3, accel_x: f64) -> f64 {
+    /// At rest for `secs` from `t0` on a gyro with bias `bg`; fixes at the origin at 10 Hz (RTK
+    /// grade). Returns the end time.
+    fn rest(ekf: &mut Ekf, t0: f64, secs: f64, bg: &V3) -> f64 {
         let dt = 0.001;
         let n = (secs / dt).round() as u32;
         for k in 0..n {
             let t = t0 + f64::from(k) * dt;
-            ekf.predict(t, bg, &V3::new(accel_x, 0.0, -G), dt);
+            ekf.predict(t, bg, &V3::new(0.0, 0.0, -G), dt);
             if ((t * 1000.0).round() as u64).is_multiple_of(100) {
                 ekf.fuse_gnss(t, &V3::zeros(), &V3::zeros(), 0.02, 0.05, 0.05);
             }
@@ -751,14 +733,12 @@ mod tests {
     }
 
     #[test]
-    fn a_switch_to_another_imu_restarts_the_biases_and_takes_the_next_fixes() {
+    fn a_switch_to_another_imu_restarts_the_biases() {
         let (b1, b2) = (V3::new(0.005, -0.004, 0.0), V3::new(-0.003, 0.002, 0.0));
         let run = |switch: bool| {
             let mut ekf = Ekf::new(EkfParams::default(), G);
-            let t = rest(&mut ekf, 0.0, 30.0, &b1, 0.0);
+            let t = rest(&mut ekf, 0.0, 30.0, &b1);
             let learnt = ekf.gyro_bias();
-            // The failing IMU's last 60 ms: 3 m/s² wrong (0.18 m/s of velocity error).
-            let t = rest(&mut ekf, t, 0.06, &b1, 3.0);
             if switch {
                 ekf.switch_imu(&b2);
                 assert_eq!(ekf.gyro_bias(), b2);
@@ -769,7 +749,7 @@ mod tests {
             let mut worst_tilt = 0.0f64;
             let mut t = t;
             for _ in 0..100 {
-                t = rest(&mut ekf, t, 0.1, &b2, 0.0);
+                t = rest(&mut ekf, t, 0.1, &b2);
                 let (r, p, _) = ekf.attitude().euler_angles();
                 worst_tilt = worst_tilt.max(r.hypot(p));
             }
