@@ -9,6 +9,11 @@ use t3_daemon::failsafe::{Action, Fault};
 use t3_daemon::mission_run::{FaultSpec, RunOptions, RunResult, run};
 
 fn fly(faults: &[&str], params: &[(&str, f64)]) -> RunResult {
+    fly_with(RunOptions::default(), faults, params)
+}
+
+/// [`fly`] from `base`'s options (seed, wind, gusts…).
+fn fly_with(base: RunOptions, faults: &[&str], params: &[(&str, f64)]) -> RunResult {
     let plan =
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/missions/square.plan");
     let plan = t3_mission::Plan::load(&plan).unwrap();
@@ -18,17 +23,19 @@ fn fly(faults: &[&str], params: &[(&str, f64)]) -> RunResult {
             .map(|f| f.parse::<FaultSpec>().unwrap())
             .collect(),
         params: params.iter().map(|(n, v)| (n.to_string(), *v)).collect(),
-        ..RunOptions::default()
+        ..base
     };
     let r = run(&plan, &opts).unwrap();
     println!(
-        "{faults:?}: passed {} {:?}; failsafes {:?}; end at {:.1?} m; impact {:.1} m/s; max FP tilt {:.1}°",
+        "{faults:?}: passed {} {:?}; failsafes {:?}; end at {:.1?} m at {:.1} s; impact {:.2} m/s; max FP tilt {:.1}°, TGP {:.1}°",
         r.passed,
         r.reasons,
         r.failsafes,
         r.final_position.as_slice(),
+        r.sim_time_s,
         r.impact_speed,
-        r.max_fuselage_tilt_deg
+        r.max_fuselage_tilt_deg,
+        r.max_tgp_tilt_deg
     );
     r
 }
@@ -294,32 +301,14 @@ fn landings_begun_in_flight_stay_upright() {
         },
     ];
     for c in cases {
-        let plan = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../examples/missions/square.plan");
-        let plan = t3_mission::Plan::load(&plan).unwrap();
-        let opts = RunOptions {
+        let base = RunOptions {
             seed: c.seed,
             wind: Some(c.wind),
             gust_m_s: c.gust,
-            faults: vec![c.fault.parse::<FaultSpec>().unwrap()],
-            params: vec![(
-                "T3_SERVO_MODE".into(),
-                if c.torque_servos { 0.0 } else { 1.0 },
-            )],
             ..RunOptions::default()
         };
-        let r = run(&plan, &opts).unwrap();
-        println!(
-            "{}: passed {} crashed {}; failsafes {:?}; max FP tilt {:.1}°, TGP {:.1}°; impact {:.2} m/s; {:.1} s",
-            c.fault,
-            r.passed,
-            r.crashed,
-            r.failsafes,
-            r.max_fuselage_tilt_deg,
-            r.max_tgp_tilt_deg,
-            r.impact_speed,
-            r.sim_time_s
-        );
+        let servo_mode = if c.torque_servos { 0.0 } else { 1.0 };
+        let r = fly_with(base, &[c.fault], &[("T3_SERVO_MODE", servo_mode)]);
         assert!(
             r.passed && !r.crashed,
             "{}: {:?} ({})",
@@ -338,7 +327,7 @@ fn landings_begun_in_flight_stay_upright() {
         );
         assert_eq!(r.failsafes[0].2, Action::Land, "{}", c.fault);
         assert!(
-            r.max_tgp_tilt_deg < 50.0 && r.max_fuselage_tilt_deg < 30.0,
+            r.max_tgp_tilt_deg < 40.0 && r.max_fuselage_tilt_deg < 20.0,
             "{}: FP {:.1}°, TGP {:.1}° ({})",
             c.fault,
             r.max_fuselage_tilt_deg,
