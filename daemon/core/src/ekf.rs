@@ -525,13 +525,18 @@ impl Ekf {
         let var = ACCEL_BIAS_RESET_STD.powi(2);
         for i in BA..BA + 3 {
             if self.cov[(i, i)] < var {
-                for j in 0..N {
-                    self.cov[(i, j)] = 0.0;
-                    self.cov[(j, i)] = 0.0;
-                }
-                self.cov[(i, i)] = var;
+                self.reset_variance(i, var);
             }
         }
+    }
+
+    /// State `i` uncorrelated from the others, with variance `var`.
+    fn reset_variance(&mut self, i: usize, var: f64) {
+        for j in 0..N {
+            self.cov[(i, j)] = 0.0;
+            self.cov[(j, i)] = 0.0;
+        }
+        self.cov[(i, i)] = var;
     }
 
     /// The inertial samples now come from another IMU (the other part's, carried through the
@@ -553,11 +558,7 @@ impl Ekf {
             (BA, self.params.accel_bias_init.powi(2)),
         ] {
             for i in start..start + 3 {
-                for j in 0..N {
-                    self.cov[(i, j)] = 0.0;
-                    self.cov[(j, i)] = 0.0;
-                }
-                self.cov[(i, i)] = var;
+                self.reset_variance(i, var);
             }
         }
         self.status.imu_switches += 1;

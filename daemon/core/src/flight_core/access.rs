@@ -97,9 +97,9 @@ impl FlightCore {
         self.failed_imu = part;
         // The navigation filter runs on the FP's inertial samples: when they change sensor
         // (the TGP's through the joint stand in, or the FP's own return), its biases restart.
-        let fp_source = |p: Option<Part>| p == Some(Part::Fp);
-        if fp_source(before) != fp_source(part) {
-            let bias = if fp_source(part) {
+        let changed = |p: Part| (before == Some(p)) != (part == Some(p));
+        if changed(Part::Fp) {
+            let bias = if part == Some(Part::Fp) {
                 self.joint_rotation() * self.att_tgp.gyro_bias()
             } else {
                 V3::zeros()
@@ -108,8 +108,7 @@ impl FlightCore {
         }
         // The TGP's estimator, likewise: the FP's rates that stand in for its own are corrected
         // by the filter's bias already.
-        let tgp_source = |p: Option<Part>| p == Some(Part::Tgp);
-        if tgp_source(before) != tgp_source(part) {
+        if changed(Part::Tgp) {
             self.att_tgp.reset_gyro_bias();
         }
         if part.is_some() {

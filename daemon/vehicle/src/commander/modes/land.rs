@@ -22,6 +22,21 @@ const GROUND_CONTACT_DEPTH: f64 = 0.15;
 /// How a landing begun in forward flight brakes the horizontal motion, m/s²: a leg's.
 const HORIZONTAL_BRAKE: f64 = crate::commander::leg::ACCEL;
 
+/// A motion at `speed` (≥ 0) braked at `decel` from τ = 0 to rest: the distance covered, the
+/// speed and the acceleration along it at `tau`.
+fn braking(speed: f64, decel: f64, tau: f64) -> (f64, f64, f64) {
+    let stop = speed / decel;
+    if tau < stop {
+        (
+            speed * tau - 0.5 * decel * tau * tau,
+            speed - decel * tau,
+            -decel,
+        )
+    } else {
+        (0.5 * speed * stop, 0.0, 0.0)
+    }
+}
+
 impl Commander {
     /// Land where it is.
     pub(in crate::commander) fn land_request(&mut self, est: &Estimate) -> Outcome {
@@ -74,19 +89,13 @@ impl Commander {
             }
         };
         let tau = now - t0;
+        // The climb braked (upward speed −v0), then down at the land speed.
+        let (up, v_up, a_up) = braking(-v0, LAND_BRAKE, tau);
         let brake = -v0 / LAND_BRAKE;
         let (dz, vz, az) = if tau < brake {
-            (
-                v0 * tau + 0.5 * LAND_BRAKE * tau * tau,
-                v0 + LAND_BRAKE * tau,
-                LAND_BRAKE,
-            )
+            (-up, -v_up, -a_up)
         } else {
-            (
-                0.5 * v0 * brake + LAND_SPEED * (tau - brake),
-                LAND_SPEED,
-                0.0,
-            )
+            (-up + LAND_SPEED * (tau - brake), LAND_SPEED, 0.0)
         };
         // A landing begun in forward flight (a failsafe on the way) brakes the horizontal
         // motion as a stop at the end of a leg does, and lands where the setpoint comes to rest:
@@ -96,23 +105,8 @@ impl Commander {
         let speed = vh0.norm();
         let (dh, vh, ah) = if speed > 1e-3 {
             let dir = vh0 / speed;
-            let stop = speed / HORIZONTAL_BRAKE;
-            let t = tau.min(stop);
-            let along = speed * t - 0.5 * HORIZONTAL_BRAKE * t * t;
-            let moving = tau < stop;
-            (
-                dir * along,
-                if moving {
-                    dir * (speed - HORIZONTAL_BRAKE * tau)
-                } else {
-                    V3::zeros()
-                },
-                if moving {
-                    -dir * HORIZONTAL_BRAKE
-                } else {
-                    V3::zeros()
-                },
-            )
+            let (along, v, a) = braking(speed, HORIZONTAL_BRAKE, tau);
+            (dir * along, dir * v, dir * a)
         } else {
             (V3::zeros(), V3::zeros(), V3::zeros())
         };
